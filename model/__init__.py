@@ -1,0 +1,1 @@
+"""Symbolic model of the vibrissa: mechanics, normal form, signals and controller."""
