@@ -17,7 +17,7 @@ core = Extension(
     sources=sources,
     include_dirs=["csrc", "generated"],
     # No fast-math: results must be bit-reproducible whatever the thread count.
-    extra_compile_args=["-O3", "-std=c11", "-fno-fast-math", "-Wall", "-Wno-unused-variable",
+    extra_compile_args=["-O3", "-std=c11", "-fno-fast-math", "-fno-math-errno", "-Wall", "-Wno-unused-variable",
                         "-Wno-unused-but-set-variable", "-Wno-unused-function"],
     extra_link_args=["-lpthread", "-lm"],
 )

@@ -1,2 +1,38 @@
-"""vibrissa: an animal whisker as a mechanical system under adaptive lambda-tracking."""
+"""vibrissa: an animal whisker as a mechanical system under adaptive lambda-tracking.
+
+The symbolic model (:mod:`vibrissa.model`) is turned into C by :mod:`vibrissa.codegen`;
+the compiled extension integrates the hybrid closed loop. The public API:
+
+- :class:`Scenario`, :class:`Noise`: describe a case (SI units, angles in rad);
+- :func:`simulate` -> :class:`Trajectory` (raises :class:`SimulationError`);
+- :func:`sweep`, :func:`sweep_points`: parameter sweeps.
+
+Attributes are imported on first use, so ``import vibrissa`` stays cheap.
+"""
+from __future__ import annotations
+
+import importlib
+from typing import Any
+
 __version__ = "0.1.0"
+
+_LAZY = {
+    "Scenario": "vibrissa.scenario",
+    "Noise": "vibrissa.noise",
+    "simulate": "vibrissa.simulate",
+    "simulate_many": "vibrissa.simulate",
+    "Trajectory": "vibrissa.trajectory",
+    "SimulationError": "vibrissa.trajectory",
+    "sweep": "vibrissa.sweep",
+    "sweep_points": "vibrissa.sweep",
+}
+
+__all__ = sorted(_LAZY) + ["__version__"]
+
+
+def __getattr__(name: str) -> Any:
+    if name in _LAZY:
+        value = getattr(importlib.import_module(_LAZY[name]), name)
+        globals()[name] = value
+        return value
+    raise AttributeError(f"module 'vibrissa' has no attribute {name!r}")

@@ -1,0 +1,52 @@
+# vibrissa: set up, generate, build, test, reproduce.
+#
+#   make run              set up .venv, install, reproduce the paper into $(OUT)/
+#   make test             set up .venv, install, run the default test suite
+#   make test-slow        the slow checks (full horizons, convergence studies)
+#   make generate         regenerate generated/ from model/ + codegen/
+#   make check-generated  fail if generated/ differs from what model/ + codegen/ produce
+#   make bench            run the benchmarks
+
+PYTHON ?= python3
+VENV   ?= .venv
+PY     := $(VENV)/bin/python
+OUT    ?= out
+SOURCES := $(shell find src model codegen csrc generated -type f -not -name '*.pyc' -not -name '*.so' 2>/dev/null) setup.py pyproject.toml
+
+.PHONY: run test test-slow generate check-generated bench install clean
+
+$(VENV)/.deps: requirements.lock
+	$(PYTHON) -m venv $(VENV)
+	$(PY) -m pip install --quiet --upgrade pip
+	$(PY) -m pip install --quiet -r requirements.lock
+	touch $@
+
+# Non-editable install: the extension is compiled from generated/ + csrc/.
+$(VENV)/.installed: $(VENV)/.deps $(SOURCES)
+	$(PY) -m pip install --quiet --no-deps --no-build-isolation --force-reinstall .
+	touch $@
+
+install: $(VENV)/.installed
+
+run: $(VENV)/.installed
+	$(VENV)/bin/vibrissa reproduce --out $(OUT)
+
+test: $(VENV)/.installed
+	$(PY) -m pytest -q
+
+test-slow: $(VENV)/.installed
+	$(PY) -m pytest -q -m slow
+
+generate: $(VENV)/.installed
+	$(PY) -m vibrissa.codegen generate generated
+	$(PY) -m pip install --quiet --no-deps --no-build-isolation --force-reinstall .
+	touch $(VENV)/.installed
+
+check-generated: $(VENV)/.installed
+	$(PY) -m vibrissa.codegen check generated
+
+bench: $(VENV)/.installed
+	$(PY) benchmarks/bench_simulate.py
+
+clean:
+	rm -rf build *.egg-info $(VENV) $(OUT)

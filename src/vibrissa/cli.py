@@ -1,0 +1,121 @@
+"""Command line: ``vibrissa {analyze,simulate,reproduce,sweep,plot-sweep}``."""
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+from typing import Sequence
+
+from vibrissa.model.parameters import ADAPTORS
+from vibrissa.scenario import PAPER_MODES, Scenario
+
+
+def _scenario_from_args(args: argparse.Namespace) -> Scenario:
+    if getattr(args, "scenario", None):
+        return Scenario.from_json(Path(args.scenario).read_text())
+    return Scenario.paper(args.mode, adaptor=args.adaptor)
+
+
+def _add_case_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--mode", choices=sorted(PAPER_MODES), default="passive",
+                   help="paper mode of operation (default: passive)")
+    p.add_argument("--adaptor", choices=ADAPTORS, default="monotone")
+    p.add_argument("--scenario", metavar="FILE", help="a scenario JSON file (overrides --mode)")
+
+
+def cmd_analyze(args: argparse.Namespace) -> int:
+    from vibrissa.model.report import analysis_report, format_report
+
+    report = analysis_report(_scenario_from_args(args))
+    print(json.dumps(report, indent=2) if args.json else format_report(report))
+    return 0
+
+
+def cmd_simulate(args: argparse.Namespace) -> int:
+    import numpy as np
+
+    from vibrissa.trajectory import SimulationError
+    from vibrissa.simulation import simulate
+
+    scenario = _scenario_from_args(args)
+    try:
+        traj = simulate(scenario, rtol=args.rtol, atol=args.atol)
+    except SimulationError as exc:
+        print(f"simulation failed: {exc}", file=sys.stderr)
+        return 2
+    summary = {
+        "t_end": float(traj.t[-1]), "k_final": float(traj.k[-1]), "k_max": float(np.max(traj.k)),
+        "max_abs_u": float(np.max(np.abs(traj.u))), "entries": len(traj.entries),
+        "exits": len(traj.exits), "decay_starts": len(traj.decay_starts), "stats": traj.stats,
+    }
+    print(json.dumps(summary, indent=2))
+    if args.out:
+        traj.save(args.out)
+        print(f"wrote {args.out}")
+    return 0
+
+
+def cmd_reproduce(args: argparse.Namespace) -> int:
+    from vibrissa.reproduce import reproduce
+
+    reproduce(Path(args.out), quick=args.quick)
+    return 0
+
+
+def cmd_sweep(args: argparse.Namespace) -> int:
+    from vibrissa.sweep_cli import run_sweep_command
+
+    return run_sweep_command(args)
+
+
+def cmd_plot_sweep(args: argparse.Namespace) -> int:
+    from vibrissa.sweep_cli import run_plot_sweep_command
+
+    return run_plot_sweep_command(args)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="vibrissa", description=__doc__)
+    sub = parser.add_subparsers(dest="command", required=True)
+
+    p = sub.add_parser("analyze", help="normal-form report of a scenario's plant")
+    _add_case_arguments(p)
+    p.add_argument("--json", action="store_true", help="machine-readable output")
+    p.set_defaults(func=cmd_analyze)
+
+    p = sub.add_parser("simulate", help="simulate one scenario")
+    _add_case_arguments(p)
+    p.add_argument("--rtol", type=float, default=1e-6)
+    p.add_argument("--atol", type=float, default=1e-9)
+    p.add_argument("--out", metavar="FILE.npz", help="save the trajectory")
+    p.set_defaults(func=cmd_simulate)
+
+    p = sub.add_parser("reproduce", help="reproduce the paper's figures and summary")
+    p.add_argument("--out", default="out", metavar="DIR", help="output folder (default: out)")
+    p.add_argument("--quick", action="store_true", help="shortened horizons (for tests)")
+    p.set_defaults(func=cmd_reproduce)
+
+    try:
+        from vibrissa.sweep_cli import add_sweep_parsers
+    except ImportError:
+        pass
+    else:
+        add_sweep_parsers(sub, cmd_sweep, cmd_plot_sweep)
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    try:
+        return args.func(args)
+    except ValueError as exc:
+        print(f"vibrissa {args.command}: error: {exc}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())
