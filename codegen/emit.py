@@ -28,14 +28,22 @@ GENERATOR = "vibrissa.codegen"
 FILES = ("vib_casadi.c", "vib_casadi.h", "vib_model.c", "vib_model.h")
 
 
+#: The sources the generated code is built from (model/ and codegen/ modules).
+INPUTS = {
+    "model": ("parameters.py", "signals.py", "controller.py", "plant.py", "mechanics.py"),
+    "codegen": ("closed_loop.py", "emit.py"),
+}
+
+
 def input_hash() -> str:
-    """SHA-256 over the model and codegen sources and the CasADi version."""
+    """SHA-256 over the generator's input sources (:data:`INPUTS`) and the CasADi version."""
     h = hashlib.sha256()
     h.update(f"casadi {ca.__version__}\n".encode())
-    for pkg_dir in (Path(_model_pkg.__file__).parent, Path(__file__).parent):
-        for path in sorted(pkg_dir.glob("*.py")):
-            h.update(f"{pkg_dir.name}/{path.name}\n".encode())
-            h.update(path.read_bytes())
+    dirs = {"model": Path(_model_pkg.__file__).parent, "codegen": Path(__file__).parent}
+    for pkg, names in INPUTS.items():
+        for name in names:
+            h.update(f"{pkg}/{name}\n".encode())
+            h.update((dirs[pkg] / name).read_bytes())
     return h.hexdigest()
 
 
