@@ -19,12 +19,12 @@ __version__ = "0.1.0"
 _LAZY = {
     "Scenario": "vibrissa.scenario",
     "Noise": "vibrissa.noise",
-    "simulate": "vibrissa.simulate",
-    "simulate_many": "vibrissa.simulate",
+    "simulate": "vibrissa.simulation",
+    "simulate_many": "vibrissa.simulation",
     "Trajectory": "vibrissa.trajectory",
     "SimulationError": "vibrissa.trajectory",
-    "sweep": "vibrissa.sweep",
-    "sweep_points": "vibrissa.sweep",
+    "sweep": "vibrissa.sweeps",
+    "sweep_points": "vibrissa.sweeps",
 }
 
 __all__ = sorted(_LAZY) + ["__version__"]
