@@ -25,6 +25,7 @@ raise :class:`NotRational`.
 """
 from __future__ import annotations
 
+import re
 from dataclasses import dataclass
 from fractions import Fraction
 
@@ -290,7 +291,7 @@ def to_rational(expr: ca.SX) -> Rational:
             work[out[0]] = sin_t if op == ca.OP_SIN else cos_t
         else:
             raise NotRational(f"unsupported CasADi operation id {op}")
-    if result is None:   # expression is a structural constant without instructions
+    if result is None:
         raise NotRational("no output instruction")
     return result
 
@@ -309,3 +310,16 @@ def is_identically_zero(expr: ca.SX) -> bool:
     if expr.is_zero():
         return True
     return to_rational(expr).is_zero()
+
+
+def pretty(expr: ca.SX) -> str:
+    """Readable normal form of a scalar SX expression: the :class:`Rational` form
+    with S[t], C[t] printed as sin(t), cos(t); falls back to CasADi's printing for
+    expressions outside the rational/trigonometric class."""
+    try:
+        text = str(to_rational(expr))
+    except NotRational:
+        return str(expr)
+    return re.sub(r"([SC])\[([^\]]*)\]",
+                  lambda mt: ("sin(" if mt.group(1) == "S" else "cos(") + mt.group(2) + ")",
+                  text)
