@@ -1,0 +1,123 @@
+"""Run metrics and gust detectability (docs/metrics.md) on synthetic signals with known answers."""
+from __future__ import annotations
+
+import math
+from types import SimpleNamespace
+
+import numpy as np
+import pytest
+
+from vibrissa import metrics as M
+from vibrissa.scenario import Scenario
+
+T = np.linspace(0.0, 40.0, 80001)   # 2 kHz grid: contains every integer and half-integer time
+
+
+def compact_bump(t, centre, half_width):
+    """(1 - x^2)^2 for |x| < 1, x = (t - centre)/half_width; 0 elsewhere; peak 1 at centre."""
+    x = (t - centre) / half_width
+    return np.where(np.abs(x) < 1, (1 - x * x) ** 2, 0.0)
+
+
+def test_windows_with_the_papers_numbers():
+    assert M.gust_window(20.0, 1.0) == (17.0, 23.0)
+    assert M.comparison_windows(20.0, 1.0, 5.0, 40.0) == [(5.0, 11.0), (11.0, 17.0), (23.0, 29.0), (29.0, 35.0)]
+    # the quick 25-s horizon keeps only the windows before the gust
+    assert M.comparison_windows(20.0, 1.0, 5.0, 25.0) == [(5.0, 11.0), (11.0, 17.0)]
+    assert M.comparison_windows(20.0, 0.5, 5.0, 40.0)[0] == (6.5, 9.5)   # G = [18.5, 21.5], W = 3
+    assert M.comparison_windows(20.0, 1.0, 12.0, 24.0) == []
+
+
+def test_compact_bump_on_a_cosine_gives_one_plus_half_the_height():
+    # cos(2 pi t) swings over [-1, 1] in every window (range 2); the bump of height A,
+    # supported on (19, 21), sits on the cosine's maximum at t = 20 and vanishes at the
+    # cosine's minima 17.5, 18.5, ...: ptp on G = 2 + A, so D = 1 + A/2 exactly.
+    for A in (0.5, 3.0):
+        q = np.cos(2 * np.pi * T) + A * compact_bump(T, 20.0, 1.0)
+        D = M.gust_detectability(T, q, gust_time=20.0, gust_width=1.0)
+        assert D == pytest.approx(1 + A / 2, rel=1e-12)
+
+
+def test_gaussian_bump_on_a_cosine_matches_the_hand_computation():
+    # Max in G: 1 + 3 at t = 20. Min in G: at the cosine minimum nearest to G's ends,
+    # t = 17.5 or 22.5: -1 + 3 exp(-2.5^2) to first order (moving the minimum changes
+    # the value only at second order in the small bump slope). The largest comparison
+    # range is in [23, 29]: from 1 + 3 exp(-9) at t = 23 to -1 + 3 exp(-12.25) at 23.5.
+    q = np.cos(2 * np.pi * T) + 3 * np.exp(-(T - 20.0) ** 2)
+    hand = (4.0 - (-1.0 + 3 * math.exp(-6.25))) / (2.0 + 3 * math.exp(-9.0) - 3 * math.exp(-12.25))
+    D = M.gust_detectability(T, q, gust_time=20.0, gust_width=1.0)
+    assert D == pytest.approx(hand, abs=1e-4)
+
+
+def test_special_values():
+    flat = np.full_like(T, 0.3)
+    bump = flat + compact_bump(T, 20.0, 1.0)
+    assert M.gust_detectability(T, bump, gust_time=20.0, gust_width=1.0) == math.inf
+    assert M.gust_detectability(T, flat, gust_time=20.0, gust_width=1.0) == 0.0
+    # round-off on a constant is not a response
+    noisy_flat = flat + 1e-15 * np.sin(T)
+    assert M.gust_detectability(T, noisy_flat, gust_time=20.0, gust_width=1.0) == 0.0
+    # no comparison window inside [t_transient, t_end]
+    assert math.isnan(M.gust_detectability(T, bump, gust_time=20.0, gust_width=1.0, t_transient=12.0,
+                                           t_end=24.0))
+    assert M.describe(math.nan) == "n/a" and M.describe(2.0) == "visible" and M.describe(1.99) == "hidden"
+
+
+def test_gust_outside_the_horizon_and_coarse_grids_are_refused():
+    with pytest.raises(ValueError, match="does not fit"):
+        M.gust_detectability(T[T <= 22], np.zeros(np.count_nonzero(T <= 22)), gust_time=20.0,
+                             gust_width=1.0, t_transient=2.0)
+    coarse = np.array([0.0, 10.0, 20.0, 30.0, 40.0])
+    with pytest.raises(ValueError, match="fewer than two samples"):
+        M.gust_detectability(coarse, coarse, gust_time=20.0, gust_width=1.0)
+
+
+def test_outside_intervals_and_fraction():
+    # starts outside, enters at 1, leaves at 7, back at 9, leaves at 30 for good
+    entries, exits = [1.0, 9.0], [7.0, 30.0]
+    assert M.outside_intervals(entries, exits, 40.0) == [(0.0, 1.0), (7.0, 9.0), (30.0, 40.0)]
+    assert M.fraction_outside(entries, exits, 40.0, 5.0) == pytest.approx((2.0 + 10.0) / 35.0)
+    # t = 0 listed as an entry: inside from the start
+    assert M.outside_intervals([0.0], [], 40.0) == []
+    assert M.fraction_outside([0.0], [], 40.0) == 0.0
+    # never entered: outside throughout
+    assert M.fraction_outside([], [], 40.0) == 1.0
+    np.testing.assert_allclose(M.excursions(entries, exits, 40.0), [2.0])
+    with pytest.raises(ValueError, match="two entries"):
+        M.outside_intervals([1.0, 2.0], [], 40.0)
+    with pytest.raises(ValueError, match="two exits"):
+        M.outside_intervals([0.0], [1.0, 2.0], 40.0)
+
+
+def test_run_metrics_on_a_synthetic_trajectory():
+    sc = Scenario.paper("exploratory")
+    t = np.linspace(0.0, sc.t_end, 400001)
+    amp = 0.15
+    e = amp * np.sin(2 * np.pi * 5 * t)
+    u = 0.02 * np.cos(2 * np.pi * 5 * t) + 0.1 * compact_bump(t, 20.0, 1.0)
+    k = np.minimum(t, 2.0) * 0.01               # ramps to 0.02, then constant
+    traj = SimpleNamespace(t=t, phi=e + 0.8 * np.sin(2 * np.pi * 5 * t), dphi=np.zeros_like(t), k=k,
+                           e=e, u=u, entries=np.array([2.0, 12.0]), exits=np.array([10.0]),
+                           decay_starts=np.array([]))
+    m = M.run_metrics(traj, sc)
+    assert m["k_final"] == pytest.approx(0.02) and m["k_max"] == pytest.approx(0.02)
+    assert m["fraction_outside"] == pytest.approx(2.0 / 35.0)
+    assert m["e_max"] == pytest.approx(amp, rel=1e-6)
+    assert m["e_rms"] == pytest.approx(amp / math.sqrt(2), rel=1e-6)
+    # effort: int u^2 = 0.02^2 * 40/2 + 2 * 0.02 * 0.1 * int cos * bump + 0.1^2 * int bump^2
+    # int over (19, 21) of (1 - x^2)^4 dx = 256/315; the cross term is computed numerically
+    cross = np.trapezoid(np.cos(2 * np.pi * 5 * t) * compact_bump(t, 20.0, 1.0), t)
+    expect = 0.02 ** 2 * 20.0 + 2 * 0.02 * 0.1 * cross + 0.01 * 256 / 315
+    assert m["effort"] == pytest.approx(expect, rel=1e-6)
+    assert m["u_max"] == pytest.approx(0.12, rel=1e-9)
+    assert m["exits"] == 1
+    assert m["gust_u"] == pytest.approx((0.02 + 0.1 + 0.02) / 0.04, rel=1e-6)
+    assert m["gust_k"] == 0.0 and m["gust_e"] == pytest.approx(1.0)
+    with pytest.raises(ValueError, match="sampled on"):
+        M.run_metrics(SimpleNamespace(**{**traj.__dict__, "t": t * 0.5}), sc)
+
+
+def test_value_at_interpolates_and_refuses_extrapolation():
+    assert M.value_at(T, 2 * T, 19.0) == pytest.approx(38.0)
+    with pytest.raises(ValueError):
+        M.value_at(T, T, 41.0)
