@@ -98,6 +98,19 @@ def plant_symbols() -> dict[str, ca.SX]:
     return {name: ca.SX.sym(name) for name in PLANT_PARAMETERS}
 
 
+def vibrissa_io_model() -> "IOModel":
+    """The vibrissa as an input-output model for :mod:`vibrissa.model.normal_form`:
+    states (phi, dphi) (rad, rad/s), input M_u (N m), output y = phi, disturbance F
+    (N), positive parameters (m, c, d, L, a, g)."""
+    from .normal_form import IOModel
+
+    par = plant_symbols()
+    phi, dphi, F, Mu = (ca.SX.sym(n) for n in ("phi", "dphi", "F", "Mu"))
+    acc = rod_acceleration(phi, dphi, F, Mu, par)
+    return IOModel(x=ca.vertcat(phi, dphi), u=Mu, f=ca.vertcat(dphi, acc), h=phi,
+                   p=ca.vertcat(*(par[k] for k in PLANT_PARAMETERS)), w=F, name="vibrissa")
+
+
 @lru_cache(maxsize=64)
 def _acceleration_function(values: tuple[float, ...]) -> ca.Function:
     par = dict(zip(PLANT_PARAMETERS, values))

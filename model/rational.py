@@ -244,6 +244,8 @@ def to_rational(expr: ca.SX) -> Rational:
     expr = ca.SX(expr)
     if expr.numel() != 1:
         raise ValueError("to_rational expects a scalar expression")
+    if expr.nnz() == 0:          # structural zero
+        return Rational.const(Fraction(0))
     syms = ca.symvar(expr)
     f = ca.Function("f", syms, [expr])
     work: dict[int, Rational] = {}
