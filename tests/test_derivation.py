@@ -194,3 +194,23 @@ def test_chain_from_parts_matches_rod():
     m, L = ca.SX.sym("m"), ca.SX.sym("L")
     eom = link_chain(1, m, L).derive()
     assert identical(eom.M, m * L**2 / 3)
+
+
+def test_two_link_generalized_forces_by_hand():
+    """Tip force (f, f/2) and support spring on the upper link, against J^T F and
+    -dV/dq written out by hand."""
+    eom, params = _two_link(damped=False)
+    m1, m2, l1, l2, g, k, dmp, f, tau = (params[i] for i in range(9))
+    q0, q1 = eom.q[0], eom.q[1]
+    th = q0 + q1
+    tip_hand = [f * (l1 * ca.cos(q0) + l2 * ca.cos(th)) - f / 2 * (l1 * ca.sin(q0) + l2 * ca.sin(th)),
+                f * l2 * ca.cos(th) - f / 2 * l2 * ca.sin(th)]
+    spring_hand = [-2 * k * (l1 / 3) ** 2 * ca.sin(q0) * ca.cos(q0), 0]
+    gravity_hand = [g * (m1 * l1 / 2 * ca.sin(q0) + m2 * (l1 * ca.sin(q0) + l2 / 2 * ca.sin(th))),
+                    g * m2 * l2 / 2 * ca.sin(th)]
+    for i in range(2):
+        assert identical(eom.terms["tip"][i], tip_hand[i])
+        assert identical(eom.terms["support"][i], spring_hand[i])
+        assert identical(eom.terms["gravity"][i], gravity_hand[i])
+        assert identical(eom.terms["elastic"][i], [0, -k * q1][i])
+        assert identical(eom.terms["motor"][i], [tau, 0][i])
