@@ -1,0 +1,49 @@
+"""The command line: `vibrissa analyze` for people and programs, clear errors."""
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+
+import pytest
+
+from vibrissa.cli import main
+from vibrissa.scenario import Scenario
+
+
+def test_analyze_json_is_machine_readable(capsys):
+    assert main(["analyze", "--json"]) == 0
+    report = json.loads(capsys.readouterr().out)
+    assert report["relative_degree"] == 2
+    s = Scenario()
+    assert report["G"]["value"] == pytest.approx(3 / (s.m * s.L**2), rel=1e-12)
+    assert report["zero_dynamics"]["dimension"] == 0
+
+
+def test_analyze_text_names_the_findings(capsys):
+    assert main(["analyze", "--mode", "foveal"]) == 0
+    text = capsys.readouterr().out
+    for needle in ("Relative degree: 2", "High-frequency gain", "depends on y'", "zero dynamics",
+                   "Units"):
+        assert needle in text
+
+
+def test_analyze_reads_a_scenario_file(tmp_path, capsys):
+    path = tmp_path / "s.json"
+    path.write_text(Scenario(m=0.006).to_json())
+    assert main(["analyze", "--json", "--scenario", str(path)]) == 0
+    report = json.loads(capsys.readouterr().out)
+    assert report["G"]["value"] == pytest.approx(3 / (0.006 * 0.04**2), rel=1e-12)
+
+
+def test_bad_scenario_file_gives_a_clear_error(tmp_path, capsys):
+    path = tmp_path / "bad.json"
+    path.write_text(json.dumps({**Scenario().to_dict(), "lam": -1.0}))
+    assert main(["analyze", "--scenario", str(path)]) == 2
+    assert "Scenario.lam must be > 0" in capsys.readouterr().err
+
+
+def test_console_script_entry_point():
+    out = subprocess.run([sys.executable, "-m", "vibrissa.cli", "analyze", "--json"],
+                         capture_output=True, text=True, check=True).stdout
+    assert json.loads(out)["relative_degree"] == 2
