@@ -281,6 +281,19 @@ def open_dataset(path: Path) -> Any:
     path = Path(path)
     if output_format(path) == "zarr":
         with _quiet_zarr(), xr.open_zarr(path) as ds:
-            return ds.load()
-    with xr.open_dataset(path, engine="h5netcdf") as ds:
-        return ds.load()
+            ds = ds.load()
+    else:
+        with xr.open_dataset(path, engine="h5netcdf") as ds:
+            ds = ds.load()
+    return _strings_as_objects(ds)
+
+
+def _strings_as_objects(ds: Any) -> Any:
+    """Text variables as object arrays of str, as the sweep builds them in memory (the
+    stores hand back numpy's StringDType or fixed-width unicode depending on the format)."""
+    out = ds.copy()
+    for name, var in list(ds.variables.items()):
+        if var.dtype.kind in ("T", "U", "S", "O"):
+            values = np.array([str(v) for v in var.values.ravel()], dtype=object).reshape(var.shape)
+            out[name] = var.copy(data=values) if name not in ds.indexes else (var.dims, values, var.attrs)
+    return out

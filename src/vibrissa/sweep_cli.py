@@ -1,0 +1,334 @@
+"""Command line of the sweeps: ``vibrissa sweep`` and ``vibrissa plot-sweep``.
+
+``vibrissa sweep`` takes any Scenario field as ``--field-name SPEC`` (underscores as
+dashes), where SPEC is
+
+- ``start:stop:count``: ``count`` values from ``start`` to ``stop`` inclusive (as
+  ``numpy.linspace``);
+- ``v1,v2,...``: a list;
+- a single value: a change of the base scenario (no sweep dimension).
+
+Ranges and lists become sweep dimensions in the order they appear on the command line.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+import time
+from pathlib import Path
+from typing import Any, Callable, Sequence, TextIO
+
+from vibrissa.model.parameters import ADAPTORS
+from vibrissa.scenario import PAPER_MODES, Scenario, scenario_fields
+
+#: Scenario fields that take no --field option: noise is given by --noise-* options.
+_NO_OPTION = ("noise", "allow_noise_over_bound", "adaptor")
+
+#: Metrics drawn by plot-sweep unless --metric is given.
+DEFAULT_PLOT_METRICS = ("e_rms", "fraction_outside", "k_max", "gust_k")
+
+
+# ----------------------------------------------------------------------------- specs
+def parse_spec(text: str, kind: type = float, name: str = "value") -> tuple[list[Any], bool]:
+    """Parse a command-line value spec into ``(values, is_axis)``.
+
+    ``start:stop:count`` (inclusive, like ``numpy.linspace``) and comma lists give
+    ``is_axis=True``; a single value gives ``([value], False)``. ``kind`` is ``float``,
+    ``int`` (values must be whole numbers) or ``str``.
+
+    Examples
+    --------
+    >>> parse_spec("10:200:20")[0][:3]
+    [10.0, 20.0, 30.0]
+    >>> parse_spec("0.05,0.1")
+    ([0.05, 0.1], True)
+    >>> parse_spec("40")
+    ([40.0], False)
+    """
+    import numpy as np
+
+    text = text.strip()
+    if not text:
+        raise ValueError(f"--{_dashed(name)}: empty value")
+
+    def one(tok: str) -> Any:
+        tok = tok.strip()
+        if kind is str:
+            if not tok:
+                raise ValueError(f"--{_dashed(name)}: empty item in {text!r}")
+            return tok
+        try:
+            v = float(tok)
+        except ValueError:
+            raise ValueError(f"--{_dashed(name)}: {tok!r} is not a number (in {text!r})") from None
+        if not math.isfinite(v):
+            raise ValueError(f"--{_dashed(name)}: {tok!r} is not finite")
+        if kind is int:
+            if v != int(v):
+                raise ValueError(f"--{_dashed(name)}: {tok!r} is not an integer")
+            return int(v)
+        return v
+
+    if ":" in text and kind is not str:
+        parts = text.split(":")
+        if len(parts) != 3:
+            raise ValueError(f"--{_dashed(name)}: range {text!r} must be start:stop:count")
+        start, stop = one(parts[0]), one(parts[1])
+        try:
+            count = int(parts[2])
+        except ValueError:
+            raise ValueError(f"--{_dashed(name)}: count {parts[2]!r} in {text!r} must be an integer") from None
+        if count < 1:
+            raise ValueError(f"--{_dashed(name)}: count in {text!r} must be >= 1")
+        values = np.linspace(float(start), float(stop), count).tolist()
+        if kind is int:
+            if any(v != round(v) for v in values):
+                raise ValueError(f"--{_dashed(name)}: range {text!r} does not give whole numbers")
+            values = [int(round(v)) for v in values]
+        return values, True
+    if "," in text:
+        return [one(tok) for tok in text.split(",")], True
+    return [one(text)], False
+
+
+def _dashed(name: str) -> str:
+    return name.replace("_", "-")
+
+
+class _OrderedSpec(argparse.Action):
+    """Collects (field, text) pairs in command-line order into ``namespace.sweep_specs``."""
+
+    def __call__(self, parser, namespace, values, option_string=None):
+        specs = list(getattr(namespace, "sweep_specs", None) or [])
+        specs.append((self.dest, values))
+        namespace.sweep_specs = specs
+
+
+def _field_kind(name: str) -> type:
+    if name in ("mode", "adaptor"):
+        return str
+    if name == "noise_seed":
+        return int
+    return float
+
+
+# ----------------------------------------------------------------------------- parsers
+def add_sweep_parsers(subparsers: Any, cmd_sweep: Callable[[argparse.Namespace], int],
+                      cmd_plot_sweep: Callable[[argparse.Namespace], int]) -> None:
+    """Add the ``sweep`` and ``plot-sweep`` subcommands to ``subparsers``."""
+    p = subparsers.add_parser(
+        "sweep", help="parameter sweep of the closed loop to a .zarr/.nc file",
+        description="Full-grid parameter sweep. Every Scenario field is an option --field-name "
+                    "taking start:stop:count (inclusive), a comma list, or a single value (a "
+                    "change of the base scenario). Lists and ranges become dimensions in "
+                    "command-line order.",
+        allow_abbrev=False)
+    p.set_defaults(sweep_specs=None)
+    p.add_argument("--scenario", metavar="FILE", help="base scenario JSON (default: the paper's numbers)")
+    p.add_argument("--mode", dest="mode", action=_OrderedSpec, metavar="MODE[,MODE...]",
+                   help=f"paper mode(s) of operation: {', '.join(PAPER_MODES)} (default: passive, "
+                        "or the --scenario file's reference)")
+    p.add_argument("--adaptor", dest="adaptor", action=_OrderedSpec, metavar="NAME[,NAME...]",
+                   help=f"adaptor(s): {', '.join(ADAPTORS)}")
+    for name in scenario_fields():
+        if name in _NO_OPTION:
+            continue
+        p.add_argument(f"--{_dashed(name)}", dest=name, action=_OrderedSpec, metavar="SPEC",
+                       help=argparse.SUPPRESS if name not in ("gamma", "sigma", "t_d", "lam",
+                                                              "dual_switch", "kappa", "t_end")
+                       else f"Scenario.{name}")
+    p.add_argument("--noise-seed", dest="noise_seed", action=_OrderedSpec, metavar="SPEC",
+                   help="seeds of Noise.smooth (a dimension, also for one value); needs --noise-bound")
+    p.add_argument("--noise-bound", type=float, metavar="RAD", help="sum of noise amplitudes (rad)")
+    p.add_argument("--noise-band", metavar="LO,HI", default="10,100",
+                   help="noise angular frequency band (rad/s, default 10,100)")
+    p.add_argument("--noise-count", type=int, default=3, help="noise components (default 3)")
+    p.add_argument("--out", required=True, metavar="FILE", help="output .zarr or .nc")
+    p.add_argument("--resume", action="store_true", help="complete an interrupted sweep of FILE")
+    p.add_argument("--overwrite", action="store_true", help="replace an existing FILE")
+    p.add_argument("--workers", type=int, help="C threads (default: all available cores)")
+    p.add_argument("--chunk", type=int, help="points per batch and per saved part")
+    p.add_argument("--rtol", type=float, default=1e-6)
+    p.add_argument("--atol", type=float, default=1e-9)
+    p.add_argument("--hysteresis", type=float, help="tube-exit hysteresis (rad; default: the backend's)")
+    p.add_argument("--transient", type=float, default=5.0, help="transient T_tr of the metrics (s)")
+    p.add_argument("--quiet", action="store_true", help="no progress output")
+    p.epilog = ("All Scenario fields are accepted as options: "
+                + ", ".join(f"--{_dashed(n)}" for n in scenario_fields() if n not in _NO_OPTION))
+    p.set_defaults(func=cmd_sweep)
+
+    q = subparsers.add_parser(
+        "plot-sweep", help="heatmaps and the error/gain/detectability trade-off of a sweep",
+        allow_abbrev=False)
+    q.add_argument("path", metavar="SWEEP", help="a .zarr or .nc written by `vibrissa sweep`")
+    q.add_argument("--x", help="dimension on the x axis (default: the first)")
+    q.add_argument("--y", help="dimension on the y axis (default: the second)")
+    q.add_argument("--metric", action="append", metavar="NAME",
+                   help=f"metric to draw (repeatable; default: {', '.join(DEFAULT_PLOT_METRICS)})")
+    q.add_argument("--fix", action="append", metavar="DIM=VALUE", default=[],
+                   help="hold another dimension at a value (nearest) or at an index (DIM=#i)")
+    q.add_argument("--reduce", choices=("mean", "min", "max", "first"), default="mean",
+                   help="how the other, unfixed dimensions are reduced (default: mean)")
+    q.add_argument("--error", choices=("e_rms", "fraction_outside"), default="e_rms",
+                   help="tracking-error metric of the trade-off plot (default: e_rms)")
+    q.add_argument("--out", metavar="DIR", help="output folder (default: SWEEP's name + '-plots')")
+    q.set_defaults(func=cmd_plot_sweep)
+
+
+# ----------------------------------------------------------------------------- progress
+class ProgressBar:
+    """``progress(done, total)`` callback drawing points done, points/s and the ETA.
+
+    On a terminal it redraws one line; otherwise it prints a plain line at most every
+    ``interval`` seconds, and at the end.
+    """
+
+    def __init__(self, stream: TextIO | None = None, *, tty: bool | None = None,
+                 interval: float = 5.0, width: int = 28):
+        self.stream = stream if stream is not None else sys.stderr
+        self.tty = self.stream.isatty() if tty is None else tty
+        self.interval = interval
+        self.width = width
+        self._t0: float | None = None
+        self._done0 = 0
+        self._last_print = -math.inf
+
+    @staticmethod
+    def _clock(seconds: float) -> str:
+        if not math.isfinite(seconds):
+            return "--:--"
+        seconds = int(round(seconds))
+        h, rem = divmod(seconds, 3600)
+        m, s = divmod(rem, 60)
+        return f"{h}:{m:02d}:{s:02d}" if h else f"{m:02d}:{s:02d}"
+
+    def line(self, done: int, total: int, now: float) -> str:
+        elapsed = now - (self._t0 if self._t0 is not None else now)
+        rate = (done - self._done0) / elapsed if elapsed > 0 else math.nan
+        eta = (total - done) / rate if rate and rate > 0 else (0.0 if done >= total else math.inf)
+        frac = done / total if total else 1.0
+        rate_txt = f"{rate:8.1f} points/s" if math.isfinite(rate) else "       - points/s"
+        if self.tty:
+            fill = int(round(frac * self.width))
+            bar = "#" * fill + "." * (self.width - fill)
+            return f"[{bar}] {done}/{total} {rate_txt}  ETA {self._clock(eta)}"
+        return f"sweep: {done}/{total} points ({100 * frac:.1f}%), {rate_txt.strip()}, ETA {self._clock(eta)}"
+
+    def __call__(self, done: int, total: int) -> None:
+        now = time.perf_counter()
+        if self._t0 is None:
+            self._t0, self._done0 = now, done
+        text = self.line(done, total, now)
+        if self.tty:
+            self.stream.write("\r" + text + ("\n" if done >= total else ""))
+            self.stream.flush()
+        elif done >= total or now - self._last_print >= self.interval:
+            self.stream.write(text + "\n")
+            self.stream.flush()
+            self._last_print = now
+
+
+# ----------------------------------------------------------------------------- commands
+def sweep_request(args: argparse.Namespace) -> tuple[Scenario, dict[str, list[Any]], dict | None]:
+    """The base scenario, the ordered axes and the noise options of a parsed command line."""
+    base = Scenario.from_json(Path(args.scenario).read_text()) if args.scenario else Scenario()
+    axes: dict[str, list[Any]] = {}
+    changes: dict[str, Any] = {}
+    for name, text in args.sweep_specs or []:
+        values, is_axis = parse_spec(text, _field_kind(name), name)
+        if name in axes or name in changes:
+            raise ValueError(f"--{_dashed(name)} is given twice")
+        if name == "adaptor":
+            for v in values:
+                if v not in ADAPTORS:
+                    raise ValueError(f"--adaptor: {v!r} is not one of {', '.join(ADAPTORS)}")
+        if is_axis or name == "noise_seed":
+            axes[name] = values
+        elif name == "mode":
+            if values[0] not in PAPER_MODES:
+                raise ValueError(f"--mode: {values[0]!r} is not one of {', '.join(PAPER_MODES)}")
+            changes["ref_amp"], changes["ref_freq"] = PAPER_MODES[values[0]]
+        else:
+            changes[name] = values[0]
+    if changes:
+        base = base.replace(**changes)
+    noise = None
+    if "noise_seed" in axes:
+        if args.noise_bound is None:
+            raise ValueError("--noise-seed needs --noise-bound")
+        band, _ = parse_spec(args.noise_band, float, "noise_band")
+        if len(band) != 2:
+            raise ValueError(f"--noise-band must be LO,HI, got {args.noise_band!r}")
+        noise = {"bound": args.noise_bound, "band": tuple(band), "count": args.noise_count}
+    elif args.noise_bound is not None:
+        raise ValueError("--noise-bound needs --noise-seed (the seeds of the noise dimension)")
+    return base, axes, noise
+
+
+def run_sweep_command(args: argparse.Namespace) -> int:
+    """``vibrissa sweep``: run (or resume) a sweep and write it to ``--out``."""
+    import numpy as np
+
+    from vibrissa.sweep_store import parts_dir
+    from vibrissa.sweeps import SweepExistsError, sweep
+
+    base, axes, noise = sweep_request(args)
+    progress = None if args.quiet else ProgressBar()
+    t0 = time.perf_counter()
+    try:
+        ds = sweep(base, workers=args.workers, chunk=args.chunk, out=args.out, resume=args.resume,
+                   overwrite=args.overwrite, progress=progress, rtol=args.rtol, atol=args.atol,
+                   hysteresis=args.hysteresis, transient=args.transient, noise=noise, **axes)
+    except SweepExistsError as exc:
+        print(f"vibrissa sweep: error: {exc} (use --resume or --overwrite)", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt as exc:
+        msg = str(exc) or (f"sweep interrupted; finished chunks are kept in "
+                           f"{str(parts_dir(Path(args.out)))!r}")
+        print(f"vibrissa sweep: {msg}; rerun with --resume to complete it", file=sys.stderr)
+        raise
+    elapsed = time.perf_counter() - t0
+    n = int(np.prod([ds.sizes[d] for d in ds.status.dims])) if ds.status.dims else 1
+    failed = int((ds.status.values != 0).sum())
+    shape = " x ".join(f"{d}({ds.sizes[d]})" for d in ds.status.dims) or "1 point"
+    print(f"wrote {args.out}: {shape} = {n} points, {failed} failed, {elapsed:.1f} s")
+    if failed:
+        first = next(m for s, m in zip(ds.status.values.ravel(), ds.message.values.ravel()) if s != 0)
+        print(f"first failure: {first}", file=sys.stderr)
+    return 0
+
+
+def _parse_fix(items: Sequence[str]) -> dict[str, Any]:
+    fix: dict[str, Any] = {}
+    for item in items:
+        if "=" not in item:
+            raise ValueError(f"--fix {item!r} must be DIM=VALUE or DIM=#INDEX")
+        dim, value = item.split("=", 1)
+        dim, value = dim.strip(), value.strip()
+        if value.startswith("#"):
+            try:
+                fix[dim] = ("index", int(value[1:]))
+            except ValueError:
+                raise ValueError(f"--fix {item!r}: index {value[1:]!r} is not an integer") from None
+        else:
+            try:
+                fix[dim] = ("value", float(value))
+            except ValueError:
+                fix[dim] = ("value", value)
+    return fix
+
+
+def run_plot_sweep_command(args: argparse.Namespace) -> int:
+    """``vibrissa plot-sweep``: heatmaps and the trade-off plot of a stored sweep."""
+    from vibrissa.sweep_plot import plot_sweep
+
+    path = Path(args.path)
+    out = Path(args.out) if args.out else path.with_name(path.stem + "-plots")
+    files = plot_sweep(path, out, x=args.x, y=args.y,
+                       metrics=args.metric or list(DEFAULT_PLOT_METRICS),
+                       fix=_parse_fix(args.fix), reduce=args.reduce, error=args.error)
+    for f in files:
+        print(f"wrote {f}")
+    return 0
