@@ -1,0 +1,654 @@
+/* vibrissa._core: the closed loop's batch integrator and a built-in stiff test problem.
+ *
+ * Only the Python C API is used. Array inputs come through the buffer protocol
+ * (C-contiguous float64, or int32/int64 for the adaptor codes); array outputs are
+ * bytes objects of native float64 that Python wraps with numpy.frombuffer.
+ */
+#define PY_SSIZE_T_CLEAN
+#include <Python.h>
+
+#include <stdarg.h>
+#include <stdio.h>
+#include <float.h>
+#include <math.h>
+#include <pthread.h>
+#include <stdlib.h>
+#include <string.h>
+
+#include "hybrid.h"
+#include "radau5.h"
+#include "vib_model.h"
+
+/* ------------------------------------------------------------------ buffers */
+
+/* Raise exc with a printf-formatted message (doubles printed with %.17g etc.). */
+static void raise_fmt(PyObject *exc, const char *fmt, ...) {
+    char msg[300];
+    va_list ap;
+    va_start(ap, fmt);
+    vsnprintf(msg, sizeof msg, fmt, ap);
+    va_end(ap);
+    PyErr_SetString(exc, msg);
+}
+
+
+
+typedef struct {
+    Py_buffer view;
+    int held;
+} buf;
+
+static void buf_release(buf *b) {
+    if (b->held) PyBuffer_Release(&b->view);
+    b->held = 0;
+}
+
+/* Kind of a struct-module format character (with an optional byte-order prefix). */
+static char fmt_code(const Py_buffer *v) {
+    const char *f = v->format ? v->format : "B";
+    if (*f == '@' || *f == '=' || *f == '<' || *f == '>' || *f == '!') {
+#if PY_BIG_ENDIAN
+        if (*f == '<') return '?';
+#else
+        if (*f == '>' || *f == '!') return '?';
+#endif
+        ++f;
+    }
+    if (f[0] == 0 || f[1] != 0) return '?';
+    return f[0];
+}
+
+/* Get a C-contiguous float64 buffer of ndim dimensions; shape[k] < 0 means any. */
+static int get_f64(PyObject *obj, const char *name, int ndim, const Py_ssize_t *shape, buf *b,
+                   const char *shape_text) {
+    b->held = 0;
+    if (PyObject_GetBuffer(obj, &b->view, PyBUF_C_CONTIGUOUS | PyBUF_FORMAT) != 0) {
+        PyErr_Clear();
+        PyErr_Format(PyExc_TypeError,
+                     "%s must be a C-contiguous float64 array (buffer protocol), got %.100s",
+                     name, Py_TYPE(obj)->tp_name);
+        return -1;
+    }
+    b->held = 1;
+    if (fmt_code(&b->view) != 'd' || b->view.itemsize != 8) {
+        PyErr_Format(PyExc_TypeError, "%s must have dtype float64, got format '%s'", name,
+                     b->view.format ? b->view.format : "B");
+        buf_release(b);
+        return -1;
+    }
+    int ok = b->view.ndim == ndim;
+    for (int k = 0; ok && k < ndim; ++k)
+        if (shape[k] >= 0 && b->view.shape[k] != shape[k]) ok = 0;
+    if (!ok) {
+        PyErr_Format(PyExc_ValueError, "%s must have shape %s", name, shape_text);
+        buf_release(b);
+        return -1;
+    }
+    const double *d = b->view.buf;
+    Py_ssize_t n = b->view.len / 8;
+    for (Py_ssize_t i = 0; i < n; ++i)
+        if (!isfinite(d[i])) {
+            raise_fmt(PyExc_ValueError, "%s must be finite: element %zd (flat index) is %g", name,
+                      i, d[i]);
+            buf_release(b);
+            return -1;
+        }
+    return 0;
+}
+
+static PyObject *bytes_of(const double *d, Py_ssize_t n) {
+    return PyBytes_FromStringAndSize((const char *)d, n * (Py_ssize_t)sizeof(double));
+}
+
+static int check_pos(double v, const char *name) {
+    if (!(v > 0.0) || !isfinite(v)) {
+        raise_fmt(PyExc_ValueError, "%s must be finite and > 0, got %g", name, v);
+        return -1;
+    }
+    return 0;
+}
+
+static int check_rtol(double rtol) {
+    if (!(rtol >= 10.0 * DBL_EPSILON && rtol < 1.0) || !isfinite(rtol)) {
+        raise_fmt(PyExc_ValueError, "rtol must lie in [%g, 1), got %g", 10.0 * DBL_EPSILON, rtol);
+        return -1;
+    }
+    return 0;
+}
+
+/* t_eval: None, or float64 1-D, non-decreasing, inside [lo, hi]. */
+static int get_t_eval(PyObject *obj, double lo, double hi, buf *b) {
+    Py_ssize_t any = -1;
+    if (get_f64(obj, "t_eval", 1, &any, b, "(n,)")) return -1;
+    const double *t = b->view.buf;
+    Py_ssize_t n = b->view.shape[0];
+    for (Py_ssize_t i = 0; i < n; ++i) {
+        if (t[i] < lo || t[i] > hi) {
+            raise_fmt(PyExc_ValueError, "t_eval must lie in [%.17g, %.17g]: t_eval[%zd] = %.17g",
+                      lo, hi, i, t[i]);
+            buf_release(b);
+            return -1;
+        }
+        if (i > 0 && t[i] < t[i - 1]) {
+            PyErr_Format(PyExc_ValueError, "t_eval must be sorted (non-decreasing): t_eval[%zd] < t_eval[%zd]",
+                         i, i - 1);
+            buf_release(b);
+            return -1;
+        }
+    }
+    return 0;
+}
+
+/* ------------------------------------------------------------------ recording observer */
+
+typedef struct {
+    /* step mode: growable; t_eval mode: n_eval rows preset to NaN */
+    int step_mode;
+    const double *t_eval;
+    long n_eval, next;
+    double *t, *x, *y;
+    long n, cap;
+    int out_error;
+} recorder;
+
+static int rec_grow(recorder *r) {
+    long cap = r->cap ? 2 * r->cap : 256;
+    double *t = realloc(r->t, sizeof(double) * cap);
+    if (!t) return 1;
+    r->t = t;
+    double *x = realloc(r->x, sizeof(double) * VIB_NX * cap);
+    if (!x) return 1;
+    r->x = x;
+    double *y = realloc(r->y, sizeof(double) * VIB_NOUT * cap);
+    if (!y) return 1;
+    r->y = y;
+    r->cap = cap;
+    return 0;
+}
+
+static int rec_point(recorder *r, long row, int mode, double t, const double *x, const double *p) {
+    memcpy(r->x + VIB_NX * row, x, sizeof(double) * VIB_NX);
+    if (vib_out(mode, t, x, p, r->y + VIB_NOUT * row) != 0) {
+        r->out_error = 1;
+        return 1;
+    }
+    return 0;
+}
+
+static int rec_observer(void *ctx, const hyb_view *v) {
+    recorder *r = ctx;
+    if (r->step_mode) {
+        if (v->kind == HYB_OBS_STEP && r->n > 0 && v->t1 <= r->t[r->n - 1]) return 0;
+        if (r->n == r->cap && rec_grow(r)) return -1;
+        r->t[r->n] = v->t1;
+        if (rec_point(r, r->n, v->mode, v->t1, v->x1, v->p)) return 1;
+        r->n++;
+        return 0;
+    }
+    double x[VIB_NX];
+    while (r->next < r->n_eval && r->t_eval[r->next] <= v->t1) {
+        double t = r->t_eval[r->next];
+        hyb_dense(v, t, x);
+        if (rec_point(r, r->next, v->mode, t, x, v->p)) return 1;
+        r->next++;
+    }
+    return 0;
+}
+
+/* ------------------------------------------------------------------ batch */
+
+typedef struct {
+    hyb_result res;
+    recorder rec;
+} point_out;
+
+typedef struct {
+    const double *params, *x0;
+    const void *adaptors;
+    int adaptor_size;   /* 4 or 8 bytes */
+    double t_end;
+    const double *t_eval;
+    long n_eval;        /* -1: step points */
+    hyb_config cfg;
+    Py_ssize_t n_points;
+    point_out *out;
+    Py_ssize_t next;
+    pthread_mutex_t lock;
+} batch;
+
+static int adaptor_at(const batch *b, Py_ssize_t i) {
+    if (b->adaptor_size == 4) return ((const int *)b->adaptors)[i];
+    long long v = ((const long long *)b->adaptors)[i];
+    return (v < 0 || v > 1000) ? -1 : (int)v;
+}
+
+static void run_point(batch *b, Py_ssize_t i) {
+    point_out *o = &b->out[i];
+    memset(o, 0, sizeof *o);
+    recorder *r = &o->rec;
+    if (b->n_eval < 0) {
+        r->step_mode = 1;
+    } else {
+        r->t_eval = b->t_eval;
+        r->n_eval = b->n_eval;
+        if (b->n_eval > 0) {
+            r->x = malloc(sizeof(double) * VIB_NX * b->n_eval);
+            r->y = malloc(sizeof(double) * VIB_NOUT * b->n_eval);
+            if (!r->x || !r->y) {
+                o->res.status = HYB_NO_MEMORY;
+                snprintf(o->res.message, sizeof o->res.message, "out of memory for t_eval output");
+                return;
+            }
+            for (long k = 0; k < VIB_NX * b->n_eval; ++k) r->x[k] = NAN;
+            for (long k = 0; k < VIB_NOUT * b->n_eval; ++k) r->y[k] = NAN;
+        }
+    }
+    hyb_run(&b->cfg, b->params + (size_t)i * VIB_NP, adaptor_at(b, i), b->x0 + (size_t)i * VIB_NX,
+            b->t_end, rec_observer, r, &o->res);
+    if (r->out_error && o->res.status == HYB_OBSERVER_STOP) {
+        o->res.status = HYB_MODEL_ERROR;
+        snprintf(o->res.message, sizeof o->res.message,
+                 "generated output function failed at t = %.17g", o->res.t);
+    }
+}
+
+static void *worker(void *arg) {
+    batch *b = arg;
+    for (;;) {
+        pthread_mutex_lock(&b->lock);
+        Py_ssize_t i = b->next++;
+        pthread_mutex_unlock(&b->lock);
+        if (i >= b->n_points) break;
+        run_point(b, i);
+    }
+    return NULL;
+}
+
+static int dict_set(PyObject *d, const char *key, PyObject *v) {
+    if (!v) return -1;
+    int rc = PyDict_SetItemString(d, key, v);
+    Py_DECREF(v);
+    return rc;
+}
+
+static PyObject *point_dict(const point_out *o, long n_eval) {
+    const hyb_result *r = &o->res;
+    PyObject *d = PyDict_New();
+    if (!d) return NULL;
+    PyObject *stats = PyDict_New();
+    if (!stats) { Py_DECREF(d); return NULL; }
+    long events = r->n_entry + r->n_exit + r->n_dwell + r->n_exponent;
+    struct { const char *k; long v; } items[] = {
+        {"accepted", r->st.accepted}, {"rejected", r->st.rejected}, {"nfev", r->st.nfev},
+        {"njev", r->st.njev}, {"nlu", r->st.nlu}, {"newton_failures", r->st.newton_fail},
+        {"step_attempts", r->st.steps}, {"events", events}, {"entries", r->n_entry},
+        {"exits", r->n_exit}, {"decay_starts", r->n_dwell},
+        {"exponent_switches", r->n_exponent}, {"event_redos", r->n_redo},
+        {"event_redo_fallbacks", r->n_redo_fallback}, {"graze_searches", r->n_graze_search},
+    };
+    for (size_t k = 0; k < sizeof items / sizeof items[0]; ++k)
+        if (dict_set(stats, items[k].k, PyLong_FromLong(items[k].v))) goto fail_stats;
+    if (dict_set(d, "stats", stats)) { Py_DECREF(d); return NULL; }
+    if (dict_set(d, "status", PyLong_FromLong(r->status))) goto fail;
+    if (dict_set(d, "status_name", PyUnicode_FromString(hyb_status_name(r->status)))) goto fail;
+    if (dict_set(d, "message", PyUnicode_FromString(r->message))) goto fail;
+    if (dict_set(d, "t_stop", PyFloat_FromDouble(r->t))) goto fail;
+    if (dict_set(d, "x_stop", bytes_of(r->x, VIB_NX))) goto fail;
+    if (dict_set(d, "mode_stop", PyLong_FromLong(r->mode))) goto fail;
+    if (dict_set(d, "entries", bytes_of(r->entries.t, r->entries.n))) goto fail;
+    if (dict_set(d, "exits", bytes_of(r->exits.t, r->exits.n))) goto fail;
+    if (dict_set(d, "decay_starts", bytes_of(r->decay_starts.t, r->decay_starts.n))) goto fail;
+    if (dict_set(d, "exponent_switches", bytes_of(r->exponent_switches.t, r->exponent_switches.n)))
+        goto fail;
+    const recorder *rec = &o->rec;
+    long rows = rec->step_mode ? rec->n : n_eval;
+    if (rec->step_mode) {
+        if (dict_set(d, "t", bytes_of(rec->t, rows))) goto fail;
+    } else {
+        if (PyDict_SetItemString(d, "t", Py_None)) goto fail;
+    }
+    if (rows > 0 && (!rec->x || !rec->y)) rows = 0;
+    if (dict_set(d, "x", bytes_of(rec->x, VIB_NX * rows))) goto fail;
+    if (dict_set(d, "y", bytes_of(rec->y, VIB_NOUT * rows))) goto fail;
+    return d;
+fail_stats:
+    Py_DECREF(stats);
+fail:
+    Py_DECREF(d);
+    return NULL;
+}
+
+PyDoc_STRVAR(simulate_batch_doc,
+"simulate_batch(params, adaptors, x0, t_end, t_eval, rtol, atol, hysteresis, max_steps,\n"
+"               k_max, max_events, nthreads) -> list of dict\n\n"
+"Integrate N closed-loop scenarios on [0, t_end] with Radau IIA (order 5) and the hybrid\n"
+"automaton of docs/hybrid.md, releasing the GIL and running on nthreads threads.\n\n"
+"params: float64 (N, NP); adaptors: int32 or int64 (N,), codes of ADAPTORS; x0: float64\n"
+"(N, 3); t_eval: None for the accepted step points (with event points), or a sorted\n"
+"float64 (n,) inside [0, t_end] (n = 0: no trajectory). Each dict has status, status_name,\n"
+"message, t_stop, x_stop (bytes), mode_stop, stats (dict), entries/exits/decay_starts/\n"
+"exponent_switches (bytes of float64 times), t (bytes, step points only, else None),\n"
+"x (bytes, rows x 3), y (bytes, rows x 2: e, u). Results do not depend on nthreads.");
+
+static PyObject *simulate_batch(PyObject *self, PyObject *args, PyObject *kw) {
+    static char *kwlist[] = {"params", "adaptors", "x0", "t_end", "t_eval", "rtol", "atol",
+                             "hysteresis", "max_steps", "k_max", "max_events", "nthreads", NULL};
+    PyObject *o_params, *o_adapt, *o_x0, *o_teval;
+    double t_end, rtol, atol, hyst, k_max;
+    long long max_steps, max_events;
+    int nthreads;
+    if (!PyArg_ParseTupleAndKeywords(args, kw, "OOOdOdddLdLi", kwlist, &o_params, &o_adapt, &o_x0,
+                                     &t_end, &o_teval, &rtol, &atol, &hyst, &max_steps, &k_max,
+                                     &max_events, &nthreads))
+        return NULL;
+    if (check_pos(t_end, "t_end") || check_rtol(rtol) || check_pos(atol, "atol")) return NULL;
+    if (!(hyst >= 0.0) || !isfinite(hyst)) {
+        raise_fmt(PyExc_ValueError, "hysteresis must be finite and >= 0, got %g", hyst);
+        return NULL;
+    }
+    if (max_steps < 1) { PyErr_SetString(PyExc_ValueError, "max_steps must be >= 1"); return NULL; }
+    if (max_events < 0) { PyErr_SetString(PyExc_ValueError, "max_events must be >= 0"); return NULL; }
+    if (!(k_max > 0.0)) {
+        raise_fmt(PyExc_ValueError, "k_max must be > 0, got %g", k_max);
+        return NULL;
+    }
+    if (nthreads < 1) { PyErr_SetString(PyExc_ValueError, "nthreads must be >= 1"); return NULL; }
+
+    buf bp = {0}, bx = {0}, ba = {0}, bt = {0};
+    PyObject *result = NULL;
+    Py_ssize_t shp[2] = {-1, VIB_NP};
+    if (get_f64(o_params, "params", 2, shp, &bp, "(N, NP) with NP = " Py_STRINGIFY(VIB_NP))) return NULL;
+    Py_ssize_t N = bp.view.shape[0];
+    Py_ssize_t shx[2] = {N, VIB_NX};
+    if (get_f64(o_x0, "x0", 2, shx, &bx, "(N, 3), N = len(params)")) goto done;
+    if (PyObject_GetBuffer(o_adapt, &ba.view, PyBUF_C_CONTIGUOUS | PyBUF_FORMAT) != 0) {
+        PyErr_Clear();
+        PyErr_SetString(PyExc_TypeError, "adaptors must be a C-contiguous int32 or int64 array");
+        goto done;
+    }
+    ba.held = 1;
+    {
+        char c = fmt_code(&ba.view);
+        int isint = (c == 'i' || c == 'l' || c == 'q') &&
+                    (ba.view.itemsize == 4 || ba.view.itemsize == 8);
+        if (!isint) {
+            PyErr_Format(PyExc_TypeError, "adaptors must have dtype int32 or int64, got format '%s'",
+                         ba.view.format ? ba.view.format : "B");
+            goto done;
+        }
+        if (ba.view.ndim != 1 || ba.view.shape[0] != N) {
+            PyErr_SetString(PyExc_ValueError, "adaptors must have shape (N,), N = len(params)");
+            goto done;
+        }
+    }
+    long n_eval = -1;
+    if (o_teval != Py_None) {
+        if (get_t_eval(o_teval, 0.0, t_end, &bt)) goto done;
+        n_eval = (long)bt.view.shape[0];
+    }
+    batch b;
+    memset(&b, 0, sizeof b);
+    b.params = bp.view.buf;
+    b.x0 = bx.view.buf;
+    b.adaptors = ba.view.buf;
+    b.adaptor_size = (int)ba.view.itemsize;
+    for (Py_ssize_t i = 0; i < N; ++i) {
+        int a = adaptor_at(&b, i);
+        if (a < 0 || a >= VIB_NADAPTORS) {
+            PyErr_Format(PyExc_ValueError, "adaptors[%zd] must be an adaptor code in [0, %d)", i,
+                         VIB_NADAPTORS);
+            goto done;
+        }
+    }
+    b.t_end = t_end;
+    b.t_eval = n_eval >= 0 ? bt.view.buf : NULL;
+    b.n_eval = n_eval;
+    hyb_default_config(&b.cfg);
+    b.cfg.rtol = rtol;
+    b.cfg.atol = atol;
+    b.cfg.hysteresis = hyst;
+    b.cfg.k_max = k_max;
+    b.cfg.max_steps = (long)max_steps;
+    b.cfg.max_events = (long)max_events;
+    b.n_points = N;
+    b.out = calloc(N > 0 ? (size_t)N : 1, sizeof(point_out));
+    if (!b.out) { PyErr_NoMemory(); goto done; }
+    pthread_mutex_init(&b.lock, NULL);
+    int nt = nthreads;
+    if (nt > N) nt = N > 0 ? (int)N : 1;
+    int thread_error = 0;
+    Py_BEGIN_ALLOW_THREADS
+    pthread_t *tid = nt > 1 ? malloc(sizeof(pthread_t) * (size_t)(nt - 1)) : NULL;
+    int started = 0;
+    if (nt > 1 && tid)
+        for (; started < nt - 1; ++started)
+            if (pthread_create(&tid[started], NULL, worker, &b) != 0) break;
+    worker(&b);
+    for (int k = 0; k < started; ++k) pthread_join(tid[k], NULL);
+    free(tid);
+    (void)thread_error;
+    Py_END_ALLOW_THREADS
+    pthread_mutex_destroy(&b.lock);
+
+    result = PyList_New(N);
+    if (result) {
+        for (Py_ssize_t i = 0; i < N; ++i) {
+            PyObject *d = point_dict(&b.out[i], n_eval);
+            if (!d) { Py_CLEAR(result); break; }
+            PyList_SET_ITEM(result, i, d);
+        }
+    }
+    for (Py_ssize_t i = 0; i < N; ++i) {
+        hyb_result_free(&b.out[i].res);
+        free(b.out[i].rec.t);
+        free(b.out[i].rec.x);
+        free(b.out[i].rec.y);
+    }
+    free(b.out);
+done:
+    buf_release(&bp);
+    buf_release(&bx);
+    buf_release(&ba);
+    buf_release(&bt);
+    return result;
+}
+
+/* ------------------------------------------------------------------ built-in test problems */
+
+typedef struct {
+    int kind;      /* 0 Van der Pol, 1 Robertson, 2 Prothero-Robinson */
+    double mu;
+} test_ctx;
+
+static int test_f(void *ctx, double t, const double *y, double *f) {
+    const test_ctx *c = ctx;
+    switch (c->kind) {
+    case 0: /* y1' = y2, y2' = mu (1 - y1^2) y2 - y1 */
+        f[0] = y[1];
+        f[1] = c->mu * (1.0 - y[0] * y[0]) * y[1] - y[0];
+        return 0;
+    case 1: /* Robertson's chemical kinetics */
+        f[0] = -0.04 * y[0] + 1e4 * y[1] * y[2];
+        f[2] = 3e7 * y[1] * y[1];
+        f[1] = -f[0] - f[2];
+        return 0;
+    case 2: /* y' = mu (y - sin t) + cos t: exact y = sin t from y(0) = 0 */
+        f[0] = c->mu * (y[0] - sin(t)) + cos(t);
+        return 0;
+    }
+    return 1;
+}
+
+static int test_jac(void *ctx, double t, const double *y, double *J) {
+    const test_ctx *c = ctx;
+    (void)t;
+    switch (c->kind) {
+    case 0:
+        J[0] = 0.0; J[1] = -2.0 * c->mu * y[0] * y[1] - 1.0;
+        J[2] = 1.0; J[3] = c->mu * (1.0 - y[0] * y[0]);
+        return 0;
+    case 1: /* column-major 3x3 */
+        J[0] = -0.04; J[1] = 0.04; J[2] = 0.0;
+        J[3] = 1e4 * y[2]; J[4] = -1e4 * y[2] - 6e7 * y[1]; J[5] = 6e7 * y[1];
+        J[6] = 1e4 * y[1]; J[7] = -1e4 * y[1]; J[8] = 0.0;
+        return 0;
+    case 2:
+        J[0] = c->mu;
+        return 0;
+    }
+    return 1;
+}
+
+PyDoc_STRVAR(test_problem_doc,
+"test_problem(name, y0, t_end, t_eval, rtol, atol, mu, max_steps) -> dict\n\n"
+"Integrate a built-in problem from t = 0 with the same Radau IIA integrator:\n"
+"'vdp' (Van der Pol, y2' = mu (1 - y1^2) y2 - y1), 'robertson', or 'prothero'\n"
+"(y' = mu (y - sin t) + cos t). t_eval None: accepted step points; else dense output.\n"
+"Returns status, t_stop, t (bytes or None), y (bytes, rows x n) and stats.");
+
+static PyObject *test_problem(PyObject *self, PyObject *args, PyObject *kw) {
+    static char *kwlist[] = {"name", "y0", "t_end", "t_eval", "rtol", "atol", "mu", "max_steps", NULL};
+    const char *name;
+    PyObject *o_y0, *o_teval;
+    double t_end, rtol, atol, mu;
+    long long max_steps;
+    if (!PyArg_ParseTupleAndKeywords(args, kw, "sOdOdddL", kwlist, &name, &o_y0, &t_end, &o_teval,
+                                     &rtol, &atol, &mu, &max_steps))
+        return NULL;
+    test_ctx c = {0, mu};
+    int n;
+    if (!strcmp(name, "vdp")) { c.kind = 0; n = 2; }
+    else if (!strcmp(name, "robertson")) { c.kind = 1; n = 3; }
+    else if (!strcmp(name, "prothero")) { c.kind = 2; n = 1; }
+    else {
+        PyErr_Format(PyExc_ValueError, "name must be 'vdp', 'robertson' or 'prothero', got '%s'", name);
+        return NULL;
+    }
+    if (check_pos(t_end, "t_end") || check_rtol(rtol) || check_pos(atol, "atol")) return NULL;
+    if (!isfinite(mu)) { PyErr_SetString(PyExc_ValueError, "mu must be finite"); return NULL; }
+    if (max_steps < 1) { PyErr_SetString(PyExc_ValueError, "max_steps must be >= 1"); return NULL; }
+    buf by = {0}, bt = {0};
+    Py_ssize_t shy = n;
+    char shape_text[32];
+    snprintf(shape_text, sizeof shape_text, "(%d,)", n);
+    if (get_f64(o_y0, "y0", 1, &shy, &by, shape_text)) return NULL;
+    long n_eval = -1;
+    if (o_teval != Py_None) {
+        if (get_t_eval(o_teval, 0.0, t_end, &bt)) { buf_release(&by); return NULL; }
+        n_eval = (long)bt.view.shape[0];
+    }
+    r5_options opt;
+    r5_default_options(&opt, n);
+    opt.rtol = rtol;
+    for (int i = 0; i < n; ++i) opt.atol[i] = atol;
+    opt.max_steps = (long)max_steps;
+    r5_solver *s = malloc(sizeof *s);
+    double *ts = NULL, *ys = NULL;
+    long rows = 0, cap = 0;
+    PyObject *d = NULL;
+    int status;
+    if (!s) { PyErr_NoMemory(); goto out; }
+    status = r5_init(s, n, test_f, test_jac, &c, &opt, 0.0, by.view.buf);
+    if (n_eval >= 0) {
+        cap = n_eval > 0 ? n_eval : 1;
+        ys = malloc(sizeof(double) * n * cap);
+        if (!ys) { PyErr_NoMemory(); goto out; }
+        for (long k = 0; k < n * cap; ++k) ys[k] = NAN;
+    }
+    const double *te = n_eval >= 0 ? bt.view.buf : NULL;
+    long next = 0;
+    Py_BEGIN_ALLOW_THREADS
+    if (status == R5_OK) {
+        if (n_eval < 0) {
+            cap = 1024;
+            ts = malloc(sizeof(double) * cap);
+            ys = malloc(sizeof(double) * n * cap);
+            if (ts && ys) { ts[0] = 0.0; memcpy(ys, s->y, sizeof(double) * n); rows = 1; }
+        } else {
+            while (next < n_eval && te[next] <= 0.0) { memcpy(ys + n * next, s->y, sizeof(double) * n); next++; }
+        }
+        while (s->t < t_end && ys) {
+            status = r5_step(s, t_end);
+            if (status != R5_OK) break;
+            if (n_eval < 0) {
+                if (rows == cap) {
+                    cap *= 2;
+                    double *a = realloc(ts, sizeof(double) * cap), *b = a ? realloc(ys, sizeof(double) * n * cap) : NULL;
+                    if (a) ts = a;
+                    if (b) ys = b;
+                    if (!a || !b) { status = -1; break; }
+                }
+                ts[rows] = s->t;
+                memcpy(ys + n * rows, s->y, sizeof(double) * n);
+                rows++;
+            } else {
+                while (next < n_eval && te[next] <= s->t) {
+                    if (te[next] >= s->t) memcpy(ys + n * next, s->y, sizeof(double) * n);
+                    else r5_dense(s, te[next], ys + n * next);
+                    next++;
+                }
+            }
+        }
+    }
+    Py_END_ALLOW_THREADS
+    if (status == -1 || (n_eval < 0 && (!ts || !ys))) { PyErr_NoMemory(); goto out; }
+    if (n_eval >= 0) rows = n_eval;
+    d = PyDict_New();
+    if (!d) goto out;
+    PyObject *stats = PyDict_New();
+    if (!stats) { Py_CLEAR(d); goto out; }
+    dict_set(stats, "accepted", PyLong_FromLong(s->st.accepted));
+    dict_set(stats, "rejected", PyLong_FromLong(s->st.rejected));
+    dict_set(stats, "nfev", PyLong_FromLong(s->st.nfev));
+    dict_set(stats, "njev", PyLong_FromLong(s->st.njev));
+    dict_set(stats, "nlu", PyLong_FromLong(s->st.nlu));
+    dict_set(stats, "newton_failures", PyLong_FromLong(s->st.newton_fail));
+    dict_set(d, "stats", stats);
+    dict_set(d, "status", PyLong_FromLong(status));
+    dict_set(d, "t_stop", PyFloat_FromDouble(s->t));
+    if (n_eval < 0) dict_set(d, "t", bytes_of(ts, rows));
+    else PyDict_SetItemString(d, "t", Py_None);
+    dict_set(d, "y", bytes_of(ys, n * rows));
+    if (PyErr_Occurred()) Py_CLEAR(d);
+out:
+    free(s);
+    free(ts);
+    free(ys);
+    buf_release(&by);
+    buf_release(&bt);
+    return d;
+}
+
+/* ------------------------------------------------------------------ module */
+
+static PyMethodDef methods[] = {
+    {"simulate_batch", (PyCFunction)(void (*)(void))simulate_batch, METH_VARARGS | METH_KEYWORDS,
+     simulate_batch_doc},
+    {"test_problem", (PyCFunction)(void (*)(void))test_problem, METH_VARARGS | METH_KEYWORDS,
+     test_problem_doc},
+    {NULL, NULL, 0, NULL},
+};
+
+static struct PyModuleDef moddef = {
+    PyModuleDef_HEAD_INIT, "vibrissa._core",
+    "Compiled closed-loop integrator: Radau IIA (order 5) with the hybrid adaptor automaton.",
+    -1, methods,
+};
+
+PyMODINIT_FUNC PyInit__core(void) {
+    PyObject *m = PyModule_Create(&moddef);
+    if (!m) return NULL;
+    PyModule_AddIntConstant(m, "NX", VIB_NX);
+    PyModule_AddIntConstant(m, "NP", VIB_NP);
+    PyModule_AddIntConstant(m, "NOUT", VIB_NOUT);
+    PyModule_AddObject(m, "DEFAULT_HYSTERESIS", PyFloat_FromDouble(HYB_DEFAULT_HYSTERESIS));
+    PyObject *names = PyTuple_New(HYB_MODEL_ERROR + 1);
+    for (int k = 0; names && k <= HYB_MODEL_ERROR; ++k)
+        PyTuple_SET_ITEM(names, k, PyUnicode_FromString(hyb_status_name(k)));
+    PyModule_AddObject(m, "STATUS_NAMES", names);
+    PyModule_AddIntConstant(m, "EV_ENTRY", HYB_EV_ENTRY);
+    PyModule_AddIntConstant(m, "EV_EXIT", HYB_EV_EXIT);
+    PyModule_AddIntConstant(m, "EV_DWELL", HYB_EV_DWELL);
+    PyModule_AddIntConstant(m, "EV_EXPONENT", HYB_EV_EXPONENT);
+    return m;
+}

@@ -1,0 +1,131 @@
+/* Radau IIA of order 5 (3-stage collocation at the Radau right points), an
+ * implicit, L-stable Runge-Kutta method for stiff ODEs y' = f(t, y), following the
+ * published description in Hairer & Wanner, "Solving Ordinary Differential Equations
+ * II", Section IV.8:
+ *
+ *   - stage equations in the increments Z_i = Y_i - y0 solved by simplified Newton
+ *     with one Jacobian J per step (or reused across steps while Newton converges
+ *     fast); the linear systems are (I - h A (x) J) dZ = r, solved directly as one
+ *     3n x 3n system by LU with partial pivoting (n <= R5_NMAX is small, so this is
+ *     cheaper to write correctly than the real/complex eigen-transformation and the
+ *     cost is negligible against the right-hand side for n = 3);
+ *   - the embedded error estimate err = (I - h g0 J)^{-1} (g0 h f(t0, y0) + sum e_i Z_i)
+ *     whose filtering by (I - h g0 J)^{-1} keeps it bounded for stiff components, with
+ *     the second, refined estimate on the first step and after rejections;
+ *   - mixed error norm sqrt(mean((err_i / (atol_i' + rtol' max(|y0_i|, |y1_i|)))^2)) with
+ *     Hairer's transformed tolerances rtol' = 0.1 rtol^(2/3), atol' = rtol' atol/rtol
+ *     (the estimate is of order 3, the solution of order 5);
+ *   - step control h_new = h * fac * err^{-1/4} with the Newton-dependent safety factor,
+ *     limits, and the predictive (Gustafsson) controller;
+ *   - Newton divergence or a non-finite right-hand side shrinks the step;
+ *   - dense output: the collocation polynomial u(t0 + theta h), theta in [0, 1], of
+ *     degree 3 through (0, y0) and (c_i, y0 + Z_i).
+ *
+ * The solver state is one struct with fixed-size arrays: no allocation anywhere.
+ */
+#ifndef VIB_RADAU5_H
+#define VIB_RADAU5_H
+
+#define R5_NMAX 16
+
+/* Right-hand side and Jacobian (column-major n x n: J[i + n*j] = d f_i / d y_j).
+ * Return 0 on success; anything else is treated like a non-finite value (the step
+ * is retried smaller). */
+typedef int (*r5_fun)(void *ctx, double t, const double *y, double *f);
+typedef int (*r5_jac)(void *ctx, double t, const double *y, double *J);
+
+enum r5_status {
+    R5_OK = 0,
+    R5_STEP_TOO_SMALL = 1, /* the step size fell below the floor */
+    R5_MAX_STEPS = 2,      /* step attempts exceeded max_steps */
+    R5_NONFINITE = 3,      /* the accepted state is not finite */
+    R5_BAD_INPUT = 4       /* invalid options or initial values */
+};
+
+typedef struct {
+    double rtol;              /* > 0 */
+    double atol[R5_NMAX];     /* > 0 per component */
+    double h_init;            /* first step; <= 0: automatic */
+    double h_max;             /* <= 0: unlimited */
+    double safe;              /* safety factor of the step control (0.9) */
+    double fac_min, fac_max;  /* limits of h_new / h (0.2, 8) */
+    double theta_jac;         /* reuse J after an accepted step while theta <= this (0.001) */
+    double keep_lo, keep_hi;  /* keep h (and LU) if h_new/h lies in [keep_lo, keep_hi] (1, 1.2) */
+    int newton_max;           /* Newton iterations per step (7) */
+    long max_steps;           /* step attempts, accepted + rejected */
+} r5_options;
+
+typedef struct {
+    long nfev, njev, nlu;     /* right-hand sides, Jacobians, LU decompositions */
+    long accepted, rejected;  /* rejected includes Newton failures */
+    long newton_fail;         /* steps shrunk because Newton diverged / f failed */
+    long steps;               /* attempts */
+} r5_stats;
+
+typedef struct {
+    /* problem */
+    int n;
+    r5_fun f;
+    r5_jac jac;
+    void *ctx;
+    r5_options opt;
+    r5_stats st;
+
+    /* current point: the end of the last accepted step */
+    double t, y[R5_NMAX], f0[R5_NMAX];
+    double h;                 /* proposal for the next step */
+
+    /* last accepted step: dense output u(t_prev + theta*h_dense) = y_prev + sum_j b_j theta^j,
+     * valid for t in [t_prev, t] */
+    double t_prev, h_dense, y_prev[R5_NMAX], f_prev[R5_NMAX];
+    double b[3 * R5_NMAX];    /* b[j*n + i], j = 0..2 for theta^1..theta^3 */
+    int dense_ok;             /* extrapolation of the last polynomial is usable for starting values */
+    int hit_stop;             /* the last step ended exactly at its t_stop */
+
+    /* linear algebra */
+    double J[R5_NMAX * R5_NMAX];
+    double M[9 * R5_NMAX * R5_NMAX]; int piv[3 * R5_NMAX];  /* LU of I - h A (x) J */
+    double E[R5_NMAX * R5_NMAX]; int epiv[R5_NMAX];         /* LU of I - h g0 J */
+    int jac_ok, lu_ok;
+    double h_lu;
+
+    /* controller and Newton memory */
+    double rtol_int, atol_int[R5_NMAX]; /* tolerances the error estimate is held to */
+    double faccon, theta, h_acc, err_acc, fnewt;
+    int gus_ok;               /* predictive controller has history */
+    int first;                /* no step accepted since init/reset */
+    int last_rejected;
+    int status;
+    double err_last;          /* scaled error of the last attempted step */
+    double vinv[9];           /* inverse of V_ij = c_i^(j+1), for the dense coefficients */
+} r5_solver;
+
+/* Default options (rtol 1e-6, atol 1e-9 for all components). */
+void r5_default_options(r5_options *opt, int n);
+
+/* Start at (t0, y0). Returns R5_OK or R5_BAD_INPUT (n, tolerances, non-finite y0, f failing). */
+int r5_init(r5_solver *s, int n, r5_fun f, r5_jac jac, void *ctx, const r5_options *opt,
+            double t0, const double *y0);
+
+/* Take one accepted step, never past t_stop (the step is clipped so that it ends
+ * exactly at t_stop; then s->hit_stop = 1). On R5_OK, [s->t_prev, s->t] is the step and
+ * r5_dense is valid on it. Other statuses leave the state at the last accepted point. */
+int r5_step(r5_solver *s, double t_stop);
+
+/* Recompute the last accepted step from s->t_prev to t_new in (t_prev, t] with the
+ * full-order method, so that the state at t_new (an event) is accurate to the step's
+ * order rather than the dense output's. Falls back to the dense output if Newton
+ * fails. The step proposal s->h is kept. Returns 1 if recomputed, 0 if interpolated. */
+int r5_redo(r5_solver *s, double t_new);
+
+/* Dense output of the last accepted step at t (t in [t_prev, t] for interpolation). */
+void r5_dense(const r5_solver *s, double t, double *y);
+
+/* The problem changed at the current point (e.g. a mode switch): recompute f0,
+ * discard the Jacobian, LU, extrapolation and controller history, keep s->h. */
+int r5_reset(r5_solver *s);
+
+/* Starting step size from the local behaviour of f (Hairer & Wanner I, II.4). */
+double r5_initial_step(r5_solver *s, double t_span);
+
+#endif
