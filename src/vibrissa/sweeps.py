@@ -190,9 +190,6 @@ def _check_axes(base: Scenario, axes: Mapping[str, Any], noise: Mapping[str, Any
                 ) -> tuple[list[tuple[str, list[Any]]], list[list[dict[str, Any]]], dict | None]:
     known = set(scenario_fields())
     for name in axes:
-        if name == "noise":
-            raise ValueError("sweep axis 'noise' is not supported: sweep 'noise_seed' with "
-                             "noise=dict(bound=..., band=(lo, hi), count=...) instead")
         if name not in known and name not in SPECIAL_AXES:
             raise ValueError(f"sweep axis {name!r} is not a Scenario field "
                              f"(fields: {', '.join(sorted(known - {'noise'}))}; also mode, noise_seed)")

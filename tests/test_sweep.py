@@ -1,0 +1,248 @@
+"""vibrissa.sweep / sweep_points: grid layout, validation before work, determinism, agreement
+with single simulations, failing points.
+
+Layout and validation tests use a deterministic stand-in for the backend (a function of
+the scenario fields) so that the expected value of every grid cell is known independently
+of the sweep's ordering; the determinism and agreement tests use the real extension.
+"""
+from __future__ import annotations
+
+import hashlib
+import itertools
+import json
+
+import numpy as np
+import pytest
+
+import vibrissa
+from vibrissa import sweep_backend
+from vibrissa.noise import Noise
+from vibrissa.scenario import PAPER_MODES, Scenario
+from vibrissa.sweep_backend import METRICS
+from vibrissa.sweeps import grid_scenarios, sweep, sweep_points
+
+M = len(METRICS)
+
+
+def fake_metrics(s: Scenario) -> np.ndarray:
+    """A distinct, deterministic row per scenario (depends on every field)."""
+    h = int(hashlib.sha256(s.to_json(sort_keys=True).encode()).hexdigest()[:12], 16)
+    return s.gamma + 1e3 * s.sigma + 1e6 * s.t_d + 10.0 * s.ref_freq + np.arange(M) + (h % 9973) / 9973
+
+
+class Spy:
+    """Stand-in for sweep_backend.evaluate that records its calls."""
+
+    def __init__(self, fail=lambda s: None):
+        self.calls = []
+        self.fail = fail
+
+    def __call__(self, scenarios, *, rtol, atol, hysteresis, transient, workers):
+        self.calls.append(dict(n=len(scenarios), rtol=rtol, atol=atol, hysteresis=hysteresis,
+                               transient=transient, workers=workers))
+        metrics = np.array([fake_metrics(s) for s in scenarios]).reshape(len(scenarios), M)
+        status = np.zeros(len(scenarios), dtype=np.int64)
+        messages = [""] * len(scenarios)
+        for i, s in enumerate(scenarios):
+            why = self.fail(s)
+            if why:
+                status[i], messages[i] = 7, why
+                metrics[i] = np.nan
+        return sweep_backend.BatchResult(metrics, status, messages)
+
+
+@pytest.fixture
+def spy(monkeypatch):
+    s = Spy()
+    monkeypatch.setattr(sweep_backend, "evaluate", s)
+    return s
+
+
+BASE = Scenario.paper("foveal", adaptor="dual", t_end=3.0)
+
+
+# ----------------------------------------------------------------------------- layout
+def test_package_exposes_the_functions():
+    assert vibrissa.sweep is sweep
+    assert vibrissa.sweep_points is sweep_points
+
+
+def test_grid_shape_coords_order_and_cell_values(spy):
+    gammas, sigmas, tds = [50.0, 10.0, 200.0], [0.5, 0.05], [2.0, 0.25, 1.0, 0.5]
+    ds = sweep(BASE, t_d=tds, gamma=gammas, sigma=sigmas, chunk=5, workers=1)
+    assert ds["e_rms"].dims == ("t_d", "gamma", "sigma")
+    assert dict(ds.sizes) == {"t_d": 4, "gamma": 3, "sigma": 2}
+    assert ds["t_d"].values.tolist() == tds          # in the order given, not sorted
+    assert ds["gamma"].values.tolist() == gammas
+    assert ds["sigma"].values.tolist() == sigmas
+    assert json.loads(ds.attrs["axes"]) == ["t_d", "gamma", "sigma"]
+    assert Scenario.from_json(ds.attrs["base"]) == BASE
+    assert json.loads(ds.attrs["solver"]) == {"rtol": 1e-6, "atol": 1e-9, "hysteresis": None,
+                                              "transient": 5.0}
+    assert set(METRICS) | {"status", "message"} == set(ds.data_vars)
+    for td, g, sg in itertools.product(tds, gammas, sigmas):
+        want = fake_metrics(BASE.replace(t_d=td, gamma=g, sigma=sg))
+        got = [ds[m].sel(t_d=td, gamma=g, sigma=sg).item() for m in METRICS]
+        assert got == want.tolist()
+    assert (ds.status.values == 0).all() and set(ds.message.values.ravel()) == {""}
+    assert sum(c["n"] for c in spy.calls) == 24 and [c["n"] for c in spy.calls] == [5] * 4 + [4]
+
+
+def test_mode_axis_sets_the_paper_reference_and_noise_seed_axis(spy):
+    noise = dict(bound=0.05, band=(10.0, 100.0), count=3)
+    ds = sweep(BASE, mode=["passive", "foveal", "exploratory"], noise_seed=[3, 1], noise=noise)
+    assert ds["mode"].values.tolist() == ["passive", "foveal", "exploratory"]
+    assert ds["noise_seed"].values.tolist() == [3, 1]
+    for mode, seed in itertools.product(PAPER_MODES, [3, 1]):
+        amp, freq = PAPER_MODES[mode]
+        s = BASE.replace(ref_amp=amp, ref_freq=freq, noise=Noise.smooth(0.05, (10.0, 100.0), 3, seed=seed))
+        assert ds["k_max"].sel(mode=mode, noise_seed=seed).item() == fake_metrics(s)[1]
+    assert json.loads(ds.attrs["noise"]) == {"bound": 0.05, "band": [10.0, 100.0], "count": 3}
+
+
+def test_other_fields_are_sweepable(spy):
+    ds = sweep(BASE, lam=[0.1, 0.3], dual_switch=[0.5, 1.0], kappa=[0.5], adaptor=["decay", "dual"])
+    assert ds.e_rms.dims == ("lam", "dual_switch", "kappa", "adaptor")
+    s = BASE.replace(lam=0.3, dual_switch=0.5, kappa=0.5, adaptor="decay")
+    assert ds.e_rms.sel(lam=0.3, dual_switch=0.5, kappa=0.5, adaptor="decay").item() == fake_metrics(s)[4]
+
+
+def test_grid_scenarios_flat_order_is_row_major():
+    scen = grid_scenarios(BASE, gamma=[1.0, 2.0], sigma=[0.1, 0.2, 0.3])
+    assert [(s.gamma, s.sigma) for s in scen] == list(itertools.product([1.0, 2.0], [0.1, 0.2, 0.3]))
+
+
+def test_options_reach_the_backend(spy):
+    sweep(BASE, gamma=[1.0, 2.0], rtol=1e-8, atol=1e-11, hysteresis=1e-4, transient=2.0, workers=2)
+    assert spy.calls == [dict(n=2, rtol=1e-8, atol=1e-11, hysteresis=1e-4, transient=2.0, workers=2)]
+
+
+def test_sweep_points_dimension_and_varying_fields(spy):
+    pts = [BASE, BASE.replace(gamma=7.0), BASE.replace(gamma=9.0, adaptor="decay")]
+    ds = sweep_points(pts, chunk=2)
+    assert ds.e_rms.dims == ("point",) and ds.sizes["point"] == 3
+    assert ds["gamma"].values.tolist() == [50.0, 7.0, 9.0]
+    assert ds["adaptor"].values.tolist() == ["dual", "dual", "decay"]
+    assert "sigma" not in ds.coords
+    for i, s in enumerate(pts):
+        assert ds.k_final.values[i] == fake_metrics(s)[0]
+        rebuilt = Scenario.from_json(ds.attrs["base"]).replace(
+            **{f: ds[f].values[i].item() if hasattr(ds[f].values[i], "item") else ds[f].values[i]
+               for f in json.loads(ds.attrs["varying"])})
+        assert rebuilt == s
+
+
+# ----------------------------------------------------------------------------- validation
+@pytest.mark.parametrize("axes,match", [
+    (dict(gama=[1.0]), r"'gama' is not a Scenario field"),
+    (dict(gamma=[]), r"'gamma' is empty"),
+    (dict(gamma=5.0), r"'gamma' must be a list of values, got 5.0"),
+    (dict(gamma="10,20"), r"'gamma' must be a list"),
+    (dict(gamma=np.ones((2, 2))), r"'gamma' must be a 1-D list"),
+    (dict(gamma=[10.0, -1.0]), r"axis 'gamma': value -1.0 is invalid: Scenario.gamma must be > 0"),
+    (dict(sigma=[0.1, float("nan")]), r"axis 'sigma': value nan is invalid: Scenario.sigma must be finite"),
+    (dict(t_d=[1.0, "2"]), r"axis 't_d': value '2' is invalid: Scenario.t_d must be a real number"),
+    (dict(gamma=[1.0, 2.0, 1.0]), r"'gamma' repeats the value 1.0"),
+    (dict(adaptor=["dual", "fast"]), r"axis 'adaptor': value 'fast' is invalid"),
+    (dict(mode=["foveal", "sleepy"]), r"axis 'mode': value 'sleepy' is not one of passive"),
+    (dict(mode=["foveal"], ref_amp=[0.1]), r"'mode' and 'ref_amp'"),
+    (dict(noise_seed=[1, 2]), r"'noise_seed' needs noise="),
+])
+def test_invalid_axes_are_refused_before_any_work(spy, axes, match):
+    with pytest.raises(ValueError, match=match):
+        sweep(BASE, **axes)
+    assert spy.calls == []
+
+
+def test_invalid_grid_point_names_the_point(spy):
+    # Each axis is valid alone, but lam = 0.05 with noise of bound 0.1 violates (8).
+    with pytest.raises(ValueError, match=r"sweep point lam=0.05, noise_seed=0 is invalid: .*bound \(8\)"):
+        sweep(BASE, lam=[0.3, 0.05], noise_seed=[0, 1], noise=dict(bound=0.1, band=(1, 50), count=2))
+    assert spy.calls == []
+
+
+@pytest.mark.parametrize("kwargs,match", [
+    (dict(noise=[(0.01, 1.0, 0.0)]), r"noise must be dict\(bound=..., band=\(lo, hi\), count=...\)"),
+    (dict(noise=dict(bound=0.1, band=(1, 5))), r"noise needs 'count'"),
+    (dict(noise=dict(bound=0.1, band=(1, 5), count=2, seed=3)), r"noise has no option 'seed'"),
+    (dict(noise=dict(bound=0.1, band=(5, 1), count=2)), r"band must satisfy"),
+    (dict(rtol=0.0), r"rtol must be finite and > 0"),
+    (dict(hysteresis=-1.0), r"hysteresis must be finite and >= 0"),
+    (dict(workers=0), r"workers must be a positive integer"),
+    (dict(chunk=2.5), r"chunk must be a positive integer"),
+    (dict(out="result.csv"), r"must end in .zarr or .nc"),
+])
+def test_invalid_options_are_refused_before_any_work(spy, kwargs, match, tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    axes = dict(gamma=[1.0, 2.0])
+    if "noise" in kwargs:
+        axes["noise_seed"] = [0]
+    with pytest.raises(ValueError, match=match):
+        sweep(BASE, **kwargs, **axes)
+    assert spy.calls == []
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_failing_point_is_recorded_and_the_sweep_goes_on(monkeypatch):
+    spy = Spy(fail=lambda s: "step size underflow at t = 1.5" if (s.gamma, s.sigma) == (20.0, 0.5) else None)
+    monkeypatch.setattr(sweep_backend, "evaluate", spy)
+    ds = sweep(BASE, gamma=[10.0, 20.0, 30.0], sigma=[0.1, 0.5], chunk=2)
+    assert ds.status.sel(gamma=20.0, sigma=0.5).item() == 7
+    assert ds.message.sel(gamma=20.0, sigma=0.5).item() == "step size underflow at t = 1.5"
+    assert np.isnan(ds.e_rms.sel(gamma=20.0, sigma=0.5).item())
+    ok = ds.status.values != 7
+    assert ok.sum() == 5 and np.isfinite(ds.e_rms.values[ok]).all()
+    assert ds.k_final.sel(gamma=30.0, sigma=0.5).item() == fake_metrics(BASE.replace(gamma=30.0, sigma=0.5))[0]
+
+
+def test_wrongly_shaped_backend_result_is_an_error(monkeypatch):
+    def short(scenarios, **kw):
+        return sweep_backend.BatchResult(np.zeros((len(scenarios) - 1, M)), np.zeros(len(scenarios) - 1), [""])
+    monkeypatch.setattr(sweep_backend, "evaluate", short)
+    with pytest.raises(RuntimeError, match="sweep backend returned"):
+        sweep(BASE, gamma=[1.0, 2.0])
+
+
+def test_progress_reports_every_chunk(spy):
+    seen = []
+    sweep(BASE, gamma=[1.0, 2.0, 3.0, 4.0, 5.0], chunk=2, progress=lambda d, t: seen.append((d, t)))
+    assert seen == [(0, 5), (2, 5), (4, 5), (5, 5)]
+
+
+# ----------------------------------------------------------------------------- real backend
+SHORT = Scenario.paper("foveal", adaptor="dual", t_end=3.0, gust_time=1.5, gust_width=0.2)
+
+
+def _same(a, b):
+    for v in list(METRICS) + ["status"]:
+        assert np.array_equal(a[v].values, b[v].values, equal_nan=True), v
+    assert a.message.values.tolist() == b.message.values.tolist()
+
+
+def test_results_do_not_depend_on_chunk_or_workers():
+    axes = dict(gamma=[10.0, 60.0, 200.0], sigma=[0.05, 0.5], t_d=[0.25, 1.0])
+    ref = sweep(SHORT, workers=1, chunk=12, transient=0.5, **axes)
+    assert (ref.status.values == 0).all(), ref.message.values
+    assert np.isfinite(ref.e_rms.values).all() and (ref.k_max.values > 0).all()
+    for workers, chunk in [(2, 12), (2, 1), (1, 5), (2, 7)]:
+        _same(ref, sweep(SHORT, workers=workers, chunk=chunk, transient=0.5, **axes))
+    # and the grid cells are the points evaluated one by one
+    flat = grid_scenarios(SHORT, **axes)
+    pts = sweep_points(flat, workers=2, chunk=3, transient=0.5)
+    for m in METRICS:
+        assert np.array_equal(pts[m].values, ref[m].values.ravel(), equal_nan=True), m
+
+
+def test_sweep_values_equal_single_simulations():
+    from vibrissa import simulate
+
+    scen = [SHORT.replace(gamma=g, sigma=sg) for g, sg in [(10.0, 0.05), (120.0, 0.5)]] + [
+        Scenario.paper("passive", adaptor="decay", t_end=2.0)]
+    ds = sweep_points(scen, transient=0.5)
+    assert (ds.status.values == 0).all(), ds.message.values
+    for i, s in enumerate(scen):
+        traj = simulate(s)
+        k_final, k_max = ds.k_final.values[i], ds.k_max.values[i]
+        assert k_final == pytest.approx(traj.k[-1], rel=1e-12, abs=1e-300)
+        assert k_max == pytest.approx(np.max(traj.k), rel=1e-12, abs=1e-300)
+        assert ds.exits.values[i] == len(traj.exits)
