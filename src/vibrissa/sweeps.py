@@ -373,10 +373,9 @@ def _run(scenarios: list[Scenario], manifest: dict[str, Any], build: Callable[..
         metrics, status, messages = store.assemble(n, n_metrics)
         ds = build(metrics, status, messages, manifest)
         sweep_store.write_dataset(ds, out)
-    except BaseException:
+        store.remove()
+    finally:
         store.release()
-        raise
-    store.remove()
     return ds
 
 
