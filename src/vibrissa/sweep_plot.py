@@ -132,8 +132,7 @@ def heatmap(ds: Any, metric: str, x: str, y: str, out_dir: Path, *,
     z = plane[metric].transpose(y, x).values.astype(float)
     shown = np.ma.masked_invalid(z)
     xs, ys = ds[x].values, ds[y].values
-    cmap = matplotlib.colormaps["viridis"].copy()
-    cmap.set_bad("0.8")
+    cmap = matplotlib.colormaps["viridis"].with_extremes(bad="0.8")
     fig, ax = plt.subplots(figsize=(1.2 + 0.55 * max(len(xs), 6), 1.0 + 0.45 * max(len(ys), 5)))
     mesh = ax.pcolormesh(np.arange(len(xs) + 1) - 0.5, np.arange(len(ys) + 1) - 0.5, shown,
                          cmap=cmap, shading="flat")

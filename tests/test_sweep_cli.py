@@ -1,0 +1,207 @@
+"""`vibrissa sweep` / `vibrissa plot-sweep`: value specs, axis order, progress output, an
+end-to-end run on a tiny grid with the real extension, and the figures."""
+from __future__ import annotations
+
+import io
+import json
+import itertools
+
+import numpy as np
+import pytest
+import xarray as xr
+
+from vibrissa.cli import build_parser, main
+from vibrissa.scenario import PAPER_MODES, Scenario
+from vibrissa.sweep_cli import ProgressBar, parse_spec, sweep_request
+from vibrissa.sweep_plot import pareto_mask
+
+
+# ----------------------------------------------------------------------------- specs
+@pytest.mark.parametrize("text,start,stop,count", [("10:200:20", 10, 200, 20), ("0.25:2:8", 0.25, 2, 8),
+                                                   ("1:1:1", 1, 1, 1), ("5:-5:3", 5, -5, 3)])
+def test_ranges_are_inclusive_like_linspace(text, start, stop, count):
+    values, is_axis = parse_spec(text)
+    assert is_axis and values == np.linspace(start, stop, count).tolist()
+    assert values[0] == start and values[-1] == stop and len(values) == count
+
+
+def test_lists_single_values_and_kinds():
+    assert parse_spec("0.05,0.1,0.2,0.5") == ([0.05, 0.1, 0.2, 0.5], True)
+    assert parse_spec(" 40 ") == ([40.0], False)
+    assert parse_spec("1e-3") == ([0.001], False)
+    assert parse_spec("0:6:4", int, "noise_seed") == ([0, 2, 4, 6], True)
+    assert parse_spec("passive,foveal", str, "mode") == (["passive", "foveal"], True)
+
+
+@pytest.mark.parametrize("text,kind,match", [
+    ("1:2", float, r"--gamma: range '1:2' must be start:stop:count"),
+    ("1:2:3:4", float, r"must be start:stop:count"),
+    ("1:2:x", float, r"count 'x' in '1:2:x' must be an integer"),
+    ("1:2:0", float, r"count in '1:2:0' must be >= 1"),
+    ("a,2", float, r"--gamma: 'a' is not a number"),
+    ("1,,2", float, r"'' is not a number"),
+    ("inf", float, r"'inf' is not finite"),
+    ("0:5:4", int, r"does not give whole numbers"),
+    ("1.5", int, r"'1.5' is not an integer"),
+    ("", float, r"empty value"),
+])
+def test_bad_specs_are_refused_naming_the_option(text, kind, match):
+    with pytest.raises(ValueError, match=match):
+        parse_spec(text, kind, "gamma")
+
+
+def _args(*argv):
+    return build_parser().parse_args(["sweep", *argv])
+
+
+def test_axes_follow_the_command_line_order_and_single_values_change_the_base():
+    args = _args("--t-d", "0.5,1", "--mode", "foveal", "--gamma", "10:30:3", "--adaptor", "dual",
+                 "--t-end", "4", "--F-amp", "0.2", "--out", "x.zarr")
+    base, axes, noise = sweep_request(args)
+    assert list(axes) == ["t_d", "gamma"]
+    assert axes == {"t_d": [0.5, 1.0], "gamma": [10.0, 20.0, 30.0]}
+    assert base == Scenario.paper("foveal", adaptor="dual", t_end=4.0, F_amp=0.2)
+    assert noise is None
+    base, axes, _ = sweep_request(_args("--mode", "passive,exploratory", "--sigma", "0.1", "--out", "x.nc"))
+    assert axes == {"mode": ["passive", "exploratory"]} and base.sigma == 0.1
+
+
+def test_noise_seed_options():
+    base, axes, noise = sweep_request(_args("--noise-seed", "4", "--noise-bound", "0.05",
+                                            "--noise-band", "20,80", "--out", "x.zarr"))
+    assert axes == {"noise_seed": [4]}
+    assert noise == {"bound": 0.05, "band": (20.0, 80.0), "count": 3}
+    with pytest.raises(ValueError, match="--noise-seed needs --noise-bound"):
+        sweep_request(_args("--noise-seed", "1,2", "--out", "x.zarr"))
+    with pytest.raises(ValueError, match="--noise-bound needs --noise-seed"):
+        sweep_request(_args("--noise-bound", "0.1", "--out", "x.zarr"))
+
+
+def test_cli_errors_are_clear(tmp_path, capsys):
+    assert main(["sweep", "--gamma", "1:2", "--out", str(tmp_path / "s.zarr")]) == 2
+    assert "range '1:2' must be start:stop:count" in capsys.readouterr().err
+    assert main(["sweep", "--adaptor", "dual,fast", "--out", str(tmp_path / "s.zarr")]) == 2
+    assert "'fast' is not one of" in capsys.readouterr().err
+    assert main(["sweep", "--gamma", "1,-2", "--out", str(tmp_path / "s.zarr")]) == 2
+    assert "axis 'gamma': value -2.0 is invalid" in capsys.readouterr().err
+    with pytest.raises(SystemExit):
+        main(["sweep", "--gam", "1,2", "--out", "s.zarr"])  # no abbreviations of field names
+    assert list(tmp_path.iterdir()) == []
+
+
+# ----------------------------------------------------------------------------- progress
+def test_progress_plain_lines_when_not_a_tty():
+    buf = io.StringIO()
+    bar = ProgressBar(buf, tty=False, interval=0.0)
+    bar(0, 10)
+    bar(4, 10)
+    bar(10, 10)
+    lines = buf.getvalue().splitlines()
+    assert len(lines) == 3 and "\r" not in buf.getvalue()
+    assert lines[1].startswith("sweep: 4/10 points (40.0%)") and "points/s" in lines[1] and "ETA" in lines[1]
+    assert lines[2].startswith("sweep: 10/10 points (100.0%)") and lines[2].endswith("ETA 00:00")
+
+
+def test_progress_rate_and_eta_are_from_this_session():
+    bar = ProgressBar(io.StringIO(), tty=True)
+    bar._t0, bar._done0 = 100.0, 40  # resumed with 40 points already on disk
+    line = bar.line(60, 100, 110.0)  # 20 points in 10 s
+    assert "60/100" in line and "2.0 points/s" in line and "ETA 00:20" in line and line.startswith("[")
+
+
+# ----------------------------------------------------------------------------- pareto
+def test_pareto_mask_against_brute_force():
+    rng = np.random.default_rng(5)
+    obj = rng.integers(0, 6, size=(80, 3)).astype(float)  # many ties
+    obj[3, 1] = np.nan
+    want = []
+    for i, a in enumerate(obj):
+        dominated = any((b <= a).all() and (b < a).any() for j, b in enumerate(obj)
+                        if j != i and not np.isnan(b).any())
+        want.append(not np.isnan(a).any() and not dominated)
+    assert pareto_mask(obj).tolist() == want
+    assert 0 < sum(want) < 80
+
+
+# ----------------------------------------------------------------------------- end to end
+def test_sweep_and_plot_end_to_end(tmp_path, capsys):
+    out = tmp_path / "tiny.zarr"
+    argv = ["sweep", "--mode", "foveal", "--adaptor", "dual", "--gamma", "20:80:2",
+            "--sigma", "0.1,0.5", "--t-d", "0.5", "--t-end", "3", "--gust-time", "1.5",
+            "--gust-width", "0.2", "--transient", "0.5", "--chunk", "3", "--workers", "2",
+            "--out", str(out)]
+    assert main(argv) == 0
+    cap = capsys.readouterr()
+    assert "sweep: 4/4 points (100.0%)" in cap.err
+    assert "gamma(2) x sigma(2) = 4 points, 0 failed" in cap.out
+    with xr.open_zarr(out) as ds:
+        assert ds.e_rms.dims == ("gamma", "sigma")
+        assert ds.gamma.values.tolist() == [20.0, 80.0] and ds.sigma.values.tolist() == [0.1, 0.5]
+        base = Scenario.from_json(ds.attrs["base"])
+        assert (base.ref_amp, base.ref_freq) == PAPER_MODES["foveal"]
+        assert (base.adaptor, base.t_d, base.t_end) == ("dual", 0.5, 3.0)
+        assert (ds.status.values == 0).all() and np.isfinite(ds.k_max.values).all()
+        stored = ds.load()
+    assert main(argv) == 2 and "--resume or --overwrite" in capsys.readouterr().err
+    assert main(argv + ["--resume"]) == 0
+
+    from vibrissa import sweep_backend
+    from vibrissa.sweeps import sweep
+    direct = sweep(base, gamma=[20.0, 80.0], sigma=[0.1, 0.5], transient=0.5)
+    for m in sweep_backend.METRICS:
+        assert np.array_equal(direct[m].values, stored[m].values, equal_nan=True), m
+
+    plots = tmp_path / "plots"
+    assert main(["plot-sweep", str(out), "--metric", "e_rms", "--metric", "k_max",
+                 "--out", str(plots)]) == 0
+    names = sorted(p.name for p in plots.iterdir())
+    assert names == sorted(["heatmap_e_rms_gamma_sigma.png", "heatmap_e_rms_gamma_sigma.pdf",
+                            "heatmap_k_max_gamma_sigma.png", "heatmap_k_max_gamma_sigma.pdf",
+                            "tradeoff.png", "tradeoff.pdf", "pareto.csv"])
+    for p in plots.iterdir():
+        assert p.stat().st_size > 0
+    assert (plots / "heatmap_e_rms_gamma_sigma.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    assert (plots / "tradeoff.pdf").read_bytes()[:5] == b"%PDF-"
+    rows = (plots / "pareto.csv").read_text().splitlines()
+    assert rows[0] == "gamma,sigma,e_rms,k_max,gust_k" and len(rows) >= 2
+
+
+def test_plot_sweep_reductions_and_fixing(tmp_path, monkeypatch):
+    """Heatmap planes against hand-computed reductions (stand-in data, no integration)."""
+    from vibrissa.sweep_plot import plot_sweep, select_plane
+    from vibrissa.sweeps import METRIC_INFO
+
+    rng = np.random.default_rng(0)
+    dims = ("gamma", "sigma", "t_d")
+    coords = {"gamma": [10.0, 20.0, 30.0], "sigma": [0.1, 0.2], "t_d": [0.5, 1.0, 2.0, 4.0]}
+    shape = tuple(len(coords[d]) for d in dims)
+    data = {m: (dims, rng.random(shape)) for m in METRIC_INFO}
+    status = np.zeros(shape, dtype=np.int64)
+    status[1, 0, 2] = 5
+    ds = xr.Dataset({**data, "status": (dims, status), "message": (dims, np.full(shape, "", dtype=object))},
+                    coords=coords)
+    plane, notes = select_plane(ds, "gamma", "t_d", {}, "mean")
+    e = ds.e_rms.values.copy()
+    e[status != 0] = np.nan
+    assert np.allclose(plane.e_rms.transpose("gamma", "t_d").values, np.nanmean(e, axis=1))
+    assert notes == ["mean over sigma"]
+    plane, notes = select_plane(ds, "gamma", "sigma", {"t_d": ("value", 1.1)}, "min")
+    assert np.array_equal(plane.e_rms.transpose("gamma", "sigma").values, e[:, :, 1])
+    assert notes == ["t_d=1"]
+    plane, _ = select_plane(ds, "sigma", "t_d", {"gamma": ("index", 1)}, "max")
+    assert np.isnan(plane.e_rms.transpose("sigma", "t_d").values[0, 2])
+    with pytest.raises(ValueError, match="'kappa' is not a dimension"):
+        select_plane(ds, "kappa", "gamma")
+    files = plot_sweep(ds, tmp_path, x="t_d", y="gamma", metrics=["gust_k"], reduce="max",
+                       error="fraction_outside")
+    assert {f.name for f in files} == {"heatmap_gust_k_t_d_gamma.png", "heatmap_gust_k_t_d_gamma.pdf",
+                                       "tradeoff.png", "tradeoff.pdf", "pareto.csv"}
+    rows = (tmp_path / "pareto.csv").read_text().splitlines()
+    assert rows[0] == "gamma,sigma,t_d,fraction_outside,k_max,gust_k"
+    flat = [(g, s, t) for g, s, t in itertools.product(*(coords[d] for d in dims))]
+    obj = np.column_stack([ds.fraction_outside.values.ravel(), ds.k_max.values.ravel(),
+                           -ds.gust_k.values.ravel()])
+    obj[status.ravel() != 0] = np.nan
+    want = {flat[i] for i in np.flatnonzero(pareto_mask(obj))}
+    got = {tuple(float(v) for v in r.split(",")[:3]) for r in rows[1:]}
+    assert got == want
