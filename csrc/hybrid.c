@@ -335,10 +335,25 @@ int hyb_run(const hyb_config *cfg, const double *p, int adaptor, const double *x
         double t0 = s->t;
         double g_end[VIB_NSW];
         int have_g_end = 0;
-        if (dwell_watch && s->t >= t_dwell) {
-            /* the dwell ends where we stand (t_d below the time resolution): a
-             * zero-length substep */
+        /* A watched condition that already holds where we stand fires at once, as a
+         * zero-length substep. This happens right after an event: the event time is
+         * located on the dense output, whose error (of the order of the local error
+         * tolerance) can put the recomputed state at the event on the other side of a
+         * nearby threshold (e.g. past s = h just after an entry). Firing here keeps the
+         * mode consistent with the state, so no crossing is ever lost; it cannot loop,
+         * because each event leads to a mode whose conditions exclude the state's. */
+        int nw0 = watches_of(mode, adaptor, h_hyst, w);
+        for (int k = 0; k < nw0; ++k)
+            if (fired(&w[k], w[k].sign * (g_start[w[k].idx] - w[k].offset))) {
+                ev = w[k].kind;
+                break;
+            }
+        if (ev == HYB_EV_NONE && dwell_watch && s->t >= t_dwell) {
+            /* the dwell ends where we stand (t_d below the time resolution) */
             ev = HYB_EV_DWELL;
+        }
+        if (ev != HYB_EV_NONE) {
+            res->n_immediate++;
         } else {
             int rc = r5_step(s, t_stop);
             if (rc != R5_OK) {

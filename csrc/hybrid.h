@@ -27,21 +27,26 @@
  *     integration restarts from that point with the step-size proposal kept;
  *   - the dwell expiry depends on t only: steps in hold are clipped to end exactly at
  *     t_E + t_d.
- * A switching function that is already "fired" at the start of a step (possible only
- * through round-off right after its own mode change) must first be seen "not fired"
- * before it can fire: no zero-length ping-pong between modes.
+ * A watched condition that already holds at the start of a step (right after an event,
+ * when the recomputed state lies on the other side of a nearby threshold than the dense
+ * output did) fires at once as a zero-length substep, so the mode always matches the
+ * state; the conditions of each new mode exclude the state that led to it, so this
+ * cannot ping-pong.
  *
  * Exit hysteresis h (HYB_DEFAULT_HYSTERESIS, rad). With h = 0 the automaton is the
- * paper's adaptor exactly, but along |e| = lam the square-root law produces grazes of
- * every size: each graze is an exit + entry pair, each pair two located events and two
- * restarts of the integrator, and their number per second is limited only by the
- * resolution of the event location. h > 0 counts an excursion as an exit only once it
- * reaches s = h, which bounds the events per unit of variation of s. The default
- * 1e-7 rad was chosen by measurement on the paper's cases (passive / exploratory /
- * foveal with the dual adaptor, 40 s, rtol 1e-6): the gain k(40 s) and the control
- * torque differ from the h -> 0 limit (h = 1e-10) by less than the integration
- * tolerance, while the events and steps are bounded; see simulate() for the
- * numbers.
+ * paper's adaptor exactly, but numerically degenerate: an entry located on the dense
+ * output is followed, whenever the recomputed state lands at s >= 0, by an immediate
+ * exit, and the loop crawls along |e| = lam (millions of zero-length events in the
+ * passive dual case). Measured on the paper's cases with the dual adaptor (40 s,
+ * rtol 1e-6): the square-root law holds the error in a quasi-steady sliding state just
+ * outside the tube, at s* ~ 4e-8 rad (passive). With h above s* every exit overshoots
+ * back inside and the loop chatters (h = 1e-7: 47 000 entries, 3 s of CPU time); with h
+ * well below s* the sliding phases are outside the tube for good and cost no events
+ * (h = 1e-10: 232 entries, 0.18 s). k(20 s), k(40 s), max k and max |M_u| agree between
+ * h = 1e-8 and 1e-12 to ~1e-6 relative in all three cases, and the torque jump that the
+ * square-root law makes at an exit, kappa gamma sqrt(h) |e| ~ 1e-4 N m for h = 1e-10,
+ * stays below 0.2 % of max |M_u|. Smaller h only adds immediate re-exits caused by the
+ * dense output's error. Hence the default h = 1e-10 rad.
  *
  * Per-step observers: hyb_run calls an optional observer once at the start and once per
  * accepted (sub)step [t0, t1] (a step that ends in an event is cut at the event), with the
@@ -55,7 +60,7 @@
 #include "radau5.h"
 #include "vib_model.h"
 
-#define HYB_DEFAULT_HYSTERESIS 1e-7
+#define HYB_DEFAULT_HYSTERESIS 1e-10
 #define HYB_TTOL_REL 1e-12
 #define HYB_NSAMPLE 7
 
@@ -108,6 +113,7 @@ typedef struct {
     long n_redo;          /* event steps recomputed to the event time */
     long n_redo_fallback; /* ... of which the state was taken from the dense output */
     long n_graze_search;  /* golden-section searches for grazes */
+    long n_immediate;     /* events that fired at the start of a step (zero-length substeps) */
     hyb_times entries, exits, decay_starts, exponent_switches;
 } hyb_result;
 

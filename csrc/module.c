@@ -285,6 +285,7 @@ static PyObject *point_dict(const point_out *o, long n_eval) {
         {"exits", r->n_exit}, {"decay_starts", r->n_dwell},
         {"exponent_switches", r->n_exponent}, {"event_redos", r->n_redo},
         {"event_redo_fallbacks", r->n_redo_fallback}, {"graze_searches", r->n_graze_search},
+        {"immediate_events", r->n_immediate},
     };
     for (size_t k = 0; k < sizeof items / sizeof items[0]; ++k)
         if (dict_set(stats, items[k].k, PyLong_FromLong(items[k].v))) goto fail_stats;

@@ -36,7 +36,7 @@ static int all_finite(const double *v, int n) {
 
 /* In-place LU with partial pivoting of the row-major m x m matrix a. Returns 1 if a
  * pivot is exactly zero or not finite. */
-static int lu_factor(double *a, int m, int *piv) {
+static inline __attribute__((always_inline)) int lu_factor_inl(double *a, int m, int *piv) {
     for (int k = 0; k < m; ++k) {
         int p = k;
         double best = fabs(a[k * m + k]);
@@ -61,7 +61,7 @@ static int lu_factor(double *a, int m, int *piv) {
     return 0;
 }
 
-static void lu_solve(const double *a, int m, const int *piv, double *b) {
+static inline __attribute__((always_inline)) void lu_solve_inl(const double *a, int m, const int *piv, double *b) {
     /* PA = LU with whole rows swapped during the factorization: permute b first */
     for (int k = 0; k < m; ++k) {
         int p = piv[k];
@@ -76,6 +76,20 @@ static void lu_solve(const double *a, int m, const int *piv, double *b) {
         for (int c = k + 1; c < m; ++c) v -= a[k * m + c] * b[c];
         b[k] = v / a[k * m + k];
     }
+}
+
+/* The closed loop has n = 3 (m = 9; the error system m = 3): versions with the size
+ * known at compile time let the compiler unroll the loops. */
+static int lu_factor(double *a, int m, int *piv) {
+    if (m == 9) return lu_factor_inl(a, 9, piv);
+    if (m == 3) return lu_factor_inl(a, 3, piv);
+    return lu_factor_inl(a, m, piv);
+}
+
+static void lu_solve(const double *a, int m, const int *piv, double *b) {
+    if (m == 9) lu_solve_inl(a, 9, piv, b);
+    else if (m == 3) lu_solve_inl(a, 3, piv, b);
+    else lu_solve_inl(a, m, piv, b);
 }
 
 /* Build and factor I - h A (x) J (3n x 3n) and I - h g0 J (n x n). */
@@ -167,7 +181,9 @@ static int newton(r5_solver *s, double t0, const double *y0, double h, double *z
             if (theta < 0.99) {
                 faccon = theta / (1.0 - theta);
                 /* predicted size of the remaining correction after the last allowed iteration */
-                double dyth = faccon * dyno * pow(theta, itmax - 1 - it) / s->fnewt;
+                double thp = 1.0;
+                for (int q = 0; q < itmax - 1 - it; ++q) thp *= theta;
+                double dyth = faccon * dyno * thp / s->fnewt;
                 if (dyth >= 1.0) {
                     double qnewt = fmax(1e-4, fmin(20.0, dyth));
                     *hfac = 0.8 * pow(qnewt, -1.0 / (4.0 + itmax - 1 - it));
@@ -401,12 +417,12 @@ int r5_step(r5_solver *s, double t_stop) {
         }
         double fac = fmin(s->opt.safe, s->opt.safe * (nmax + 1.0) / (nit + nmax));
         double qmin = 1.0 / s->opt.fac_max, qmax = 1.0 / s->opt.fac_min;
-        double quot = fmax(qmin, fmin(qmax, pow(err, 0.25) / fac));
+        double quot = fmax(qmin, fmin(qmax, sqrt(sqrt(err)) / fac));
         double hnew = h / quot;
         if (err < 1.0) {
             if (s->gus_ok) {
                 /* predictive controller (Gustafsson) */
-                double facgus = (s->h_acc / h) * pow(err * err / s->err_acc, 0.25) / s->opt.safe;
+                double facgus = (s->h_acc / h) * sqrt(sqrt(err * err / s->err_acc)) / s->opt.safe;
                 facgus = fmax(qmin, fmin(qmax, facgus));
                 quot = fmax(quot, facgus);
                 hnew = h / quot;
