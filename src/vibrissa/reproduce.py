@@ -1,26 +1,660 @@
-"""``vibrissa reproduce``: the paper's results from the model, into one folder."""
+"""``vibrissa reproduce``: the paper's results from the model, into one folder.
+
+Every simulation of Sections V and VI runs through the compiled extension
+(:func:`vibrissa.simulate`); the folder then holds
+
+- ``analysis.json`` / ``analysis.txt``: the normal-form report of the plant;
+- Fig. 10 and Figs. 11-20 in the paper's layout, and one figure per Section-VI noise
+  case (PNG at 300 dpi and PDF), each with its scenario as JSON under the same stem
+  (``vibrissa simulate --scenario FILE`` re-runs it);
+- ``summary.md`` / ``summary.csv``: the modelling decisions, the metrics of every case
+  (``docs/metrics.md``), and the paper's qualitative claims, each with the number from
+  the simulation that decides whether it reproduces.
+"""
 from __future__ import annotations
 
+import csv
+import inspect
 import json
+import math
+import time
+from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any, Callable, Sequence
+
+import numpy as np
 
 from vibrissa import figures
+from vibrissa import metrics as M
+from vibrissa.noise import Noise
 from vibrissa.scenario import Scenario
 
+#: Horizon (s): the paper states none; its gust is centred at 20 s, so twice that.
+HORIZON = 40.0
+#: Horizon of ``quick=True`` (s): short, but the gust window [17, 23] s still fits.
+QUICK_HORIZON = 25.0
+#: Output samples per period of the fastest signal in a case (reference or noise), and
+#: the lowest sampling rate (Hz) when nothing oscillates fast. Enough to draw the
+#: curves and to take window extrema to about 0.3 % of a sinusoid's range.
+SAMPLES_PER_PERIOD = 40
+MIN_RATE = 200.0
 
-def reproduce(out: Path, *, quick: bool = False) -> list[Path]:
-    """Write the analysis report and the figures into ``out``; return the paths."""
+#: Section VI noise inside the bound (8): sum of sinusoids, sum |a_i| = lam / 4, four
+#: components with angular frequencies in 20-200 rad/s (3-32 Hz: faster than F, in the
+#: range of the references), one seed for every case so all cases see the same n(t).
+NOISE_BOUND_FRACTION = 0.25
+NOISE_BAND = (20.0, 200.0)
+NOISE_COUNT = 4
+NOISE_SEED = 8
+#: The demonstration over the bound: sum |a_i| = 1.5 lam, slow components (1-4 rad/s)
+#: that the closed loop can follow, so the effect of tracking y_ref - n is plain to see.
+OVER_BOUND_FRACTION = 1.5
+OVER_BOUND_BAND = (1.0, 4.0)
+OVER_BOUND_COUNT = 3
+
+#: A criterion fixed before looking at the results: a strategy "works" / keeps the
+#: error "captured" when it is inside the tube at least this fraction of the time
+#: after the transient.
+WORKS_INSIDE = 0.95
+
+ADAPTOR_LABEL = {"monotone": "adaptor (3)", "decay": "adaptor (9)", "dual": "two-exponent adaptor"}
+
+
+@dataclass(frozen=True)
+class Case:
+    """One simulation and the figures drawn from it.
+
+    ``figures`` holds (stem, layout) pairs; layouts: ``pair_phi`` / ``pair_e`` (the
+    output or error with the lambda-strip | gain k), ``torque`` (M_u), ``case_phi`` /
+    ``case_e`` (those three panels in one figure), ``over_bound`` (measured vs true
+    error under noise over the bound (8)).
+    """
+
+    key: str
+    title: str
+    scenario: Scenario
+    group: str                  # 'paper', 'noise-free', 'noise', 'over-bound', 'printed'
+    figures: tuple[tuple[str, str, str], ...] = ()   # (stem, layout, caption)
+
+
+@dataclass
+class Result:
+    case: Case
+    traj: Any
+    metrics: dict
+    seconds: float
+    extra: dict = field(default_factory=dict)
+
+
+# ----------------------------------------------------------------------------- cases
+def in_bound_noise(lam: float) -> tuple:
+    """The Section-VI noise components inside the bound (8) (see ``NOISE_*``)."""
+    return Noise.smooth(NOISE_BOUND_FRACTION * lam, NOISE_BAND, NOISE_COUNT, NOISE_SEED)
+
+
+def over_bound_noise(lam: float) -> tuple:
+    """The components of the demonstration with sum |a_i| = 1.5 lam (over (8))."""
+    return Noise.smooth(OVER_BOUND_FRACTION * lam, OVER_BOUND_BAND, OVER_BOUND_COUNT, NOISE_SEED)
+
+
+def cases(quick: bool = False) -> list[Case]:
+    """Every case of Sections V and VI, in the order of the paper."""
+    t_end = QUICK_HORIZON if quick else HORIZON
+    P = lambda mode, adaptor, **kw: Scenario.paper(mode, adaptor, t_end=t_end, **kw)  # noqa: E731
+    out = [
+        Case("passive_monotone", "passive mode, adaptor (3)", P("passive", "monotone"), "paper", (
+            ("fig11_passive_monotone", "pair_phi",
+             r"Fig. 11: output $\varphi$ and $\lambda$-strip (left), gain $k$ (right); passive, (3)"),
+            ("fig12_passive_monotone", "torque", r"Fig. 12: control torque $M_u$; passive, (3)"))),
+        Case("exploratory_monotone", "exploratory mode (5), adaptor (3)", P("exploratory", "monotone"),
+             "paper", (
+                 ("fig13_exploratory_monotone", "pair_e",
+                  r"Fig. 13: error $e$ with $\lambda$-strip (left), gain $k$ (right); exploratory, (3)"),
+                 ("fig14_exploratory_monotone", "torque", r"Fig. 14: control torque $M_u$; exploratory, (3)"))),
+        Case("foveal_monotone", "foveal mode (6), adaptor (3)", P("foveal", "monotone"), "paper", (
+            ("fig15_foveal_monotone", "pair_e",
+             r"Fig. 15: error $e$ with $\lambda$-strip (left), gain $k$ (right); foveal, (3)"),
+            ("fig16_foveal_monotone", "torque", r"Fig. 16: control torque $M_u$; foveal, (3)"))),
+        Case("exploratory_decay", "exploratory mode (5), adaptor (9)", P("exploratory", "decay"), "paper", (
+            ("fig17_exploratory_decay", "pair_e",
+             r"Fig. 17: error $e$ and $\lambda$-strip (left), gain $k$ (right); exploratory, (9)"),
+            ("fig18_exploratory_decay", "torque", r"Fig. 18: control torque $M_u$; exploratory, (9)"))),
+        Case("exploratory_dual", "exploratory mode (5), two-exponent adaptor", P("exploratory", "dual"),
+             "paper", (
+                 ("fig19_exploratory_dual", "pair_e",
+                  r"Fig. 19: error $e$ and $\lambda$-strip (left), gain $k$ (right); exploratory, two exponents"),
+                 ("fig20_exploratory_dual", "torque",
+                  r"Fig. 20: control torque $M_u$; exploratory, two exponents"))),
+    ]
+    # The remaining adaptor/mode pairs without noise: the baselines of the noise cases.
+    for mode in ("passive", "foveal"):
+        for adaptor in ("decay", "dual"):
+            key = f"{mode}_{adaptor}"
+            left = "case_phi" if mode == "passive" else "case_e"
+            out.append(Case(key, f"{mode} mode, {ADAPTOR_LABEL[adaptor]}", P(mode, adaptor), "noise-free", (
+                (f"extra_{key}", left, f"{mode}, {ADAPTOR_LABEL[adaptor]}, no noise (not in the paper)"),)))
+    for mode in ("passive", "exploratory", "foveal"):
+        for adaptor in ("monotone", "decay", "dual"):
+            sc = P(mode, adaptor)
+            sc = sc.replace(noise=in_bound_noise(sc.lam))
+            key = f"noise_{mode}_{adaptor}"
+            out.append(Case(key, f"{mode} mode, {ADAPTOR_LABEL[adaptor]}, output noise inside (8)", sc, "noise", (
+                (key, "case_e",
+                 rf"Sec. VI: {mode}, {ADAPTOR_LABEL[adaptor]}, noise $\sum|a_i|$ = {sc.noise_bound:.3g} rad"
+                 rf" < $\lambda$"),)))
+    sc = P("exploratory", "monotone")
+    sc = sc.replace(noise=over_bound_noise(sc.lam), allow_noise_over_bound=True)
+    out.append(Case("noise_over_bound", "exploratory mode, adaptor (3), noise over the bound (8)", sc,
+                    "over-bound", (
+                        ("noise_over_bound_exploratory_monotone", "over_bound",
+                         r"Sec. VI: noise over the bound (8), $\|n\|_\infty \geq \lambda$: the loop "
+                         r"$\lambda$-tracks $y_{ref} - n$; exploratory, (3)"),)))
+    # The printed support factor L^2/a^2 = 100 of eq. (1), reached with a = 10 m (the
+    # factor a^2 = 100 m^2): the passive case of Fig. 11 under the literal reading.
+    out.append(Case("printed_factor_passive", "passive mode, adaptor (3), printed factor L^2/a^2 = 100",
+                    P("passive", "monotone", a=10.0), "printed"))
+    return out
+
+
+def sample_times(scenario: Scenario) -> np.ndarray:
+    """Output grid on [0, t_end]: ``SAMPLES_PER_PERIOD`` per period of the fastest
+    oscillation of the case (reference frequency, noise components), at least
+    ``MIN_RATE`` Hz."""
+    rates = [MIN_RATE]
+    if scenario.ref_amp != 0.0:
+        rates.append(SAMPLES_PER_PERIOD * scenario.ref_freq)
+    rates += [SAMPLES_PER_PERIOD * w / (2 * math.pi) for a, w, _ in scenario.noise if a != 0.0]
+    n = int(math.ceil(scenario.t_end * max(rates))) + 1
+    return np.linspace(0.0, scenario.t_end, n)
+
+
+# ----------------------------------------------------------------------------- running
+def _default_simulator() -> Callable:
+    from vibrissa import simulate
+
+    return simulate
+
+
+def simulation_defaults(simulator: Callable | None = None) -> dict[str, Any]:
+    """The integrator's keyword defaults (rtol, atol, hysteresis) as it declares them."""
+    fn = simulator or _default_simulator()
+    out = {}
+    for name, p in inspect.signature(fn).parameters.items():
+        if name in ("rtol", "atol", "hysteresis") and p.default is not inspect.Parameter.empty:
+            out[name] = p.default
+    return out
+
+
+def run_cases(selected: Sequence[Case], *, simulator: Callable | None = None,
+              progress: Callable[[str], None] = print) -> list[Result]:
+    """Simulate every case with the integrator's defaults and compute its metrics.
+
+    The defaults are used on purpose: a saved scenario JSON re-run by ``vibrissa
+    simulate --scenario FILE`` then integrates the very same solution.
+    """
+    sim = simulator or _default_simulator()
+    results = []
+    n = len(selected)
+    for i, case in enumerate(selected, 1):
+        t0 = time.perf_counter()
+        traj = sim(case.scenario, t_eval=sample_times(case.scenario))
+        seconds = time.perf_counter() - t0
+        status = getattr(traj, "status", 0)
+        if status not in (0, None, "ok", "finished"):
+            raise RuntimeError(f"case {case.key}: the simulation ended with status {status!r}")
+        res = Result(case, traj, M.run_metrics(traj, case.scenario), seconds)
+        res.extra = case_extras(res)
+        results.append(res)
+        progress(f"[{i}/{n}] case {case.key} ({len(traj.t)} samples) done in {seconds:.2f} s")
+    return results
+
+
+# ----------------------------------------------------------------------------- per-case numbers
+def decay_intervals(traj: Any, t_end: float) -> list[tuple[float, float]]:
+    """[decay start, the next exit (or t_end)] for every decay start."""
+    exits = np.sort(np.asarray(traj.exits, dtype=float))
+    out = []
+    for ds in np.sort(np.asarray(traj.decay_starts, dtype=float)):
+        later = exits[exits > ds]
+        out.append((float(ds), float(later[0]) if later.size else float(t_end)))
+    return out
+
+
+def case_extras(res: Result) -> dict[str, Any]:
+    """Derived numbers of one case that the summary and the claims use."""
+    traj, sc = res.traj, res.case.scenario
+    t = np.asarray(traj.t, dtype=float)
+    k = np.asarray(traj.k, dtype=float)
+    e = np.asarray(traj.e, dtype=float)
+    entries = np.sort(np.asarray(traj.entries, dtype=float))
+    exits = np.sort(np.asarray(traj.exits, dtype=float))
+    ds = np.sort(np.asarray(traj.decay_starts, dtype=float))
+    t_end = float(sc.t_end)
+    scale = max(float(np.max(np.abs(k))), 1e-300)
+    dk = np.diff(k)
+    x: dict[str, Any] = {
+        "k_19": M.value_at(t, k, 19.0) if t[-1] >= 19.0 else math.nan,
+        "t_k_max": float(t[int(np.argmax(k))]),
+        "k_nondecreasing": bool(np.all(dk >= -1e-12 * scale)),
+        "n_entries": int(entries.size), "n_exits": int(exits.size), "n_decay_starts": int(ds.size),
+        "last_exit": float(exits[-1]) if exits.size else math.nan,
+        "last_entry": float(entries[-1]) if entries.size else math.nan,
+        "exits_after_transient": int(np.count_nonzero(exits >= M.T_TRANSIENT)),
+    }
+    x["inside_at_end"] = bool(entries.size and (not exits.size or entries[-1] > exits[-1]))
+    if x["inside_at_end"]:
+        sel = t >= entries[-1]
+        x["e_max_after_last_entry"] = float(np.abs(e[sel]).max())
+        x["k_var_after_last_entry"] = float(np.ptp(k[sel]))
+    else:
+        x["e_max_after_last_entry"] = math.nan
+        x["k_var_after_last_entry"] = math.nan
+    # Dwell before each decay start (from the latest entry before it).
+    dwell = []
+    for d in ds:
+        before = entries[entries <= d]
+        dwell.append(float(d - before[-1]) if before.size else math.nan)
+    x["dwell_before_decay"] = np.asarray(dwell)
+    # Where k decreases on the grid, and whether every such step lies in a decay phase.
+    spans = decay_intervals(traj, t_end)
+    falling = np.nonzero(dk < -1e-12 * scale)[0]
+    tol = 1e-9 * max(1.0, t_end)
+    stray = [j for j in falling
+             if not any(a - tol <= t[j] and t[j + 1] <= b + 2 * (t[1] - t[0]) for a, b in spans)]
+    x["k_falls"] = int(falling.size)
+    x["k_falls_outside_decay"] = int(len(stray))
+    x["exits_while_decaying"] = int(sum(1 for xt in exits if any(a < xt <= b + tol for a, b in spans)))
+    first_decay = float(ds[0]) if ds.size else math.inf
+    x["excursions_after_decay"] = M.excursions(entries, exits, t_end, after=first_decay)
+    x["excursions_after_transient"] = M.excursions(entries, exits, t_end, after=M.T_TRANSIENT)
+    x["k_at_1s"] = M.value_at(t, k, 1.0)
+    late = t >= M.T_TRANSIENT
+    x["k_max_transient"] = float(k[~late].max()) if np.any(~late) else math.nan
+    x["k_max_after_transient"] = float(k[late].max())
+    if sc.noise:
+        n, _, _ = Noise.evaluate(sc.noise, t)
+        true_e = np.asarray(traj.phi, dtype=float) - figures.reference(t, sc)
+        x["noise_max"] = float(np.abs(n).max())
+        x["true_e_max"] = float(np.abs(true_e[late]).max())
+        x["true_e_fraction_outside"] = float(np.mean(np.abs(true_e[late]) >= sc.lam))
+        x["e_fraction_outside_sampled"] = float(np.mean(np.abs(e[late]) >= sc.lam))
+        x["tracks_minus_n"] = float(np.abs(true_e[late] + n[late]).max())
+    return x
+
+
+# ----------------------------------------------------------------------------- figures
+def _draw(res: Result, stem: str, layout: str, caption: str, out: Path) -> list[Path]:
+    traj, sc, m = res.traj, res.case.scenario, res.metrics
+    D = {"phi": m["gust_phi"], "e": m["gust_e"], "k": m["gust_k"], "u": m["gust_u"]}
+    if layout in ("pair_phi", "pair_e"):
+        fig = figures.fig_pair(traj, sc, layout.split("_")[1], D, caption)
+    elif layout == "torque":
+        fig = figures.fig_torque(traj, sc, D, caption)
+    elif layout in ("case_phi", "case_e"):
+        fig = figures.fig_case(traj, sc, layout.split("_")[1], D, caption)
+    elif layout == "over_bound":
+        fig = figures.fig_over_bound(traj, sc, D, caption)
+    else:
+        raise ValueError(f"unknown figure layout {layout!r}")
+    paths = figures.save(fig, out, stem)
+    js = out / f"{stem}.json"
+    js.write_text(sc.to_json(indent=2) + "\n")
+    return paths + [js]
+
+
+# ----------------------------------------------------------------------------- claims
+@dataclass
+class Claim:
+    where: str          # section / figure of the paper
+    claim: str          # what the paper says
+    reading: str        # how it is tested here
+    reproduced: bool | None   # None: cannot be decided (e.g. horizon too short)
+    evidence: str       # the numbers, from the simulations
+
+
+def _fmt(x: float, digits: int = 3) -> str:
+    if isinstance(x, (int, np.integer)):
+        return str(int(x))
+    if math.isnan(x):
+        return "nan"
+    if math.isinf(x):
+        return "inf"
+    return f"{x:.{digits}g}"
+
+
+def _captured(r: Result) -> tuple[bool, str]:
+    x, m = r.extra, r.metrics
+    ok = x["inside_at_end"] and (1.0 - m["fraction_outside"]) >= WORKS_INSIDE
+    ev = (f"inside {100 * (1 - m['fraction_outside']):.2f} % of [{_fmt(M.T_TRANSIENT)}, t_end]; "
+          f"{x['exits_after_transient']} exits after the transient, last exit at "
+          f"{_fmt(x['last_exit'], 4)} s; max|e| after the last entry "
+          f"({_fmt(x['last_entry'], 4)} s) = {_fmt(x['e_max_after_last_entry'])} rad (lambda = "
+          f"{_fmt(r.case.scenario.lam)}); max|e| after the transient = {_fmt(m['e_max'])} rad")
+    return bool(ok), ev
+
+
+def _D(r: Result, q: str) -> str:
+    return f"D_{q} = {M.format_D(r.metrics['gust_' + q])}"
+
+
+def _mean(a: np.ndarray) -> float:
+    return float(np.mean(a)) if len(a) else math.nan
+
+
+def paper_claims(by_key: dict[str, Result]) -> list[Claim]:
+    """The qualitative claims of Sections V and VI, each decided from the simulations."""
+    C: list[Claim] = []
+    captured_reading = (f"at t_end e is inside the tube (last event an entry) and it is inside at least "
+                        f"{100 * WORKS_INSIDE:.0f} % of the time after the transient")
+
+    pm = by_key["passive_monotone"]
+    ok, ev = _captured(pm)
+    C.append(Claim("V-A, Fig. 11 left", "passive, (3): good stabilization, the output is captured by the tube",
+                   captured_reading, ok, ev))
+    x = pm.extra
+    settled = x["inside_at_end"] and pm.case.scenario.t_end - x["last_entry"] >= M.T_TRANSIENT
+    C.append(Claim("V-A, Fig. 11 right", "passive, (3): the gain converges to a constant value",
+                   f"k is constant from the last entry on, and that stretch lasts at least T_tr = "
+                   f"{_fmt(M.T_TRANSIENT)} s",
+                   bool(settled and x["k_var_after_last_entry"] == 0.0),
+                   f"k = {_fmt(pm.metrics['k_final'], 4)} N m/rad constant (ptp "
+                   f"{_fmt(x['k_var_after_last_entry'])}) on [{_fmt(x['last_entry'], 4)} s, t_end]; "
+                   f"k(19 s) = {_fmt(x['k_19'], 4)}"))
+    C.append(Claim("V-A, Fig. 12", "passive, (3): the torque reflects the local disturbance around t = 20 s",
+                   f"M_u visible: D_u >= {_fmt(M.VISIBLE)}", M.is_visible(pm.metrics["gust_u"]),
+                   f"{_D(pm, 'u')}; max|M_u| = {_fmt(pm.metrics['u_max'])} N m"))
+
+    em = by_key["exploratory_monotone"]
+    ok, ev = _captured(em)
+    C.append(Claim("V-B, Fig. 13", "exploratory, (3): good tracking, the error is captured by the tube",
+                   captured_reading, ok, ev))
+    C.append(Claim("V-B, Fig. 14", "exploratory, (3): the torque very weakly responds to the disturbance",
+                   f"M_u's response is weak, i.e. not visible: D_u < {_fmt(M.VISIBLE)}",
+                   not M.is_visible(em.metrics["gust_u"]),
+                   f"{_D(em, 'u')} (passive: {_D(pm, 'u')}); max|M_u| = {_fmt(em.metrics['u_max'])} N m"))
+
+    fm = by_key["foveal_monotone"]
+    ok, ev = _captured(fm)
+    C.append(Claim("V-C, Fig. 15", "foveal, (3): good tracking behaviour", captured_reading, ok,
+                   ev + f". Note: phi = 0 alone gives |e| = |y_ref| <= {_fmt(fm.case.scenario.ref_amp)} rad"))
+    C.append(Claim("V-C, Fig. 15", "foveal, (3): the gust is quite hard to detect in the system variable",
+                   f"phi and e hidden: D_phi < {_fmt(M.VISIBLE)} and D_e < {_fmt(M.VISIBLE)}",
+                   not M.is_visible(fm.metrics["gust_phi"]) and not M.is_visible(fm.metrics["gust_e"]),
+                   f"{_D(fm, 'phi')}, {_D(fm, 'e')}"))
+    C.append(Claim("V-C, Fig. 16", "foveal, (3): the control torque reflects the peak around t = 20 s",
+                   f"D_u >= {_fmt(M.VISIBLE)}", M.is_visible(fm.metrics["gust_u"]), _D(fm, "u")))
+    C.append(Claim("V-C, Fig. 16 / VI", "foveal, (3): ONLY the torque shows the gust (k does not; k "
+                   "becomes an indicator only with the improved adaptors, Sec. VI)",
+                   f"D_k < {_fmt(M.VISIBLE)}", not M.is_visible(fm.metrics["gust_k"]),
+                   f"{_D(fm, 'k')}: k rises from {_fmt(fm.extra['k_19'], 4)} at 19 s to "
+                   f"{_fmt(fm.metrics['k_final'], 4)} N m/rad"))
+
+    mono = [pm, em, fm]
+    C.append(Claim("VI, Figs. 11/13/15 right", "(3): k increases monotonically towards a limit and stays at "
+                   "its high value after the objective is achieved",
+                   "k nondecreasing on the grid, and k(t_end) = max k",
+                   all(r.extra["k_nondecreasing"] and r.metrics["k_final"] == r.metrics["k_max"] for r in mono),
+                   "; ".join(f"{r.case.scenario.mode}: k_final = {_fmt(r.metrics['k_final'], 4)}, "
+                             f"k_max = {_fmt(r.metrics['k_max'], 4)}, nondecreasing "
+                             f"{r.extra['k_nondecreasing']}" for r in mono)))
+
+    ed, eu = by_key["exploratory_decay"], by_key["exploratory_dual"]
+    ok, ev = _captured(ed)
+    C.append(Claim("VI, Fig. 17 left", "(9): the output is forced into the tube", captured_reading, ok, ev))
+    for r, where, name in ((ed, "VI, Fig. 17 right", "(9)"), (eu, "VI, Fig. 19 right", "two exponents")):
+        x = r.extra
+        td = r.case.scenario.t_d
+        dw = x["dwell_before_decay"]
+        dev = float(np.max(np.abs(dw - td))) if dw.size else math.nan
+        C.append(Claim(where, f"{name}: k decreases after a t_d-stay of e in the tube",
+                       f"decay starts exist, each t_d = {_fmt(td)} s after the latest entry, and k "
+                       "falls nowhere else on the grid",
+                       bool(dw.size and dev <= 1e-6 and x["k_falls_outside_decay"] == 0),
+                       f"{x['n_decay_starts']} decay starts; max |dwell - t_d| = {_fmt(dev)} s; grid steps "
+                       f"where k falls: {x['k_falls']}, outside a decay phase: {x['k_falls_outside_decay']}"))
+    C.append(Claim("VI, Fig. 17", "(9): the decrease is too fast: e leaves the tube again",
+                   "some exit happens while k decays", ed.extra["exits_while_decaying"] > 0,
+                   f"{ed.extra['exits_while_decaying']} exits during a decay phase"))
+    xd, xu = ed.extra["excursions_after_decay"], eu.extra["excursions_after_decay"]
+    md, mu = _mean(xd), _mean(xu)
+    C.append(Claim("VI, Figs. 17/19", "(9): k increases too slowly to force e back quickly; the two-exponent "
+                   "law forces e back into the tube very fast",
+                   "after the first decay start, excursions outside the tube are on average longer with "
+                   "(9) than with the two-exponent law",
+                   bool(len(xd) and len(xu) and md > mu),
+                   f"(9): {len(xd)} excursions, mean {_fmt(md)} s, max {_fmt(float(np.max(xd)) if len(xd) else math.nan)} s; "
+                   f"two exponents: {len(xu)} excursions, mean {_fmt(mu)} s, max "
+                   f"{_fmt(float(np.max(xu)) if len(xu) else math.nan)} s"))
+    xu_ = eu.extra
+    C.append(Claim("VI, Fig. 19 right", "two exponents: k increases very fast at the beginning (switching on), "
+                   "a tolerable overshoot of k at the beginning",
+                   f"the maximum of k falls in the first T_tr = {_fmt(M.T_TRANSIENT)} s and exceeds every "
+                   "later value; k(1 s) larger than with (9)",
+                   bool(xu_["k_max_transient"] > xu_["k_max_after_transient"]
+                        and xu_["k_at_1s"] > ed.extra["k_at_1s"]),
+                   f"max k on [0, T_tr] = {_fmt(xu_['k_max_transient'], 4)}, after = "
+                   f"{_fmt(xu_['k_max_after_transient'], 4)} (max at t = {_fmt(xu_['t_k_max'], 4)} s); "
+                   f"k(1 s) = {_fmt(xu_['k_at_1s'], 4)} vs (9): {_fmt(ed.extra['k_at_1s'], 4)} N m/rad"))
+    C.append(Claim("VI, Figs. 19/20", "two exponents: the solitary excitation is detectable in the gain k",
+                   f"D_k >= {_fmt(M.VISIBLE)}", M.is_visible(eu.metrics["gust_k"]),
+                   f"{_D(eu, 'k')} ({_D(eu, 'u')}; with (9): {_D(ed, 'k')})"))
+
+    noisy = [r for r in by_key.values() if r.case.group == "noise"]
+    works = []
+    for r in noisy:
+        base = by_key.get(r.case.key.removeprefix("noise_"))
+        inside = 1 - r.metrics["fraction_outside"]
+        works.append((r, inside, base))
+    C.append(Claim("VI, (8)", "with ||n||_inf < lambda the adaptive strategies still work",
+                   f"every adaptor on every mode with noise: inside the tube at least {100 * WORKS_INSIDE:.0f} % "
+                   "of the time after the transient, k bounded (the run finishes)",
+                   all(w >= WORKS_INSIDE for _, w, _ in works),
+                   "; ".join(f"{r.case.key.removeprefix('noise_')}: {100 * w:.1f} %"
+                             + (f" (no noise {100 * (1 - b.metrics['fraction_outside']):.1f} %)" if b else "")
+                             + f", k_max {_fmt(r.metrics['k_max'])}" for r, w, b in works)))
+    ob = by_key["noise_over_bound"]
+    x = ob.extra
+    lam = ob.case.scenario.lam
+    C.append(Claim("VI, (8)", "with ||n||_inf >= lambda the controller lambda-tracks the wrong signal y_ref - n",
+                   "measured e inside the tube (captured reading) while the true error phi - y_ref leaves it; "
+                   "|phi - (y_ref - n)| = |e| stays below lambda",
+                   bool(_captured(ob)[0] and x["true_e_max"] > lam),
+                   f"max|n| = {_fmt(x['noise_max'])} rad >= lambda = {_fmt(lam)}; after the transient: "
+                   f"e outside {100 * x['e_fraction_outside_sampled']:.2f} % of the samples, true error outside "
+                   f"{100 * x['true_e_fraction_outside']:.1f} %, max|phi - y_ref| = {_fmt(x['true_e_max'])} rad, "
+                   f"max|phi - (y_ref - n)| = {_fmt(x['tracks_minus_n'])} rad"))
+    return C
+
+
+# ----------------------------------------------------------------------------- summary
+STAT_KEYS = ("accepted", "rejected", "nfev", "njev", "nlu")
+
+COLUMNS = (
+    ("case", "case"), ("group", "group"), ("mode", "mode"), ("adaptor", "adaptor"),
+    ("noise_bound", "noise sum|a_i| [rad]"), ("t_end", "t_end [s]"),
+    ("k_19", "k(19 s)"), ("k_final", "k(t_end)"), ("k_max", "max k"),
+    ("fraction_outside", "outside after T_tr"), ("e_max", "max|e| after T_tr [rad]"),
+    ("e_rms", "rms e after T_tr [rad]"), ("u_max", "max|M_u| [N m]"), ("effort", "int M_u^2 [N^2 m^2 s]"),
+    ("exits", "exits"), ("n_entries", "entries"), ("n_decay_starts", "decay starts"),
+    ("gust_phi", "D_phi"), ("gust_u", "D_Mu"), ("gust_k", "D_k"), ("gust_e", "D_e"),
+    ("accepted", "accepted steps"), ("rejected", "rejected steps"), ("nfev", "nfev"), ("njev", "njev"),
+    ("nlu", "nlu"), ("seconds", "wall [s]"),
+)
+
+
+def _row(r: Result) -> dict[str, Any]:
+    sc, m, x = r.case.scenario, r.metrics, r.extra
+    stats = dict(getattr(r.traj, "stats", {}) or {})
+    row = {"case": r.case.key, "group": r.case.group, "mode": sc.mode or "", "adaptor": sc.adaptor,
+           "noise_bound": sc.noise_bound, "t_end": sc.t_end, "k_19": x["k_19"], "n_entries": x["n_entries"],
+           "n_decay_starts": x["n_decay_starts"], "seconds": r.seconds}
+    row.update({k: m[k] for k in ("k_final", "k_max", "fraction_outside", "e_max", "e_rms", "u_max", "effort",
+                                  "exits", "gust_phi", "gust_u", "gust_k", "gust_e")})
+    for key in STAT_KEYS:
+        row[key] = stats.get(key, "")
+    return row
+
+
+def _cell(key: str, v: Any) -> str:
+    if isinstance(v, str):
+        return v
+    if key.startswith("gust_"):
+        return M.format_D(v)
+    if key == "fraction_outside":
+        return f"{100 * v:.2f} %"
+    if isinstance(v, (bool, np.bool_)):
+        return str(bool(v))
+    if isinstance(v, (int, np.integer)):
+        return str(int(v))
+    return _fmt(float(v), 4)
+
+
+def write_csv(results: Sequence[Result], path: Path) -> Path:
+    """One row per case, every column of the summary table, numbers at full precision."""
+    with open(path, "w", newline="") as fh:
+        w = csv.writer(fh)
+        w.writerow([k for k, _ in COLUMNS])
+        for r in results:
+            row = _row(r)
+            w.writerow([row[k] if isinstance(row[k], str) else repr(float(row[k])) if isinstance(
+                row[k], float) else row[k] for k, _ in COLUMNS])
+    return path
+
+
+def decisions(results: Sequence[Result], sim_defaults: dict[str, Any]) -> list[str]:
+    """The modelling decisions, with the reasons, as Markdown bullets."""
+    by_key = {r.case.key: r for r in results}
+    base = by_key["passive_monotone"].case.scenario
+    printed = by_key.get("printed_factor_passive")
+    lam = base.lam
+    lines = [
+        f"- **lambda = {_fmt(lam)} rad.** The paper prints \"lambda = 0.2 deg ~ 0.064 pi\"; "
+        f"0.064 pi = {0.064 * math.pi:.4f}, which matches 0.2 only in rad (0.2 deg = "
+        f"{math.radians(0.2):.5f} rad).",
+        f"- **Support factor a^2 = {base.a ** 2:.3g} m^2 in eq. (1), not the printed L^2/a^2 = "
+        f"{(base.L / base.a) ** 2:.3g}.** With c in N/m and d in N s/m, the printed (dimensionless) factor gives "
+        "the spring and damper terms the unit N/m instead of N m; the mechanics of a spring/damper at height a "
+        "give a^2 (the printed number is (L/a_bar)^2 with a_bar = L/a = 10, i.e. the same a^2)."
+    ]
+    if printed is not None:
+        pm = printed.metrics
+        lines.append(
+            f"  Under the literal factor (a = {_fmt(printed.case.scenario.a)} m makes a^2 = 100) the passive case "
+            f"never needs the controller: {pm['exits']} exits, {printed.extra['n_entries']} entries, max k = "
+            f"{_fmt(pm['k_max'])}, max|M_u| = {_fmt(pm['u_max'])} N m, max|phi| after T_tr = "
+            f"{_fmt(pm['e_max'])} rad, against the paper's Figs. 11-12 (case `printed_factor_passive`).")
+    n_in = in_bound_noise(lam)
+    n_over = over_bound_noise(lam)
+    lines += [
+        f"- **Output noise** (Sec. VI fixes no signal): finite sums of sinusoids n(t) = sum a_i sin(omega_i t + "
+        f"psi_i), smooth and in the class R, with ||n||_inf <= sum |a_i|, the bound checked against (8). Inside "
+        f"the bound: `Noise.smooth({_fmt(NOISE_BOUND_FRACTION * lam)}, {NOISE_BAND}, {NOISE_COUNT}, "
+        f"seed={NOISE_SEED})`, sum |a_i| = {_fmt(sum(abs(a) for a, _, _ in n_in))} rad = "
+        f"{_fmt(NOISE_BOUND_FRACTION)} lambda, omega_i = "
+        f"{', '.join(_fmt(w, 4) for _, w, _ in n_in)} rad/s (the same n(t) for every adaptor and mode; "
+        f"n' enters M_u through d/dt(k e)). Over the bound: `Noise.smooth({_fmt(OVER_BOUND_FRACTION * lam)}, "
+        f"{OVER_BOUND_BAND}, {OVER_BOUND_COUNT}, seed={NOISE_SEED})` with `allow_noise_over_bound=True`, slow "
+        "enough for the loop to follow.",
+        f"- **Horizon {_fmt(HORIZON)} s** (quick runs: {_fmt(QUICK_HORIZON)} s): the paper gives none; its gust "
+        f"is centred at t = {_fmt(base.gust_time)} s. This run: t_end = {_fmt(base.t_end)} s.",
+        f"- **Event logic:** integrator defaults " + ", ".join(f"{k} = {v!r}" for k, v in sim_defaults.items())
+        + ". A hysteresis h > 0 recognises an exit only once |e| - lambda reaches h (docs/hybrid.md); it bounds "
+        "the number of events where the solution slides along |e| = lambda (the square-root law is not "
+        "Lipschitz there) and the results converge as h -> 0.",
+        f"- **Metrics** (docs/metrics.md): transient T_tr = {_fmt(M.T_TRANSIENT)} s; gust window G = "
+        f"[{_fmt(M.gust_window(base.gust_time, base.gust_width)[0])}, "
+        f"{_fmt(M.gust_window(base.gust_time, base.gust_width)[1])}] s; D_q = ptp(q on G) / max ptp(q) on the "
+        f"translates of G inside [T_tr, t_end]; *visible* when D >= {_fmt(M.VISIBLE)}. Extrema are taken on "
+        f"the output grid ({SAMPLES_PER_PERIOD} samples per period of the fastest reference/noise component, at "
+        f"least {_fmt(MIN_RATE)} Hz); the time outside the tube comes from the located events.",
+        f"- **Reading of \"captured\" / \"works\":** inside the tube at t_end and at least {100 * WORKS_INSIDE:.0f} % "
+        "of the time after the transient (fixed before the runs).",
+    ]
+    return lines
+
+
+def write_summary(results: Sequence[Result], claims: Sequence[Claim], out: Path, *,
+                  sim_defaults: dict[str, Any], wall: float) -> Path:
+    """``summary.md``: decisions, per-case table, events/solver table, claims."""
+    lines = ["# Reproduction of Behn, Scharff, Merker: Sections V-VI", "",
+             "Generated by `vibrissa reproduce`; every number below comes from the simulations of this run.", "",
+             "## Modelling decisions", ""]
+    lines += decisions(results, sim_defaults)
+    lines += ["", "## Cases", ""]
+    main_cols = ["case", "noise_bound", "k_19", "k_final", "k_max", "fraction_outside", "e_max", "u_max",
+                 "exits", "gust_phi", "gust_u", "gust_k", "gust_e"]
+    head = dict(COLUMNS)
+    lines.append("| " + " | ".join(head[c] for c in main_cols) + " |")
+    lines.append("|" + "---|" * len(main_cols))
+    for r in results:
+        row = _row(r)
+        lines.append("| " + " | ".join(_cell(c, row[c]) for c in main_cols) + " |")
+    lines += ["", "## Events and solver statistics", ""]
+    ev_cols = ["case", "n_entries", "exits", "n_decay_starts", "accepted", "rejected", "nfev", "njev", "nlu",
+               "seconds"]
+    lines.append("| " + " | ".join(head[c] for c in ev_cols) + " |")
+    lines.append("|" + "---|" * len(ev_cols))
+    for r in results:
+        row = _row(r)
+        lines.append("| " + " | ".join(_cell(c, row[c]) for c in ev_cols) + " |")
+    lines += ["", "## The paper's claims", "",
+              "| # | where | claim | reading | reproduced | evidence |", "|---|---|---|---|---|---|"]
+    for i, c in enumerate(claims, 1):
+        rep = "n/a" if c.reproduced is None else ("**yes**" if c.reproduced else "**no**")
+        lines.append(f"| {i} | {c.where} | {c.claim} | {c.reading} | {rep} | {c.evidence} |")
+    n_yes = sum(1 for c in claims if c.reproduced)
+    lines += ["", f"{n_yes} of {len(claims)} claims reproduce under these readings. Claims that do not are "
+              "reported as they come out of the model; nothing was tuned towards the paper's figures.", "",
+              f"Total wall time of the reproduction: {wall:.1f} s.", ""]
+    path = out / "summary.md"
+    path.write_text("\n".join(lines))
+    return path
+
+
+# ----------------------------------------------------------------------------- entry point
+def reproduce(out: Path, *, quick: bool = False, simulator: Callable | None = None,
+              progress: Callable[[str], None] = print) -> list[Path]:
+    """Run every case, write the figures, their scenarios and the summary into ``out``.
+
+    ``quick`` shortens the horizon to ``QUICK_HORIZON`` (all cases, all figures).
+    ``simulator`` replaces :func:`vibrissa.simulate` (same signature); ``progress``
+    receives one line per step. Returns the written paths.
+    """
     from vibrissa.model.report import analysis_report, format_report
 
+    t_start = time.perf_counter()
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
-    base = Scenario.paper("passive")
+    selected = cases(quick)
+    n_fig = sum(len(c.figures) for c in selected)
+    base = Scenario.paper("passive", t_end=QUICK_HORIZON if quick else HORIZON)
     report = analysis_report(base)
     written = [out / "analysis.json", out / "analysis.txt"]
     written[0].write_text(json.dumps(report, indent=2) + "\n")
     written[1].write_text(format_report(report) + "\n")
-    print(f"[1/2] analysis report -> {written[1]}")
+    progress(f"analysis report -> {written[1]}")
     written += figures.fig10_excitation(base, out)
     (out / "fig10_excitation.json").write_text(base.to_json(indent=2) + "\n")
-    print(f"[2/2] Fig. 10 -> {out / 'fig10_excitation.png'}")
+    written.append(out / "fig10_excitation.json")
+
+    results = run_cases(selected, simulator=simulator, progress=progress)
+    k = 0
+    for r in results:
+        if not r.case.figures:
+            js = out / f"case_{r.case.key}.json"
+            js.write_text(r.case.scenario.to_json(indent=2) + "\n")
+            written.append(js)
+        for stem, layout, caption in r.case.figures:
+            k += 1
+            t0 = time.perf_counter()
+            written += _draw(r, stem, layout, caption, out)
+            progress(f"[{k}/{n_fig}] figure {stem} done in {time.perf_counter() - t0:.2f} s")
+    by_key = {r.case.key: r for r in results}
+    claims = paper_claims(by_key)
+    sim_defaults = simulation_defaults(simulator)
+    written.append(write_csv(results, out / "summary.csv"))
+    written.append(write_summary(results, claims, out, sim_defaults=sim_defaults,
+                                 wall=time.perf_counter() - t_start))
+    progress(f"summary -> {out / 'summary.md'} ({sum(1 for c in claims if c.reproduced)}/{len(claims)} "
+             f"claims reproduce); total {time.perf_counter() - t_start:.1f} s")
     return written
