@@ -16,6 +16,8 @@ core = Extension(
     "vibrissa._core",
     sources=sources,
     include_dirs=["csrc", "generated"],
+    # headers, so that changing one rebuilds the objects that include it
+    depends=sorted(str(p.relative_to(HERE)) for d in ("csrc", "generated") for p in (HERE / d).glob("*.h")),
     # No fast-math: results must be bit-reproducible whatever the thread count.
     extra_compile_args=["-O3", "-std=c11", "-fno-fast-math", "-fno-math-errno", "-Wall", "-Wno-unused-variable",
                         "-Wno-unused-but-set-variable", "-Wno-unused-function"],

@@ -206,7 +206,7 @@ typedef struct {
     const double *params, *x0;
     const void *adaptors;
     int adaptor_size;   /* 4 or 8 bytes */
-    double t_end;
+    const double *t_end; /* per point */
     const double *t_eval;
     long n_eval;        /* -1: step points */
     hyb_config cfg;
@@ -244,7 +244,7 @@ static void run_point(batch *b, Py_ssize_t i) {
         }
     }
     hyb_run(&b->cfg, b->params + (size_t)i * VIB_NP, adaptor_at(b, i), b->x0 + (size_t)i * VIB_NX,
-            b->t_end, rec_observer, r, &o->res);
+            b->t_end[i], rec_observer, r, &o->res);
     if (r->out_error && o->res.status == HYB_OBSERVER_STOP) {
         o->res.status = HYB_MODEL_ERROR;
         snprintf(o->res.message, sizeof o->res.message,
@@ -325,8 +325,8 @@ PyDoc_STRVAR(simulate_batch_doc,
 "Integrate N closed-loop scenarios on [0, t_end] with Radau IIA (order 5) and the hybrid\n"
 "automaton of docs/hybrid.md, releasing the GIL and running on nthreads threads.\n\n"
 "params: float64 (N, NP); adaptors: int32 or int64 (N,), codes of ADAPTORS; x0: float64\n"
-"(N, 3); t_eval: None for the accepted step points (with event points), or a sorted\n"
-"float64 (n,) inside [0, t_end] (n = 0: no trajectory). Each dict has status, status_name,\n"
+"(N, 3); t_end: float64 (N,); t_eval: None for the accepted step points (with event points), or a sorted\n"
+"float64 (n,) inside [0, min(t_end)] (n = 0: no trajectory). Each dict has status, status_name,\n"
 "message, t_stop, x_stop (bytes), mode_stop, stats (dict), entries/exits/decay_starts/\n"
 "exponent_switches (bytes of float64 times), t (bytes, step points only, else None),\n"
 "x (bytes, rows x 3), y (bytes, rows x 2: e, u). Results do not depend on nthreads.");
@@ -334,15 +334,15 @@ PyDoc_STRVAR(simulate_batch_doc,
 static PyObject *simulate_batch(PyObject *self, PyObject *args, PyObject *kw) {
     static char *kwlist[] = {"params", "adaptors", "x0", "t_end", "t_eval", "rtol", "atol",
                              "hysteresis", "max_steps", "k_max", "max_events", "nthreads", NULL};
-    PyObject *o_params, *o_adapt, *o_x0, *o_teval;
-    double t_end, rtol, atol, hyst, k_max;
+    PyObject *o_params, *o_adapt, *o_x0, *o_teval, *o_tend;
+    double rtol, atol, hyst, k_max;
     long long max_steps, max_events;
     int nthreads;
-    if (!PyArg_ParseTupleAndKeywords(args, kw, "OOOdOdddLdLi", kwlist, &o_params, &o_adapt, &o_x0,
-                                     &t_end, &o_teval, &rtol, &atol, &hyst, &max_steps, &k_max,
+    if (!PyArg_ParseTupleAndKeywords(args, kw, "OOOOOdddLdLi", kwlist, &o_params, &o_adapt, &o_x0,
+                                     &o_tend, &o_teval, &rtol, &atol, &hyst, &max_steps, &k_max,
                                      &max_events, &nthreads))
         return NULL;
-    if (check_pos(t_end, "t_end") || check_rtol(rtol) || check_pos(atol, "atol")) return NULL;
+    if (check_rtol(rtol) || check_pos(atol, "atol")) return NULL;
     if (!(hyst >= 0.0) || !isfinite(hyst)) {
         raise_fmt(PyExc_ValueError, "hysteresis must be finite and >= 0, got %g", hyst);
         return NULL;
@@ -355,13 +355,23 @@ static PyObject *simulate_batch(PyObject *self, PyObject *args, PyObject *kw) {
     }
     if (nthreads < 1) { PyErr_SetString(PyExc_ValueError, "nthreads must be >= 1"); return NULL; }
 
-    buf bp = {0}, bx = {0}, ba = {0}, bt = {0};
+    buf bp = {0}, bx = {0}, ba = {0}, bt = {0}, be = {0};
     PyObject *result = NULL;
     Py_ssize_t shp[2] = {-1, VIB_NP};
     if (get_f64(o_params, "params", 2, shp, &bp, "(N, NP) with NP = " Py_STRINGIFY(VIB_NP))) return NULL;
     Py_ssize_t N = bp.view.shape[0];
     Py_ssize_t shx[2] = {N, VIB_NX};
     if (get_f64(o_x0, "x0", 2, shx, &bx, "(N, 3), N = len(params)")) goto done;
+    if (get_f64(o_tend, "t_end", 1, &N, &be, "(N,), N = len(params)")) goto done;
+    const double *tends = be.view.buf;
+    double t_end_min = INFINITY;
+    for (Py_ssize_t i = 0; i < N; ++i) {
+        if (!(tends[i] > 0.0)) {
+            raise_fmt(PyExc_ValueError, "t_end must be > 0: t_end[%zd] = %g", i, tends[i]);
+            goto done;
+        }
+        t_end_min = fmin(t_end_min, tends[i]);
+    }
     if (PyObject_GetBuffer(o_adapt, &ba.view, PyBUF_C_CONTIGUOUS | PyBUF_FORMAT) != 0) {
         PyErr_Clear();
         PyErr_SetString(PyExc_TypeError, "adaptors must be a C-contiguous int32 or int64 array");
@@ -384,7 +394,7 @@ static PyObject *simulate_batch(PyObject *self, PyObject *args, PyObject *kw) {
     }
     long n_eval = -1;
     if (o_teval != Py_None) {
-        if (get_t_eval(o_teval, 0.0, t_end, &bt)) goto done;
+        if (get_t_eval(o_teval, 0.0, N > 0 ? t_end_min : INFINITY, &bt)) goto done;
         n_eval = (long)bt.view.shape[0];
     }
     batch b;
@@ -401,7 +411,7 @@ static PyObject *simulate_batch(PyObject *self, PyObject *args, PyObject *kw) {
             goto done;
         }
     }
-    b.t_end = t_end;
+    b.t_end = tends;
     b.t_eval = n_eval >= 0 ? bt.view.buf : NULL;
     b.n_eval = n_eval;
     hyb_default_config(&b.cfg);
@@ -451,6 +461,7 @@ done:
     buf_release(&bx);
     buf_release(&ba);
     buf_release(&bt);
+    buf_release(&be);
     return result;
 }
 

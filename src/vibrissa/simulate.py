@@ -1,0 +1,220 @@
+"""Simulate the closed loop through the compiled extension ``vibrissa._core``.
+
+The extension integrates the hybrid automaton of ``docs/hybrid.md`` with a Radau IIA
+method of order 5 (csrc/radau5.c) and locates every switching event on the step's
+dense output (csrc/hybrid.c). This module validates options, packs scenarios into the
+extension's arrays and wraps its results as :class:`~vibrissa.trajectory.Trajectory`.
+"""
+from __future__ import annotations
+
+import math
+import os
+from typing import Any, Sequence
+
+import numpy as np
+
+from vibrissa.model import parameters as P
+from vibrissa.trajectory import SimulationError, Trajectory
+
+try:
+    from vibrissa import _core
+except ImportError as exc:  # pragma: no cover - only without a built extension
+    _core = None
+    _CORE_ERROR = exc
+
+#: Exit hysteresis (rad) used when none is given; see :func:`simulate`.
+DEFAULT_HYSTERESIS: float = 1e-10
+#: Step attempts allowed per run.
+DEFAULT_MAX_STEPS: int = 10_000_000
+#: Events (entries, exits, decay starts, exponent switches) allowed per run.
+DEFAULT_MAX_EVENTS: int = 1_000_000
+#: A run stops when |k| exceeds this (N m/rad).
+DEFAULT_K_MAX: float = 1e12
+
+
+def _need_core():
+    if _core is None:
+        raise ImportError(
+            "vibrissa._core is not built; run `python setup.py build_ext --inplace`") from _CORE_ERROR
+    return _core
+
+
+def _real(name: str, value: Any) -> float:
+    if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
+        raise ValueError(f"{name} must be a real number, got {value!r}")
+    return float(value)
+
+
+def _check_options(rtol, atol, hysteresis, max_steps, k_max, max_events) -> dict[str, Any]:
+    rtol = _real("rtol", rtol)
+    if not (10 * np.finfo(float).eps <= rtol < 1.0):
+        raise ValueError(f"rtol must lie in [{10 * np.finfo(float).eps:.3g}, 1), got {rtol!r}")
+    atol = _real("atol", atol)
+    if not (math.isfinite(atol) and atol > 0.0):
+        raise ValueError(f"atol must be finite and > 0, got {atol!r}")
+    hysteresis = DEFAULT_HYSTERESIS if hysteresis is None else _real("hysteresis", hysteresis)
+    if not (math.isfinite(hysteresis) and hysteresis >= 0.0):
+        raise ValueError(f"hysteresis must be finite and >= 0 (rad), got {hysteresis!r}")
+    k_max = _real("k_max", k_max)
+    if not k_max > 0.0:
+        raise ValueError(f"k_max must be > 0 (may be inf), got {k_max!r}")
+    for name, value in (("max_steps", max_steps), ("max_events", max_events)):
+        if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < 1:
+            raise ValueError(f"{name} must be a positive integer, got {value!r}")
+    return {"rtol": rtol, "atol": atol, "hysteresis": hysteresis, "max_steps": int(max_steps),
+            "k_max": k_max, "max_events": int(max_events)}
+
+
+def _check_t_eval(t_eval, t_end: float) -> np.ndarray | None:
+    if t_eval is None:
+        return None
+    try:
+        arr = np.array(t_eval, dtype=float)
+    except (TypeError, ValueError):
+        raise ValueError("t_eval must be None or a 1-D sequence of times (s)") from None
+    if arr.ndim != 1:
+        raise ValueError(f"t_eval must be 1-D, got shape {arr.shape}")
+    if not np.all(np.isfinite(arr)):
+        raise ValueError("t_eval must be finite")
+    if arr.size and (arr[0] < 0.0 or arr[-1] > t_end or np.any(np.diff(arr) < 0.0)):
+        if np.any(np.diff(arr) < 0.0):
+            raise ValueError("t_eval must be sorted (non-decreasing)")
+        raise ValueError(f"t_eval must lie in [0, t_end] = [0, {t_end!r}] s, "
+                         f"got [{arr.min()!r}, {arr.max()!r}]")
+    return np.ascontiguousarray(arr)
+
+
+def _scenario_arrays(scenario) -> tuple[np.ndarray, int, np.ndarray, float]:
+    try:
+        p = np.ascontiguousarray(scenario.to_vector(), dtype=float)
+        code = int(scenario.adaptor_code)
+        x0 = np.array([scenario.phi0, scenario.dphi0, scenario.k0], dtype=float)
+        t_end = float(scenario.t_end)
+    except AttributeError as exc:
+        raise ValueError(f"scenario must be a vibrissa.Scenario, got {type(scenario).__name__} "
+                         f"({exc})") from None
+    if p.shape != (P.NP,):
+        raise ValueError(f"scenario.to_vector() must have length {P.NP}, got shape {p.shape}")
+    return p, code, x0, t_end
+
+
+def _wrap(scenario, rec: dict, t_eval: np.ndarray | None, options: dict) -> Trajectory:
+    t = np.frombuffer(rec["t"], dtype=float).copy() if rec["t"] is not None else t_eval.copy()
+    x = np.frombuffer(rec["x"], dtype=float).reshape(-1, P.NX)
+    y = np.frombuffer(rec["y"], dtype=float).reshape(-1, 2)
+    if x.shape[0] != t.shape[0]:  # no rows recorded (allocation failure)
+        x = np.full((t.shape[0], P.NX), np.nan)
+        y = np.full((t.shape[0], 2), np.nan)
+    times = {name: np.frombuffer(rec[name], dtype=float).copy()
+             for name in ("entries", "exits", "decay_starts", "exponent_switches")}
+    return Trajectory(
+        t=t, phi=x[:, 0].copy(), dphi=x[:, 1].copy(), k=x[:, 2].copy(),
+        e=y[:, 0].copy(), u=y[:, 1].copy(), status=rec["status_name"], stats=dict(rec["stats"]),
+        scenario=scenario, options=dict(options), message=rec["message"], **times)
+
+
+def _failure(traj: Trajectory, rec: dict) -> SimulationError:
+    return SimulationError(rec["message"], t=rec["t_stop"],
+                           state=np.frombuffer(rec["x_stop"], dtype=float),
+                           reason=rec["status_name"], trajectory=traj)
+
+
+def _default_workers() -> int:
+    try:
+        return max(1, len(os.sched_getaffinity(0)))
+    except AttributeError:  # pragma: no cover - non-Linux
+        return max(1, os.cpu_count() or 1)
+
+
+def simulate_many(scenarios: Sequence[Any], t_eval=None, rtol: float = 1e-6, atol: float = 1e-9, *,
+                  hysteresis: float | None = None, max_steps: int = DEFAULT_MAX_STEPS,
+                  k_max: float = DEFAULT_K_MAX, max_events: int = DEFAULT_MAX_EVENTS,
+                  workers: int | None = None) -> list[Trajectory | SimulationError]:
+    """Simulate many scenarios in one call into the extension, on ``workers`` threads.
+
+    Options as for :func:`simulate`; ``t_eval`` is shared and must lie inside every
+    scenario's horizon (``t_eval=[]`` keeps no trajectory, only events and stats).
+    Returns, in order, a :class:`Trajectory` for each finished point and a
+    :class:`SimulationError` (not raised; its ``trajectory`` holds the partial result)
+    for each point that stopped early. Results do not depend on ``workers``.
+    """
+    core = _need_core()
+    options = _check_options(rtol, atol, hysteresis, max_steps, k_max, max_events)
+    scenarios = list(scenarios)
+    if workers is None:
+        workers = _default_workers()
+    if isinstance(workers, bool) or not isinstance(workers, (int, np.integer)) or workers < 1:
+        raise ValueError(f"workers must be a positive integer or None, got {workers!r}")
+    n = len(scenarios)
+    params = np.zeros((n, P.NP))
+    codes = np.zeros(n, dtype=np.int32)
+    x0 = np.zeros((n, P.NX))
+    t_end = np.zeros(n)
+    for i, sc in enumerate(scenarios):
+        params[i], codes[i], x0[i], t_end[i] = _scenario_arrays(sc)
+    tev = _check_t_eval(t_eval, float(t_end.min()) if n else math.inf)
+    records = core.simulate_batch(params, codes, x0, t_end, tev, options["rtol"], options["atol"],
+                                  options["hysteresis"], options["max_steps"], options["k_max"],
+                                  options["max_events"], int(workers))
+    out: list[Trajectory | SimulationError] = []
+    for sc, rec in zip(scenarios, records):
+        traj = _wrap(sc, rec, tev, options)
+        out.append(traj if rec["status"] == 0 else _failure(traj, rec))
+    return out
+
+
+def simulate(scenario, t_eval=None, rtol: float = 1e-6, atol: float = 1e-9, *,
+             hysteresis: float | None = DEFAULT_HYSTERESIS, max_steps: int = DEFAULT_MAX_STEPS,
+             k_max: float = DEFAULT_K_MAX, max_events: int = DEFAULT_MAX_EVENTS) -> Trajectory:
+    """Integrate one :class:`vibrissa.Scenario` on [0, t_end].
+
+    Parameters
+    ----------
+    t_eval
+        None: return the accepted step points, every event point included (where the
+        step was cut). Otherwise sorted times in [0, t_end] (s), filled from the dense
+        output (the collocation polynomial of the step containing each time; in a step
+        cut at an event, that of the cut step). The stepping does not depend on t_eval.
+    rtol, atol
+        Tolerances of the Radau IIA error control (mixed norm, atol for every state
+        component in its own unit). The global error comes out near rtol.
+    hysteresis
+        Exit hysteresis h >= 0 (rad): inside the tube, an exit is recognised once
+        |e| - lam reaches h. Default 1e-10 rad, chosen by measurement (paper cases with
+        the dual adaptor, 40 s, rtol 1e-6): the square-root law keeps the error in a
+        quasi-steady sliding state just outside the tube (|e| - lam ~ 4e-8 rad in the
+        passive case). With h above that offset every exit overshoots back in and the
+        loop chatters (h = 1e-7: ~47 000 entries and ~3 s); with h well below it there
+        are a few hundred entries (h = 1e-10: 232, ~0.2 s). k(20), k(40), max k and max
+        |M_u| agree between h = 1e-8 and 1e-12 to ~1e-6 relative, and the torque jump of
+        the square-root law at an exit, kappa gamma sqrt(h) |e|, stays ~1e-4 N m. h = 0 is
+        the paper's adaptor exactly but chatters numerically (each entry located on the
+        dense output can land at |e| >= lam and exit at once).
+    max_steps, k_max, max_events
+        Limits: step attempts, |k| (N m/rad), number of events.
+
+    Returns
+    -------
+    Trajectory
+
+    Raises
+    ------
+    SimulationError
+        The run stopped early (step size below the floor, non-finite state, |k| over
+        k_max, too many steps or events); it carries ``t``, ``state``, ``reason`` and the
+        partial ``trajectory``.
+    ValueError
+        An invalid option (named in the message).
+    """
+    p, code, x0, t_end = _scenario_arrays(scenario)
+    options = _check_options(rtol, atol, hysteresis, max_steps, k_max, max_events)
+    tev = _check_t_eval(t_eval, t_end)
+    core = _need_core()
+    rec = core.simulate_batch(p[None, :], np.array([code], dtype=np.int32), x0[None, :],
+                              np.array([t_end]), tev, options["rtol"], options["atol"],
+                              options["hysteresis"], options["max_steps"], options["k_max"],
+                              options["max_events"], 1)[0]
+    traj = _wrap(scenario, rec, tev, options)
+    if rec["status"] != 0:
+        raise _failure(traj, rec)
+    return traj
