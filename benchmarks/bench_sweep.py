@@ -6,13 +6,15 @@ workers. A sampled subset of the same points is integrated
 
 - by the independent scipy reference of the closed loop (``tests/reference.py``:
   ``solve_ivp(method='Radau')`` per smooth mode, the automaton in Python, same
-  adaptor, same tolerances), and
+  adaptor, same tolerances; both it and the sweep backend use the exit hysteresis
+  ``--ref-hysteresis`` there, because with the backend's default of 1e-10 rad the dual law
+  chatters along |e| = lam far faster than a Python automaton can follow), and
 - by CasADi's CVODES called once per point from Python. CVODES has no switching
   logic here, so it integrates the model's *monotone* law kdot = gamma max(0, |e| - lam)^2,
   which is smooth (C^1) and needs no events; for a like-for-like number the sweep backend is
   timed on the same monotone points too.
 
-Run:  python benchmarks/bench_sweep.py [--n 10] [--sample 20] [--json FILE]
+Run:  python benchmarks/bench_sweep.py [--n 10] [--sample 5] [--json FILE]
 """
 from __future__ import annotations
 
@@ -55,7 +57,7 @@ def time_reference(points, options: dict, hysteresis: float) -> tuple[float, int
     for s in points:
         try:
             simulate_reference(s, t_eval=[s.t_end], rtol=options["rtol"], atol=options["atol"],
-                               hysteresis=hysteresis, keep_segments=False)
+                               hysteresis=hysteresis, keep_segments=False, max_events=10**6)
         except Exception as exc:  # noqa: BLE001 - a failed point is reported, not fatal
             failures.append(f"gamma={s.gamma:.4g} sigma={s.sigma:.4g} t_d={s.t_d:.4g}: {exc}"[:200])
     return time.perf_counter() - t0, len(points), failures
@@ -102,8 +104,10 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--n", type=int, default=10, help="values per axis (default 10: 1000 points)")
     ap.add_argument("--t-end", type=float, default=40.0)
-    ap.add_argument("--sample", type=int, default=20, help="points for the Python integrators (default 20)")
-    ap.add_argument("--repeat", type=int, default=2, help="sweep timings: best of REPEAT (default 2)")
+    ap.add_argument("--sample", type=int, default=5, help="points for the Python integrators (default 5)")
+    ap.add_argument("--repeat", type=int, default=1, help="sweep timings: best of REPEAT (default 1)")
+    ap.add_argument("--ref-hysteresis", type=float, default=1e-3,
+                    help="exit hysteresis (rad) of the Radau-reference comparison (default 1e-3)")
     ap.add_argument("--workers", default="1,2", help="worker counts to time (default 1,2)")
     ap.add_argument("--no-reference", action="store_true", help="skip the scipy Radau reference")
     ap.add_argument("--no-casadi", action="store_true", help="skip CasADi CVODES")
@@ -145,13 +149,20 @@ def main(argv=None) -> int:
     flat = grid_scenarios(base, **axes)
     pick = sorted(rng.choice(len(flat), size=min(args.sample, len(flat)), replace=False).tolist())
     sample = [flat[i] for i in pick]
-    hysteresis = getattr(sweep_backend, "DEFAULT_HYSTERESIS", 0.0) or 0.0
 
     if not args.no_reference:
-        seconds, n, failures = time_reference(sample, options, hysteresis)
+        # With the backend's default hysteresis (1e-10 rad) the dual law chatters along
+        # |e| = lam with thousands of events per second, which the Python automaton cannot
+        # afford; both sides of this comparison therefore use --ref-hysteresis.
+        h = args.ref_hysteresis
+        seconds, n, failures = time_reference(sample, options, h)
         add("scipy solve_ivp Radau (tests/reference.py), per point", "dual", n, seconds, len(failures),
-            f"{n} sampled points, hysteresis {hysteresis:g}")
+            f"{n} sampled points, hysteresis {h:g} rad")
         results["reference_failures"] = failures
+        t0 = time.perf_counter()
+        ds = sweep_points(sample, workers=1, hysteresis=h, **options)
+        add("vibrissa.sweep_points, 1 worker, same points", "dual", n, time.perf_counter() - t0,
+            int((ds.status.values != 0).sum()), f"like-for-like with Radau (hysteresis {h:g} rad)")
 
     if not args.no_casadi:
         mono = [s.replace(adaptor="monotone") for s in sample]
