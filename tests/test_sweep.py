@@ -233,8 +233,16 @@ def test_results_do_not_depend_on_chunk_or_workers():
         assert np.array_equal(pts[m].values, ref[m].values.ravel(), equal_nan=True), m
 
 
+def _simulate():
+    try:
+        from vibrissa import simulate
+    except ImportError:  # the function lives in vibrissa.simulate until the package table points there
+        from vibrissa.simulate import simulate
+    return simulate
+
+
 def test_sweep_values_equal_single_simulations():
-    from vibrissa import simulate
+    simulate = _simulate()
 
     scen = [SHORT.replace(gamma=g, sigma=sg) for g, sg in [(10.0, 0.05), (120.0, 0.5)]] + [
         Scenario.paper("passive", adaptor="decay", t_end=2.0)]

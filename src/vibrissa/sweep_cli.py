@@ -285,6 +285,8 @@ def run_sweep_command(args: argparse.Namespace) -> int:
         print(f"vibrissa sweep: error: {exc} (use --resume or --overwrite)", file=sys.stderr)
         return 2
     except KeyboardInterrupt as exc:
+        if progress is not None and progress.tty:
+            print(file=sys.stderr)  # end the progress line
         msg = str(exc) or (f"sweep interrupted; finished chunks are kept in "
                            f"{str(parts_dir(Path(args.out)))!r}")
         print(f"vibrissa sweep: {msg}; rerun with --resume to complete it", file=sys.stderr)
