@@ -121,3 +121,10 @@ def test_value_at_interpolates_and_refuses_extrapolation():
     assert M.value_at(T, 2 * T, 19.0) == pytest.approx(38.0)
     with pytest.raises(ValueError):
         M.value_at(T, T, 41.0)
+
+
+def test_simultaneous_entry_and_exit_are_taken_in_the_automatons_order():
+    # an entry and an exit located at the same instant (exit recognised at once)
+    entries, exits = [0.0, 1.5, 1.6], [1.0, 1.5]
+    assert M.outside_intervals(entries, exits, 2.0) == [(1.0, 1.5), (1.5, 1.6)]
+    assert M.fraction_outside(entries, exits, 2.0, 0.0) == pytest.approx(0.3)

@@ -173,24 +173,36 @@ def outside_intervals(entries: Sequence[float], exits: Sequence[float],
     >>> outside_intervals([0.0, 3.0], [2.0], 4.0)
     [(2.0, 3.0)]
     """
-    events = sorted([(float(x), 1) for x in entries] + [(float(x), 0) for x in exits])
-    inside = False
-    start = 0.0
-    out = []
-    for time, is_entry in events:
+    ent = np.sort(np.asarray(entries, dtype=float))
+    ext = np.sort(np.asarray(exits, dtype=float))
+    for time in np.concatenate([ent, ext]):
         if time < 0 or time > t_end * (1 + 1e-12) + 1e-12:
             raise ValueError(f"event time {time!r} outside [0, {t_end!r}]")
-        if is_entry:
-            if inside:
-                raise ValueError(f"two entries without an exit between them (t = {time!r})")
-            if time > start:
-                out.append((start, time))
+    # Walk the two sorted lists alternately: outside, the next event must be an entry;
+    # inside, an exit. Events at the same instant (an exit detected right at an entry
+    # point) are thereby taken in the only order the automaton allows.
+    inside = False
+    start = 0.0
+    i = j = 0
+    out = []
+    while i < ent.size or j < ext.size:
+        if not inside:
+            if i == ent.size or (j < ext.size and ext[j] < ent[i]):
+                raise ValueError(f"two exits without an entry between them (t = {float(ext[j])!r})")
+            if ent[i] > start:
+                out.append((start, float(ent[i])))
             inside = True
+            i += 1
         else:
-            if not inside:
-                raise ValueError(f"two exits without an entry between them (t = {time!r})")
-            start = time
+            if j == ext.size:
+                if i < ent.size:
+                    raise ValueError(f"two entries without an exit between them (t = {float(ent[i])!r})")
+                break
+            if i < ent.size and ent[i] < ext[j]:
+                raise ValueError(f"two entries without an exit between them (t = {float(ent[i])!r})")
+            start = float(ext[j])
             inside = False
+            j += 1
     if not inside and t_end > start:
         out.append((start, float(t_end)))
     return out
