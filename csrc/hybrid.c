@@ -204,12 +204,39 @@ static int graze_search(step_probe *q, const watch *w, double a, double b, doubl
     return 0;
 }
 
-/* Earliest firing of w on the step, as theta in (0, 1], or -1 if none. Gs: samples. */
-static double first_firing(step_probe *q, const watch *w, const double *Gs, double tol) {
+/* Earliest firing of w on the step, as theta in (0, 1], or -1 if none. Gs: samples;
+ * G_eps, G_1eps: values at theta = EDGE_EPS and 1 - EDGE_EPS (slopes at the ends). */
+#define EDGE_EPS 1e-7
+static double first_firing(step_probe *q, const watch *w, const double *Gs, double G_eps,
+                           double G_1eps, double tol) {
     int jb = -1;
     for (int j = 0; j + 1 < HYB_NSAMPLE; ++j)
         if (!fired(w, Gs[j]) && fired(w, Gs[j + 1])) { jb = j; break; }
     int jlimit = jb < 0 ? HYB_NSAMPLE - 1 : jb; /* grazes only before the first bracket */
+    /* a maximum inside the first or the last sub-interval shows in the slope at the
+     * step's end: rising at the start but lower at the first sample, or higher at the
+     * end than at the last sample but falling there (parabolas through three samples
+     * misplace such a peak outside the step) */
+    const int L = HYB_NSAMPLE - 1;
+    double th_end = -1.0;
+    for (int e = 0; e < 2; ++e) {
+        double ta = e ? SAMPLE_THETA[L - 1] : 0.0, tc = e ? 1.0 : SAMPLE_THETA[1];
+        double Ga = e ? Gs[L - 1] : Gs[0], Gc = e ? Gs[L] : Gs[1];
+        if (e && jb >= 0 && jb < L - 1) continue;
+        if (!e && jb == 0) continue;
+        if (fired(w, Ga) || fired(w, Gc)) continue;
+        int peak_inside = e ? (G_1eps > Gc && Gc >= Ga) : (G_eps > Ga && Gc <= Ga);
+        if (!peak_inside || !isfinite(G_eps) || !isfinite(G_1eps)) continue;
+        double top = fmax(Ga, Gc);
+        if (top + fabs(Gc - Ga) < 0.0) continue;
+        double tf;
+        if (graze_search(q, w, ta, tc, &tf)) {
+            double Gf = probe_G(q, w, tf);
+            double th = locate(q, w, ta, Ga, tf, Gf, tol);
+            if (!e) return th; /* earliest possible */
+            th_end = th;       /* latest possible: only if nothing comes before */
+        }
+    }
     for (int j = 1; j < HYB_NSAMPLE - 1 && j <= jlimit; ++j) {
         double Ga = Gs[j - 1], Gm = Gs[j], Gc = Gs[j + 1];
         if (fired(w, Ga) || fired(w, Gm) || fired(w, Gc)) continue;
@@ -230,11 +257,29 @@ static double first_firing(step_probe *q, const watch *w, const double *Gs, doub
             return locate(q, w, ta, Ga, tf, Gf, tol);
         }
     }
-    if (jb < 0) return -1.0;
+    if (jb < 0) return th_end;
     return locate(q, w, SAMPLE_THETA[jb], Gs[jb], SAMPLE_THETA[jb + 1], Gs[jb + 1], tol);
 }
 
 /* ------------------------------------------------------------------ the run */
+
+/* Largest step: HYB_HMAX_FRACTION of the shortest time scale among the signals that are
+ * switched on (reference period, noise and force periods, gust width). The switching
+ * functions depend on t through y_ref and n directly, so the state's error alone does
+ * not bound the step: where the loop barely moves (e.g. a resting rod), one step could
+ * otherwise span whole periods of |e| and hide crossings from the sampling. */
+static double signal_step_limit(const double *p) {
+    double T = INFINITY;
+    const double two_pi = 6.283185307179586;
+    if (p[VIB_P_REF_AMP] != 0.0 && p[VIB_P_REF_FREQ] > 0.0) T = fmin(T, 1.0 / p[VIB_P_REF_FREQ]);
+    if (p[VIB_P_F_AMP] != 0.0 && p[VIB_P_F_OMEGA] > 0.0) T = fmin(T, two_pi / p[VIB_P_F_OMEGA]);
+    if (p[VIB_P_GUST_AMP] != 0.0 && p[VIB_P_GUST_WIDTH] > 0.0) T = fmin(T, p[VIB_P_GUST_WIDTH]);
+    for (int i = 0; i < VIB_NOISE_MAX; ++i) {
+        double w = fabs(p[VIB_P_NOISE_OMEGA + i]);
+        if (p[VIB_P_NOISE_AMP + i] != 0.0 && w > 0.0) T = fmin(T, two_pi / w);
+    }
+    return isfinite(T) ? HYB_HMAX_FRACTION * T : 0.0;
+}
 
 static void set_msg(hyb_result *r, const char *fmt, double a, double b) {
     snprintf(r->message, sizeof r->message, fmt, a, b);
@@ -277,6 +322,7 @@ int hyb_run(const hyb_config *cfg, const double *p, int adaptor, const double *x
     for (int i = 0; i < VIB_NX; ++i) opt.atol[i] = cfg->atol;
     opt.max_steps = cfg->max_steps;
     opt.h_init = cfg->h_init;
+    opt.h_max = signal_step_limit(p);
 
     /* initial mode (docs/hybrid.md) */
     double g[VIB_NSW];
@@ -389,11 +435,18 @@ int hyb_run(const hyb_config *cfg, const double *p, int adaptor, const double *x
             double tol = HYB_TTOL_REL * fmax(1.0, fabs(s->t));
             tol = fmax(tol, 4.0 * DBL_EPSILON * fabs(s->t));
             double ttol = q.h > 0.0 ? tol / q.h : 1.0;
+            double g_eps[VIB_NSW], g_1eps[VIB_NSW];
+            if (near) {
+                probe_g(&q, EDGE_EPS, g_eps);
+                probe_g(&q, 1.0 - EDGE_EPS, g_1eps);
+            }
             for (int k = 0; k < nw && near; ++k) {
                 double Gs[HYB_NSAMPLE];
                 for (int j = 0; j < HYB_NSAMPLE; ++j)
                     Gs[j] = w[k].sign * (gs[j][w[k].idx] - w[k].offset);
-                double th = first_firing(&q, &w[k], Gs, ttol);
+                double th = first_firing(&q, &w[k], Gs,
+                                         w[k].sign * (g_eps[w[k].idx] - w[k].offset),
+                                         w[k].sign * (g_1eps[w[k].idx] - w[k].offset), ttol);
                 if (th >= 0.0 && th < best) { best = th; best_kind = w[k].kind; }
             }
             res->n_graze_search += q.graze_searches;

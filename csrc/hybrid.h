@@ -26,7 +26,11 @@
  *     event time with the full-order method (r5_redo), the mode changes there and the
  *     integration restarts from that point with the step-size proposal kept;
  *   - the dwell expiry depends on t only: steps in hold are clipped to end exactly at
- *     t_E + t_d.
+ *     t_E + t_d;
+ *   - steps are at most HYB_HMAX_FRACTION of the shortest period (or width) of the
+ *     reference, noise and force signals, because the switching functions depend on t
+ *     through them: where the state barely moves, its error would not keep a step from
+ *     spanning whole oscillations of |e|.
  * A watched condition that already holds at the start of a step (right after an event,
  * when the recomputed state lies on the other side of a nearby threshold than the dense
  * output did) fires at once as a zero-length substep, so the mode always matches the
@@ -63,6 +67,8 @@
 #define HYB_DEFAULT_HYSTERESIS 1e-10
 #define HYB_TTOL_REL 1e-12
 #define HYB_NSAMPLE 7
+/* steps are at most this fraction of the shortest signal time scale (see hybrid.c) */
+#define HYB_HMAX_FRACTION 0.1
 
 enum hyb_event {
     HYB_EV_NONE = 0,
