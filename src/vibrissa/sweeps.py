@@ -24,6 +24,7 @@ import math
 import signal
 import sys
 import threading
+import time
 from pathlib import Path
 from typing import Any, Callable, Mapping, Sequence
 
@@ -285,6 +286,33 @@ def _evaluate_chunk(scenarios: Sequence[Scenario], options: dict[str, Any],
     return sweep_backend.BatchResult(metrics=metrics, status=status.astype(np.int64), messages=messages)
 
 
+class _ChunkSizer:
+    """Points per backend call: the given ``chunk``, or (``None``) a size adapted to the
+    measured throughput so that a chunk takes about ``target`` seconds: long enough to keep
+    every worker busy and the per-call overhead small, short enough for frequent progress
+    reports and a quick save on Ctrl-C. The size never changes any result."""
+
+    def __init__(self, chunk: int | None, workers: int, target: float = 4.0):
+        self.fixed = chunk
+        self.current = 4 * workers
+        self.lo, self.hi = 2 * workers, 4096
+        self.target = target
+        self._t0 = 0.0
+
+    def size(self) -> int:
+        return self.fixed or self.current
+
+    def start(self) -> None:
+        self._t0 = time.perf_counter()
+
+    def finished(self, n: int) -> None:
+        elapsed = time.perf_counter() - self._t0
+        if self.fixed is None and elapsed > 0:
+            want = n / elapsed * self.target
+            # at most double per step, so one fast chunk cannot create a huge next one
+            self.current = int(min(max(want, self.lo), 2 * self.current, self.hi))
+
+
 def _identity(manifest: dict[str, Any]) -> dict[str, Any]:
     """The manifest entries that determine the results (the chunk size does not)."""
     return {k: v for k, v in manifest.items() if k != "chunk"}
@@ -296,14 +324,20 @@ def _run(scenarios: list[Scenario], manifest: dict[str, Any], build: Callable[..
     n = len(scenarios)
     n_metrics = len(sweep_backend.METRICS)
     workers = _check_count("workers", workers) or sweep_backend.default_workers()
-    chunk = _check_count("chunk", chunk) or max(64, 16 * workers)
-    manifest = json.loads(json.dumps({**manifest, "chunk": chunk}))  # JSON-normal form
+    chunk = _check_count("chunk", chunk)
+    manifest = json.loads(json.dumps({**manifest, "chunk": chunk or "auto"}))  # JSON-normal form
     report = progress or (lambda done, total: None)
+    sizer = _ChunkSizer(chunk, workers)
 
     def chunks(ranges: list[tuple[int, int]]):
         for a, b in ranges:
-            for start in range(a, b, chunk):
-                yield start, min(start + chunk, b)
+            start = a
+            while start < b:
+                stop = min(start + sizer.size(), b)
+                sizer.start()
+                yield start, stop
+                sizer.finished(stop - start)
+                start = stop
 
     if out is None:
         metrics = np.empty((n, n_metrics))
@@ -433,7 +467,8 @@ def sweep(base: Scenario, *, workers: int | None = None, chunk: int | None = Non
     workers
         C threads per chunk (default :func:`vibrissa.sweep_backend.default_workers`).
     chunk
-        Points per backend call and per stored part (default ``max(64, 16 * workers)``).
+        Points per backend call and per stored part (default: adapted to the measured
+        throughput, about 4 s of work per chunk, at least ``2 * workers`` points).
         Neither ``workers`` nor ``chunk`` changes any result.
     out
         ``*.zarr`` or ``*.nc``: store each finished chunk at once (in ``out + '.parts'``)
