@@ -205,3 +205,21 @@ def test_plot_sweep_reductions_and_fixing(tmp_path, monkeypatch):
     want = {flat[i] for i in np.flatnonzero(pareto_mask(obj))}
     got = {tuple(float(v) for v in r.split(",")[:3]) for r in rows[1:]}
     assert got == want
+
+
+def test_tradeoff_without_detectability_ranks_error_and_gain(tmp_path):
+    """gust_k is NaN when no comparison window fits: the optimum is over the other two."""
+    from vibrissa.sweep_plot import tradeoff
+    from vibrissa.sweeps import METRIC_INFO
+
+    rng = np.random.default_rng(2)
+    n = 30
+    data = {m: (("point",), rng.random(n)) for m in METRIC_INFO}
+    data["gust_k"] = (("point",), np.full(n, np.nan))
+    ds = xr.Dataset({**data, "status": (("point",), np.zeros(n, dtype=np.int64))},
+                    coords={"point": np.arange(n), "gamma": (("point",), np.linspace(1, 2, n))})
+    tradeoff(ds, tmp_path)
+    rows = (tmp_path / "pareto.csv").read_text().splitlines()
+    assert rows[0] == "point,gamma,e_rms,k_max,gust_k"
+    want = set(np.flatnonzero(pareto_mask(np.column_stack([ds.e_rms.values, ds.k_max.values]))).tolist())
+    assert {int(r.split(",")[0]) for r in rows[1:]} == want and want

@@ -205,9 +205,13 @@ def tradeoff(ds: Any, out_dir: Path, *, error: str = "e_rms", gain: str = "k_max
     err = ds[error].transpose(*dims).values.astype(float).ravel()
     k = ds[gain].transpose(*dims).values.astype(float).ravel()
     det = ds[detect].transpose(*dims).values.astype(float).ravel()
-    ok = ((ds["status"].transpose(*dims).values.ravel() == 0) & np.isfinite(err)
-          & np.isfinite(k) & ~np.isnan(det))
-    best = pareto_mask(np.column_stack([np.where(ok, err, np.nan), k, -det]))
+    finished = (ds["status"].transpose(*dims).values.ravel() == 0) & np.isfinite(err) & np.isfinite(k)
+    # D is NaN when no comparison window fits the horizon; if that holds for every point the
+    # detectability cannot rank anything and the optimum is over error and gain alone.
+    use_det = bool((finished & ~np.isnan(det)).any())
+    ok = finished & ~np.isnan(det) if use_det else finished
+    objectives = [np.where(ok, err, np.nan), k] + ([-det] if use_det else [])
+    best = pareto_mask(np.column_stack(objectives))
 
     fig, ax = plt.subplots(figsize=(6.4, 4.6))
     finite_det = det[ok & np.isfinite(det)]
@@ -217,17 +221,23 @@ def tradeoff(ds: Any, out_dir: Path, *, error: str = "e_rms", gain: str = "k_max
         norm = Normalize(finite_det.min(), max(finite_det.max(), finite_det.min() + 1e-12))
     else:
         norm = Normalize(0, 1)
-    colour = np.clip(det, norm.vmin, norm.vmax)
-    sc = ax.scatter(k[ok], err[ok], c=colour[ok], norm=norm, cmap="viridis", s=18, lw=0)
+    if use_det:
+        colour = np.clip(det, norm.vmin, norm.vmax)
+        sc = ax.scatter(k[ok], err[ok], c=colour[ok], norm=norm, cmap="viridis", s=18, lw=0)
+    else:
+        sc = ax.scatter(k[ok], err[ok], color="0.4", s=18, lw=0)
     ax.scatter(k[best], err[best], facecolors="none", edgecolors="red", s=70, lw=1.2,
                label=f"Pareto-optimal ({int(best.sum())})")
-    fig.colorbar(sc, ax=ax, label=f"{detect} (gust detectability; larger is better)")
+    if use_det:
+        fig.colorbar(sc, ax=ax, label=f"{detect} (gust detectability; larger is better)")
     ax.set_xlabel(f"{gain} [{ds[gain].attrs.get('units', '')}]")
     ax.set_ylabel(f"{error} [{ds[error].attrs.get('units', '')}]")
     if (k[ok] > 0).all() and ok.any() and k[ok].max() / k[ok].min() > 100:
         ax.set_xscale("log")
     n_bad = int((~ok).sum())
-    ax.set_title(f"trade-off: minimise {error} and {gain}, maximise {detect}"
+    goal = (f"minimise {error} and {gain}, maximise {detect}" if use_det else
+            f"minimise {error} and {gain} ({detect} undefined: no comparison window fits)")
+    ax.set_title(f"trade-off: {goal}"
                  + (f"\n{n_bad} failed/non-finite points not shown" if n_bad else ""), fontsize=9)
     ax.legend(fontsize=8, loc="best")
     out_dir.mkdir(parents=True, exist_ok=True)
