@@ -210,7 +210,7 @@ def test_progress_reports_every_chunk(spy):
 
 
 # ----------------------------------------------------------------------------- real backend
-SHORT = Scenario.paper("foveal", adaptor="dual", t_end=3.0, gust_time=1.5, gust_width=0.2)
+SHORT = Scenario.paper("foveal", adaptor="dual", t_end=3.0, gust_time=1.5, gust_width=0.1)
 
 
 def _same(a, b):
