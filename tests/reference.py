@@ -1,0 +1,487 @@
+"""Independent reference of the closed loop: hand-written eq. (1), scipy Radau, Python automaton.
+
+Nothing here touches generated code, ``vibrissa.model`` or the extension.  The plant
+is :func:`handwritten.eq1_acceleration` (eq. (1) typed by hand); the signals, the
+lambda-tracker (7), the four adaptor modes, the switching logic of ``docs/hybrid.md``
+and the analytic Jacobian are written out below from the paper and that contract.
+
+Integration is piecewise: inside one mode the vector field is smooth, so
+``scipy.integrate.solve_ivp(method='Radau')`` runs with the switching functions of
+that mode as terminal, directed events; at the first event the mode changes and a
+new integration starts from the event point.
+
+Accuracy details
+----------------
+* Radau's dense output is the collocation polynomial, whose error is larger than
+  the error at step points.  The state at an event is therefore not taken from the
+  dense output: once scipy has located the event time, the last step is integrated
+  again from its (accurate) start point to exactly that time.  With
+  ``exact_eval=True`` (default) the same is done for every requested output time,
+  so the outputs carry the step-point accuracy of the solver, not that of the
+  interpolant.
+* Restart guard: a new integration starts on the switching surface that has just
+  been crossed (root found to ~1e-16 in time).  Each event function only fires in
+  its own direction, so the surface just crossed cannot re-trigger as long as the
+  solution leaves it transversally.  In addition, during the first ``guard`` seconds
+  after a restart every event function is clamped to its pre-crossing side, so a
+  roundoff-sized value of the wrong sign at the restart point cannot produce a
+  zero-length segment; a genuine crossing within that interval is reported at the
+  end of the interval instead (an error of at most ``guard`` in its time).
+* Event detection looks at sign changes between consecutive steps: two crossings
+  inside one step are not seen.  At rtol <= 1e-10 the steps are short compared to
+  the excursions of the examples used, but a cap ``max_events`` stops the dense
+  chattering of the dual adaptor along |e| = lam with a clear error instead of an
+  endless run.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+from scipy.integrate import solve_ivp
+from scipy.optimize import brentq
+
+try:  # imported as part of the tests directory package
+    from .handwritten import eq1_acceleration
+except ImportError:  # imported with tests/ itself on sys.path (pytest rootdir insertion)
+    from handwritten import eq1_acceleration
+
+#: Field names (with the Scenario's defaults) the reference reads with getattr.
+DEFAULTS = dict(
+    m=0.003, c=5.7, d=0.2, L=0.04, a=0.004, g=9.81,
+    F_amp=0.1, F_omega=1.0, gust_amp=2.0, gust_time=20.0, gust_width=1.0,
+    ref_amp=0.0, ref_freq=0.0, adaptor="monotone", lam=0.2, gamma=50.0, sigma=0.2,
+    t_d=1.0, dual_switch=1.0, kappa=1.0, k0=0.0, phi0=0.0, dphi0=0.0, t_end=40.0,
+    noise=(),
+)
+
+GROW_SQ, GROW_SQRT, HOLD, DECAY = "grow_sq", "grow_sqrt", "hold", "decay"
+OUTSIDE = (GROW_SQ, GROW_SQRT)
+INSIDE = (HOLD, DECAY)
+ADAPTORS = ("monotone", "decay", "dual")
+
+
+class TooManyEvents(RuntimeError):
+    """The automaton produced more events than the cap allows."""
+
+
+def _param(p, name):
+    return getattr(p, name, DEFAULTS[name])
+
+
+class Params:
+    """Plain snapshot of the fields the reference uses (read once, with defaults)."""
+
+    def __init__(self, p):
+        for name in DEFAULTS:
+            setattr(self, name, _param(p, name))
+        self.adaptor = str(self.adaptor)
+        if self.adaptor not in ADAPTORS:
+            raise ValueError(f"unknown adaptor {self.adaptor!r}")
+        noise = np.asarray(self.noise, dtype=float).reshape(-1, 3) if len(self.noise) else np.zeros((0, 3))
+        self.noise_amp = noise[:, 0].copy()
+        self.noise_omega = noise[:, 1].copy()
+        self.noise_phase = noise[:, 2].copy()
+        self.J0 = self.m * self.L ** 2 / 3.0
+        self.S = self.a * self.a  # support factor a^2 (see the project's notes)
+        self.w_ref = 2.0 * math.pi * self.ref_freq
+
+
+# ----------------------------------------------------------------------------- signals
+def force(P, t):
+    """F(t) = F_amp cos(F_omega t) + gust_amp exp(-((t - gust_time)/gust_width)^2)."""
+    z = (t - P.gust_time) / P.gust_width
+    return P.F_amp * math.cos(P.F_omega * t) + P.gust_amp * math.exp(-z * z)
+
+
+def reference_signal(P, t):
+    """(y_ref, dy_ref) with y_ref = ref_amp sin(2 pi ref_freq t)."""
+    w = P.w_ref
+    return P.ref_amp * math.sin(w * t), P.ref_amp * w * math.cos(w * t)
+
+
+def noise_signal(P, t):
+    """(n, dn) with n = sum a_i sin(omega_i t + psi_i), dn its exact derivative."""
+    if P.noise_amp.size == 0:
+        return 0.0, 0.0
+    arg = P.noise_omega * t + P.noise_phase
+    return float(np.dot(P.noise_amp, np.sin(arg))), float(np.dot(P.noise_amp * P.noise_omega, np.cos(arg)))
+
+
+def error_signal(P, t, phi, dphi):
+    """(e, de) of (7): e = phi - y_ref + n."""
+    yr, dyr = reference_signal(P, t)
+    n, dn = noise_signal(P, t)
+    return phi - yr + n, dphi - dyr + dn
+
+
+# ----------------------------------------------------------------------------- modes
+def kdot_law(P, mode, s, k):
+    """kdot of one mode, and its partial derivatives d/ds and d/dk.
+
+    grow_sq uses gamma s^2 also for s < 0 (its smooth continuation), so that a step
+    which overshoots the entry surface before the event is located integrates a
+    smooth field; grow_sqrt uses gamma sqrt(max(s, 0)), which has no smooth
+    continuation.  Its derivative is unbounded at s = 0; the Jacobian uses it with s
+    floored at 1e-12 (only Newton's iteration matrix sees this)."""
+    if mode == GROW_SQ:
+        return P.gamma * s * s, 2.0 * P.gamma * s, 0.0
+    if mode == GROW_SQRT:
+        sp = s if s > 0.0 else 0.0
+        r = math.sqrt(max(s, 1e-12))
+        return P.gamma * math.sqrt(sp), (0.5 * P.gamma / r if s > 0.0 else 0.0), 0.0
+    if mode == HOLD:
+        return 0.0, 0.0, 0.0
+    if mode == DECAY:
+        return -P.sigma * k, 0.0, -P.sigma
+    raise ValueError(mode)
+
+
+def control(P, mode, t, phi, dphi, k):
+    """(M_u, kdot, e, de) of (7): u = -(k e + kappa (kdot e + k de))."""
+    e, de = error_signal(P, t, phi, dphi)
+    kd, _, _ = kdot_law(P, mode, abs(e) - P.lam, k)
+    return -(k * e + P.kappa * (kd * e + k * de)), kd, e, de
+
+
+def rhs(P, mode):
+    def f(t, y):
+        phi, dphi, k = y
+        u, kd, _, _ = control(P, mode, t, phi, dphi, k)
+        ddphi = eq1_acceleration(phi, dphi, force(P, t), u, P.m, P.c, P.d, P.L, P.a, P.g)
+        return np.array([dphi, ddphi, kd])
+    return f
+
+
+def jacobian(P, mode):
+    """Analytic Jacobian of (phi', dphi', k') with respect to (phi, dphi, k).
+
+    phi'' = A(t, phi, dphi) + u / J0 with
+    A = [(L/2) m g sin phi - a^2 c sin phi cos phi - a^2 d cos^2 phi dphi + L cos phi F] / J0,
+    u = -(k e + kappa (f e + k de)), f = kdot(s, k), s = |e| - lam, de/dphi = 0."""
+    def jac(t, y):
+        phi, dphi, k = y
+        e, de = error_signal(P, t, phi, dphi)
+        sgn = 1.0 if e >= 0.0 else -1.0
+        f, f_s, f_k = kdot_law(P, mode, abs(e) - P.lam, k)
+        f_phi = f_s * sgn
+        sp, cp = math.sin(phi), math.cos(phi)
+        F = force(P, t)
+        A_phi = (0.5 * P.L * P.m * P.g * cp - P.S * P.c * (cp * cp - sp * sp)
+                 + 2.0 * P.S * P.d * sp * cp * dphi - P.L * sp * F) / P.J0
+        A_dphi = -P.S * P.d * cp * cp / P.J0
+        u_phi = -(k + P.kappa * (f_phi * e + f))
+        u_dphi = -P.kappa * k
+        u_k = -(e + P.kappa * (f_k * e + de))
+        return np.array([
+            [0.0, 1.0, 0.0],
+            [A_phi + u_phi / P.J0, A_dphi + u_dphi / P.J0, u_k / P.J0],
+            [f_phi, 0.0, f_k],
+        ])
+    return jac
+
+
+def s_of(P, t, y):
+    e, _ = error_signal(P, t, y[0], y[1])
+    return abs(e) - P.lam
+
+
+# ----------------------------------------------------------------------------- automaton
+def outside_mode(P, s):
+    if P.adaptor == "dual" and s < P.dual_switch:
+        return GROW_SQRT
+    return GROW_SQ
+
+
+def _ds_dt(P, t, y):
+    """Time derivative of s = |e| - lam along the solution: sign(e) de."""
+    e, de = error_signal(P, t, y[0], y[1])
+    return de if e >= 0.0 else -de
+
+
+def _events(P, mode, t0, t_entry, h, guard):
+    """Switching functions of ``mode``: (kinds, functions, terminal flags).
+
+    The switching functions are terminal and directed.  One more, non-terminal
+    function watches the extrema of s that could hide a crossing inside a single
+    step (a graze): minima of s while outside, maxima while inside."""
+    specs = []
+    if mode in OUTSIDE:
+        specs.append(("entry", lambda t, y: s_of(P, t, y), -1.0, True))
+        if P.adaptor == "dual":
+            d = +1.0 if mode == GROW_SQRT else -1.0
+            specs.append(("exponent", lambda t, y: s_of(P, t, y) - P.dual_switch, d, True))
+        specs.append(("s_min", lambda t, y: _ds_dt(P, t, y), +1.0, False))
+    else:
+        specs.append(("exit", lambda t, y: s_of(P, t, y) - h, +1.0, True))
+        if mode == HOLD and P.adaptor in ("decay", "dual"):
+            specs.append(("dwell", lambda t, y: t - t_entry - P.t_d, +1.0, True))
+        specs.append(("s_max", lambda t, y: _ds_dt(P, t, y), -1.0, False))
+    kinds, funs = [], []
+    for kind, g, direction, terminal in specs:
+        def ev(t, y, g=g, direction=direction, terminal=terminal):
+            v = g(t, y)
+            if terminal and t - t0 <= guard:
+                # Right after a restart: strictly on the pre-crossing side, so that a
+                # zero or roundoff-signed value cannot fire at the restart point.
+                return -direction * (abs(v) + 1e-300)
+            return v
+        ev.terminal = terminal
+        ev.direction = direction
+        kinds.append(kind)
+        funs.append(ev)
+    return kinds, funs
+
+
+@dataclass
+class Segment:
+    t0: float
+    t1: float
+    mode: str
+    ts: np.ndarray      # accepted step points, last one the (exact) segment end
+    ys: np.ndarray      # states at ts, shape (3, len(ts))
+
+
+@dataclass
+class ReferenceResult:
+    t: np.ndarray
+    phi: np.ndarray
+    dphi: np.ndarray
+    k: np.ndarray
+    e: np.ndarray
+    u: np.ndarray
+    mode: list
+    entries: np.ndarray
+    exits: np.ndarray
+    decay_starts: np.ndarray
+    exponent_switches: np.ndarray
+    n_events: int                       # switching events after t = 0 (all kinds)
+    event_log: list = field(default_factory=list)   # (t, kind, state after) in order
+    segments: list = field(default_factory=list)
+    stats: dict = field(default_factory=dict)
+
+
+def simulate_reference(p, t_eval=None, *, rtol=1e-10, atol=None, hysteresis=0.0, t_end=None,
+                       max_events=5000, exact_eval=True, guard=1e-13, keep_segments=True):
+    """Integrate the closed loop of ``p`` (anything with the Scenario's field names).
+
+    Returns a :class:`ReferenceResult` with the state, error e and torque u = M_u at
+    ``t_eval`` (default: 401 points on [0, t_end]), and the event times.  ``u`` at a
+    time where the mode switches uses the mode after the switch.  ``atol`` defaults
+    to ``rtol * 1e-3`` on every component.  Raises :class:`TooManyEvents` when more
+    than ``max_events`` events occur.
+    """
+    P = Params(p)
+    t_end = float(P.t_end if t_end is None else t_end)
+    if atol is None:
+        atol = rtol * 1e-3
+    h = float(hysteresis)
+    if h < 0:
+        raise ValueError("hysteresis must be >= 0")
+    opts = dict(method="Radau", rtol=rtol, atol=atol)
+
+    t = 0.0
+    y = np.array([P.phi0, P.dphi0, P.k0], dtype=float)
+    s0 = s_of(P, t, y)
+    entries, exits, decay_starts, expo = [], [], [], []
+    log = []
+    t_entry = -math.inf
+    if s0 < 0.0:
+        mode = HOLD
+        t_entry = 0.0
+        entries.append(0.0)
+    else:
+        mode = outside_mode(P, s0)
+    segments = []
+    stats = dict(nfev=0, njev=0, nlu=0, steps=0, solves=0)
+    n_events = 0
+
+    def account(res):
+        stats["nfev"] += res.nfev
+        stats["njev"] += res.njev
+        stats["nlu"] += res.nlu
+        stats["solves"] += 1
+
+    while t < t_end:
+        kinds, funs = _events(P, mode, t, t_entry, h, guard)
+        f, jac = rhs(P, mode), jacobian(P, mode)
+        res = solve_ivp(f, (t, t_end), y, jac=jac, events=funs, **opts)
+        account(res)
+        if res.status < 0:
+            raise RuntimeError(f"reference: Radau failed at t = {res.t[-1]:.17g} in mode {mode}: {res.message}")
+        ts, ys = res.t.copy(), res.y.copy()
+        stats["steps"] += len(ts) - 1
+        fired = [i for i, (kd, te) in enumerate(zip(kinds, res.t_events))
+                 if len(te) and funs[i].terminal]
+        kind = t_ev = None
+        if res.status == 1 and fired:
+            i = min(fired, key=lambda j: res.t_events[j][0])
+            kind, t_ev = kinds[i], float(res.t_events[i][0])
+        # A graze inside one step: an extremum of s beyond the surface before the
+        # terminal event (or the end) means a crossing pair the step endpoints missed.
+        ix = [i for i, kd in enumerate(kinds) if kd in ("s_min", "s_max")][0]
+        graze = _first_graze(P, mode, h, f, jac, ts, ys, res.t_events[ix], t_ev, opts, account)
+        if graze is not None:
+            kind, t_ev, y_ev, jstep = graze
+            ts, ys = np.append(ts[:jstep + 1], t_ev), np.hstack([ys[:, :jstep + 1], y_ev[:, None]])
+            stats["grazes"] = stats.get("grazes", 0) + 1
+        elif kind is not None:
+            # State at the event from the accurate start of the last step, not the interpolant.
+            if len(ts) >= 2 and t_ev > ts[-2]:
+                t_ev, y_ev = _refine_event(P, kind, h, f, jac, ts[-2], ys[:, -2], t_ev, opts, account)
+            else:
+                y_ev = ys[:, -1].copy()
+            ts[-1], ys[:, -1] = t_ev, y_ev
+        if kind is None:
+            segments.append(Segment(t, float(ts[-1]), mode, ts, ys))
+            t, y = float(ts[-1]), ys[:, -1].copy()
+            break
+        segments.append(Segment(t, t_ev, mode, ts, ys))
+        n_events += 1
+        if n_events > max_events:
+            raise TooManyEvents(
+                f"reference: more than {max_events} events by t = {t_ev:.6g} s "
+                f"(adaptor {P.adaptor!r}, last event {kind!r}); the solution chatters along "
+                f"|e| = lam. Shorten t_end, raise max_events or use hysteresis > 0.")
+        s_ev = s_of(P, t_ev, y_ev)
+        if kind == "entry":
+            mode, t_entry = HOLD, t_ev
+            entries.append(t_ev)
+        elif kind == "exit":
+            mode = outside_mode(P, s_ev)
+            exits.append(t_ev)
+        elif kind == "dwell":
+            mode = DECAY
+            decay_starts.append(t_ev)
+        elif kind == "exponent":
+            mode = GROW_SQ if mode == GROW_SQRT else GROW_SQRT
+            expo.append(t_ev)
+        log.append((t_ev, kind, y_ev.copy()))
+        t, y = t_ev, y_ev
+
+    if t_eval is None:
+        t_eval = np.linspace(0.0, t_end, 401)
+    t_eval = np.asarray(t_eval, dtype=float)
+    if t_eval.size and (t_eval.min() < 0.0 or t_eval.max() > t_end * (1 + 1e-14)):
+        raise ValueError("t_eval outside [0, t_end]")
+    Y = np.empty((3, t_eval.size))
+    modes = [None] * t_eval.size
+    starts = np.array([sg.t0 for sg in segments])
+    for j, tq in enumerate(t_eval):
+        # Segments are [t0, t1): a time on a switching instant gets the mode after it.
+        si = int(np.searchsorted(starts, tq, side="right") - 1)
+        si = max(si, 0)
+        sg = segments[si]
+        modes[j] = sg.mode
+        Y[:, j] = _value_in_segment(P, sg, tq, opts, exact_eval, stats)
+
+    e = np.empty(t_eval.size)
+    u = np.empty(t_eval.size)
+    for j, tq in enumerate(t_eval):
+        u[j], _, e[j], _ = control(P, modes[j], tq, Y[0, j], Y[1, j], Y[2, j])
+
+    return ReferenceResult(
+        t=t_eval, phi=Y[0], dphi=Y[1], k=Y[2], e=e, u=u, mode=modes,
+        entries=np.array(entries), exits=np.array(exits), decay_starts=np.array(decay_starts),
+        exponent_switches=np.array(expo), n_events=n_events, event_log=log,
+        segments=segments if keep_segments else [], stats=stats)
+
+
+def _first_graze(P, mode, h, f, jac, ts, ys, t_extrema, t_stop, opts, account):
+    """First crossing hidden between two step points, or None.
+
+    ``t_extrema`` are the times scipy found for the extrema of s (minima while
+    outside, maxima while inside).  If s at one of them, before ``t_stop``, lies
+    beyond the tube surface, the surface was crossed between the step point before
+    it and the extremum: that root is found with brentq on the integrated solution
+    (each evaluation integrates from the step point) and returned as
+    (kind, t, state, index of the step point)."""
+    if mode in OUTSIDE:
+        kind, offset, beyond = "entry", 0.0, (lambda g: g < 0.0)
+    else:
+        kind, offset, beyond = "exit", h, (lambda g: g > 0.0)
+    for tx in t_extrema:
+        tx = float(tx)
+        if t_stop is not None and tx >= t_stop:
+            break
+        j = int(np.searchsorted(ts, tx, side="right") - 1)
+        j = min(max(j, 0), len(ts) - 2)
+        ta, ya = float(ts[j]), ys[:, j]
+        if tx <= ta:
+            continue
+
+        def state_at(t):
+            r = solve_ivp(f, (ta, t), ya, jac=jac, first_step=t - ta, **opts)
+            account(r)
+            return r.y[:, -1].copy()
+
+        def g_at(t):
+            return s_of(P, t, state_at(t)) - offset
+
+        gx = g_at(tx)
+        if not beyond(gx):
+            continue
+        ga = s_of(P, ta, ya) - offset
+        if beyond(ga) or ga == 0.0:
+            continue  # crossing at a step point: scipy's own detection handles it
+        tr = brentq(g_at, ta, tx, xtol=1e-16, rtol=4 * np.finfo(float).eps, maxiter=200)
+        return kind, tr, state_at(tr), j
+    return None
+
+
+def _refine_event(P, kind, h, f, jac, ta, ya, t_ev, opts, account):
+    """Event time and state with step-point accuracy.
+
+    scipy locates the root on the dense output; the state there, integrated from the
+    start ``ta`` of the last step, differs from the interpolant by the interpolation
+    error, so the switching function is not exactly zero at it.  For the tube events
+    (g = |e| - lam - offset) a few Newton iterations on t -> g(t, Phi(ta -> t)) with the
+    exact time derivative dg/dt = sign(e) de move the time to the root of the
+    integrated solution.  The dwell event depends on t alone and needs no refinement."""
+    def state_at(t):
+        r = solve_ivp(f, (ta, t), ya, jac=jac, first_step=t - ta, **opts)
+        account(r)
+        return r.y[:, -1].copy()
+
+    y = state_at(t_ev)
+    if kind == "dwell":
+        return t_ev, y
+    offset = {"entry": 0.0, "exit": h, "exponent": P.dual_switch}[kind]
+    for _ in range(6):
+        e, de = error_signal(P, t_ev, y[0], y[1])
+        g = abs(e) - P.lam - offset
+        dg = (1.0 if e >= 0 else -1.0) * de
+        if dg == 0.0:
+            break
+        dt = -g / dg
+        if abs(dt) > 0.1 * (t_ev - ta):
+            break  # not a small correction: keep scipy's root (near-tangential crossing)
+        t_new = t_ev + dt
+        if not (ta < t_new):
+            break
+        if t_new == t_ev:
+            break
+        t_ev, y = t_new, state_at(t_new)
+        if abs(dt) <= 4e-16 * max(1.0, abs(t_ev)):
+            break
+    return t_ev, y
+
+
+def _value_in_segment(P, sg, tq, opts, exact, stats):
+    ts, ys = sg.ts, sg.ys
+    j = int(np.searchsorted(ts, tq, side="right") - 1)
+    j = min(max(j, 0), len(ts) - 1)
+    if ts[j] == tq:
+        return ys[:, j]
+    if j == len(ts) - 1:  # at most roundoff beyond the end
+        return ys[:, j]
+    f, jac = rhs(P, sg.mode), jacobian(P, sg.mode)
+    if exact:
+        r = solve_ivp(f, (ts[j], tq), ys[:, j], jac=jac, first_step=tq - ts[j], **opts)
+        stats["nfev"] += r.nfev
+        return r.y[:, -1]
+    # Cheaper: dense output of the single step [ts[j], ts[j+1]].
+    r = solve_ivp(f, (ts[j], ts[j + 1]), ys[:, j], jac=jac, first_step=ts[j + 1] - ts[j],
+                  dense_output=True, **opts)
+    return r.sol(tq)
