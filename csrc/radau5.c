@@ -1,6 +1,7 @@
 /* Radau IIA order 5; see radau5.h for the method and its sources. */
 #include "radau5.h"
 
+#include <complex.h>
 #include <float.h>
 #include <math.h>
 #include <string.h>
@@ -92,22 +93,61 @@ static void lu_solve(const double *a, int m, const int *piv, double *b) {
     else lu_solve_inl(a, m, piv, b);
 }
 
-/* Build and factor I - h A (x) J (3n x 3n) and I - h g0 J (n x n). */
-static int factor(r5_solver *s, double h) {
-    const int n = s->n, m = 3 * n;
-    for (int bi = 0; bi < 3; ++bi)
-        for (int bj = 0; bj < 3; ++bj) {
-            double ha = h * A[bi][bj];
-            for (int r = 0; r < n; ++r)
-                for (int c = 0; c < n; ++c)
-                    s->M[(bi * n + r) * m + (bj * n + c)] =
-                        (bi == bj && r == c ? 1.0 : 0.0) - ha * s->J[r + n * c];
+/* Complex LU with partial pivoting (pivot by |re| + |im|), row-major n x n. */
+static int clu_factor(double complex *a, int m, int *piv) {
+    for (int k = 0; k < m; ++k) {
+        int p = k;
+        double best = fabs(creal(a[k * m + k])) + fabs(cimag(a[k * m + k]));
+        for (int r = k + 1; r < m; ++r) {
+            double v = fabs(creal(a[r * m + k])) + fabs(cimag(a[r * m + k]));
+            if (v > best) { best = v; p = r; }
         }
+        piv[k] = p;
+        if (!(best > 0.0) || !isfinite(best)) return 1;
+        if (p != k)
+            for (int c = 0; c < m; ++c) {
+                double complex tmp = a[k * m + c]; a[k * m + c] = a[p * m + c]; a[p * m + c] = tmp;
+            }
+        double complex inv = 1.0 / a[k * m + k];
+        for (int r = k + 1; r < m; ++r) {
+            double complex l = a[r * m + k] * inv;
+            a[r * m + k] = l;
+            for (int c = k + 1; c < m; ++c) a[r * m + c] -= l * a[k * m + c];
+        }
+    }
+    return 0;
+}
+
+static void clu_solve(const double complex *a, int m, const int *piv, double complex *b) {
+    for (int k = 0; k < m; ++k) {
+        int p = piv[k];
+        if (p != k) { double complex tmp = b[k]; b[k] = b[p]; b[p] = tmp; }
+    }
+    for (int k = 0; k < m; ++k)
+        for (int r = k + 1; r < m; ++r) b[r] -= a[r * m + k] * b[k];
+    for (int k = m - 1; k >= 0; --k) {
+        double complex v = b[k];
+        for (int c = k + 1; c < m; ++c) v -= a[k * m + c] * b[c];
+        b[k] = v / a[k * m + k];
+    }
+}
+
+/* The stage system (I - h A (x) J) dZ = r is solved in the eigenbasis of A^{-1}:
+ * A^{-1} = T diag(gam, [[alp, bet], [-bet, alp]]) T^{-1} splits it (Hairer & Wanner II,
+ * IV.8) into one real system (gam/h I - J) and one complex system ((alp - i bet)/h I - J)
+ * of size n. Build and factor both. */
+static int factor(r5_solver *s, double h) {
+    const int n = s->n;
+    double g = s->gam / h;
+    double complex c = (s->alp - I * s->bet) / h;
     for (int r = 0; r < n; ++r)
-        for (int c = 0; c < n; ++c)
-            s->E[r * n + c] = (r == c ? 1.0 : 0.0) - h * G0 * s->J[r + n * c];
+        for (int k = 0; k < n; ++k) {
+            double j = s->J[r + n * k];
+            s->M1[r * n + k] = (r == k ? g : 0.0) - j;
+            s->M2[r * n + k] = (r == k ? c : 0.0) - j;
+        }
     s->st.nlu++;
-    if (lu_factor(s->M, m, s->piv) || lu_factor(s->E, n, s->epiv)) {
+    if (lu_factor(s->M1, n, s->piv1) || clu_factor(s->M2, n, s->piv2)) {
         s->lu_ok = 0;
         return 1;
     }
@@ -150,16 +190,24 @@ void r5_dense(const r5_solver *s, double t, double *y) {
 }
 
 /* Simplified Newton iteration for the stage increments z (3n, in/out) of the step
- * (t0, y0, h), with the LU in s->M. Returns 0 when converged (nit = iterations used),
+ * (t0, y0, h), with the factors of factor(). Returns 0 when converged (nit = iterations used),
  * 1 when it diverges or converges too slowly (*hfac: suggested step factor), 2 when f
  * fails or gives non-finite values. */
 static int newton(r5_solver *s, double t0, const double *y0, double h, double *z, int *nit,
                   double *hfac) {
     const int n = s->n, m = 3 * n, itmax = s->opt.newton_max;
-    double scal[R5_NMAX], F[3 * R5_NMAX], r[3 * R5_NMAX], yk[R5_NMAX], scal3[3 * R5_NMAX];
+    const double *T = s->T, *Ti = s->Ti;
+    double scal[R5_NMAX], F[3 * R5_NMAX], w[3 * R5_NMAX], dw[3 * R5_NMAX], dz[3 * R5_NMAX];
+    double yk[R5_NMAX], scal3[3 * R5_NMAX];
+    double complex u[R5_NMAX];
+    const double gh = s->gam / h, ah = s->alp / h, bh = s->bet / h;
     for (int i = 0; i < n; ++i) scal[i] = s->atol_int[i] + s->rtol_int * fabs(y0[i]);
     for (int k = 0; k < 3; ++k)
         for (int i = 0; i < n; ++i) scal3[k * n + i] = scal[i];
+    /* W = (T^{-1} (x) I) Z */
+    for (int k = 0; k < 3; ++k)
+        for (int i = 0; i < n; ++i)
+            w[k * n + i] = Ti[k * 3 + 0] * z[i] + Ti[k * 3 + 1] * z[n + i] + Ti[k * 3 + 2] * z[2 * n + i];
     double faccon = pow(fmax(s->faccon, DBL_EPSILON), 0.8);
     double theta = s->opt.theta_jac, dyno_old = 1.0, thq_old = 1.0;
     for (int it = 0; it < itmax; ++it) {
@@ -167,12 +215,25 @@ static int newton(r5_solver *s, double t0, const double *y0, double h, double *z
             for (int i = 0; i < n; ++i) yk[i] = y0[i] + z[k * n + i];
             if (eval_f(s, t0 + node(k) * h, yk, F + k * n)) return 2;
         }
+        /* residual in W coordinates: (T^{-1} (x) I) F - (Lambda/h (x) I) W */
+        for (int i = 0; i < n; ++i) {
+            double f1 = Ti[0] * F[i] + Ti[1] * F[n + i] + Ti[2] * F[2 * n + i];
+            double f2 = Ti[3] * F[i] + Ti[4] * F[n + i] + Ti[5] * F[2 * n + i];
+            double f3 = Ti[6] * F[i] + Ti[7] * F[n + i] + Ti[8] * F[2 * n + i];
+            dw[i] = f1 - gh * w[i];
+            u[i] = (f2 - ah * w[n + i] - bh * w[2 * n + i]) +
+                   I * (f3 + bh * w[n + i] - ah * w[2 * n + i]);
+        }
+        lu_solve(s->M1, n, s->piv1, dw);
+        clu_solve(s->M2, n, s->piv2, u);
+        for (int i = 0; i < n; ++i) {
+            dw[n + i] = creal(u[i]);
+            dw[2 * n + i] = cimag(u[i]);
+        }
         for (int k = 0; k < 3; ++k)
             for (int i = 0; i < n; ++i)
-                r[k * n + i] = -z[k * n + i] +
-                               h * (A[k][0] * F[i] + A[k][1] * F[n + i] + A[k][2] * F[2 * n + i]);
-        lu_solve(s->M, m, s->piv, r);
-        double dyno = rms_scaled(r, scal3, m);
+                dz[k * n + i] = T[k * 3 + 0] * dw[i] + T[k * 3 + 1] * dw[n + i] + T[k * 3 + 2] * dw[2 * n + i];
+        double dyno = rms_scaled(dz, scal3, m);
         if (!isfinite(dyno)) return 2;
         if (it >= 1) {
             double thq = dyno / dyno_old;
@@ -195,7 +256,7 @@ static int newton(r5_solver *s, double t0, const double *y0, double h, double *z
             }
         }
         dyno_old = fmax(dyno, DBL_EPSILON);
-        for (int q = 0; q < m; ++q) z[q] += r[q];
+        for (int q = 0; q < m; ++q) { z[q] += dz[q]; w[q] += dw[q]; }
         if (faccon * dyno <= s->fnewt) {
             *nit = it + 1;
             s->faccon = faccon;
@@ -218,15 +279,18 @@ static double estimate_error(r5_solver *s, double t0, const double *y0, const do
         double y1 = y0[i] + z[2 * n + i];
         scal[i] = s->atol_int[i] + s->rtol_int * fmax(fabs(y0[i]), fabs(y1));
     }
-    lu_solve(s->E, n, s->epiv, v);
+    /* I - h g0 J = h g0 (gam/h I - J) with gam = 1/g0: reuse the real factor */
+    const double sc = 1.0 / (h * G0);
+    for (int i = 0; i < n; ++i) v[i] *= sc;
+    lu_solve(s->M1, n, s->piv1, v);
     double err = rms_scaled(v, scal, n);
     if (refine && err >= 1.0 && isfinite(err)) {
         /* a second filtering, through f at the perturbed point, removes the growth of
          * the estimate for very stiff components (Hairer & Wanner II, IV.8) */
         for (int i = 0; i < n; ++i) tmp[i] = y0[i] + v[i];
         if (eval_f(s, t0, tmp, ft) == 0) {
-            for (int i = 0; i < n; ++i) v[i] = G0 * h * ft[i] + ez[i];
-            lu_solve(s->E, n, s->epiv, v);
+            for (int i = 0; i < n; ++i) v[i] = (G0 * h * ft[i] + ez[i]) * sc;
+            lu_solve(s->M1, n, s->piv1, v);
             err = rms_scaled(v, scal, n);
         }
     }
@@ -266,6 +330,43 @@ static void invert3(const double *a, double *inv) {
     inv[8] = (a[0] * a[4] - a[1] * a[3]) / det;
 }
 
+/* Eigen-decomposition of A^{-1}: real eigenvalue gam = 1/g0, complex pair alp +- i bet
+ * (from the trace and determinant), eigenvectors as null vectors (cross products of two
+ * rows of A^{-1} - mu I); T = [v1, Re v2, Im v2] so that A^{-1} T = T Lambda with
+ * Lambda = diag(gam, [[alp, bet], [-bet, alp]]). */
+static void eigenbasis(r5_solver *s) {
+    double Ar[9], Ai[9];
+    for (int r = 0; r < 3; ++r)
+        for (int c = 0; c < 3; ++c) Ar[r * 3 + c] = A[r][c];
+    invert3(Ar, Ai);
+    double tr = Ai[0] + Ai[4] + Ai[8];
+    double det = Ai[0] * (Ai[4] * Ai[8] - Ai[5] * Ai[7]) - Ai[1] * (Ai[3] * Ai[8] - Ai[5] * Ai[6]) +
+                 Ai[2] * (Ai[3] * Ai[7] - Ai[4] * Ai[6]);
+    double gam = 1.0 / G0;
+    double alp = 0.5 * (tr - gam);
+    double bet = sqrt(det / gam - alp * alp);
+    double complex mu = alp + I * bet;
+    double v1[3], B[9];
+    double complex C[9], v2[3];
+    for (int k = 0; k < 9; ++k) { B[k] = Ai[k]; C[k] = Ai[k]; }
+    for (int k = 0; k < 3; ++k) { B[k * 4] -= gam; C[k * 4] -= mu; }
+    v1[0] = B[1] * B[5] - B[2] * B[4];
+    v1[1] = B[2] * B[3] - B[0] * B[5];
+    v1[2] = B[0] * B[4] - B[1] * B[3];
+    v2[0] = C[1] * C[5] - C[2] * C[4];
+    v2[1] = C[2] * C[3] - C[0] * C[5];
+    v2[2] = C[0] * C[4] - C[1] * C[3];
+    for (int r = 0; r < 3; ++r) {
+        s->T[r * 3 + 0] = v1[r];
+        s->T[r * 3 + 1] = creal(v2[r]);
+        s->T[r * 3 + 2] = cimag(v2[r]);
+    }
+    invert3(s->T, s->Ti);
+    s->gam = gam;
+    s->alp = alp;
+    s->bet = bet;
+}
+
 int r5_init(r5_solver *s, int n, r5_fun f, r5_jac jac, void *ctx, const r5_options *opt,
             double t0, const double *y0) {
     memset(s, 0, sizeof *s);
@@ -299,6 +400,7 @@ int r5_init(r5_solver *s, int n, r5_fun f, r5_jac jac, void *ctx, const r5_optio
     s->rtol_int = 0.1 * pow(opt->rtol, 2.0 / 3.0);
     for (int i = 0; i < n; ++i) s->atol_int[i] = s->rtol_int * (opt->atol[i] / opt->rtol);
     s->fnewt = fmax(10.0 * DBL_EPSILON / s->rtol_int, fmin(0.03, sqrt(s->rtol_int)));
+    eigenbasis(s);
     s->faccon = 1.0;
     s->theta = 1.0;
     s->first = 1;

@@ -5,10 +5,10 @@
  *
  *   - stage equations in the increments Z_i = Y_i - y0 solved by simplified Newton
  *     with one Jacobian J per step (or reused across steps while Newton converges
- *     fast); the linear systems are (I - h A (x) J) dZ = r, solved directly as one
- *     3n x 3n system by LU with partial pivoting (n <= R5_NMAX is small, so this is
- *     cheaper to write correctly than the real/complex eigen-transformation and the
- *     cost is negligible against the right-hand side for n = 3);
+ *     fast); the linear systems (I - h A (x) J) dZ = r are transformed to the
+ *     eigenbasis of A^{-1} (one real eigenvalue, one complex pair), which splits them
+ *     into one real and one complex n x n system, each solved by LU with partial
+ *     pivoting; the basis is computed from A at initialisation;
  *   - the embedded error estimate err = (I - h g0 J)^{-1} (g0 h f(t0, y0) + sum e_i Z_i)
  *     whose filtering by (I - h g0 J)^{-1} keeps it bounded for stiff components, with
  *     the second, refined estimate on the first step and after rejections;
@@ -84,8 +84,10 @@ typedef struct {
 
     /* linear algebra */
     double J[R5_NMAX * R5_NMAX];
-    double M[9 * R5_NMAX * R5_NMAX]; int piv[3 * R5_NMAX];  /* LU of I - h A (x) J */
-    double E[R5_NMAX * R5_NMAX]; int epiv[R5_NMAX];         /* LU of I - h g0 J */
+    /* LU of gam/h I - J and of (alp - i bet)/h I - J (stage system in A's eigenbasis) */
+    double M1[R5_NMAX * R5_NMAX]; int piv1[R5_NMAX];
+    double _Complex M2[R5_NMAX * R5_NMAX]; int piv2[R5_NMAX];
+    double T[9], Ti[9], gam, alp, bet;
     int jac_ok, lu_ok;
     double h_lu;
 
