@@ -111,27 +111,41 @@ def test_quick_summary_md_and_csv(quick_run):
 
 
 def test_saved_scenario_reruns_the_same_trajectory(quick_run):
-    from vibrissa import simulate
-    from vibrissa.cli import main
-
     out, _, _ = quick_run
+    sim = R._simulation()
     path = out / "fig17_exploratory_decay.json"
     sc = Scenario.from_json(path.read_text())
     case = next(c for c in R.cases(quick=True) if c.key == "exploratory_decay")
     assert sc == case.scenario
-    a = simulate(case.scenario, t_eval=R.sample_times(case.scenario))
-    b = simulate(sc, t_eval=R.sample_times(sc))
+    grid = R.sample_times([c.scenario for c in R.cases(quick=True)])   # the grid reproduce used
+    a = sim.simulate(case.scenario, t_eval=grid)
+    b = sim.simulate(sc, t_eval=grid)
     for name in ("t", "phi", "dphi", "k", "e", "u", "entries", "exits", "decay_starts"):
         np.testing.assert_array_equal(getattr(a, name), getattr(b, name), err_msg=name)
-    # the CLI re-run of the file reports the summary's numbers
+    # ... and gives exactly the numbers of the summary, which came from the batch run
     row = next(r for r in csv.DictReader(open(out / "summary.csv")) if r["case"] == "exploratory_decay")
+    m = R.M.run_metrics(b, sc)
+    for key in ("k_final", "k_max", "fraction_outside", "e_max", "u_max", "gust_u", "gust_k"):
+        assert m[key] == float(row[key]), key
+    assert m["exits"] == int(row["exits"])
+
+
+def test_cli_reruns_a_saved_scenario(quick_run):
+    pytest.importorskip("vibrissa.simulation")
     import contextlib
     import io
+
+    from vibrissa.cli import main
+
+    out, _, _ = quick_run
+    path = out / "fig13_exploratory_monotone.json"
+    row = next(r for r in csv.DictReader(open(out / "summary.csv")) if r["case"] == "exploratory_monotone")
     buf = io.StringIO()
     with contextlib.redirect_stdout(buf):
         assert main(["simulate", "--scenario", str(path)]) == 0
     cli = json.loads(buf.getvalue())
-    assert cli["k_final"] == pytest.approx(float(row["k_final"]), rel=1e-9)
+    # the stepping does not depend on the output grid: same solution, same events
+    assert cli["k_final"] == pytest.approx(float(row["k_final"]), rel=1e-12)
     assert cli["exits"] == int(row["exits"])
 
 

@@ -111,12 +111,12 @@ def lambda_strip(ax, lam: float, centre_t=None, centre=None) -> None:
                         label=r"$\lambda$-strip")
 
 
-def _limits_with_strip(ax, q, lam: float, margin: float = 0.15) -> None:
-    """y-limits covering the data and at least twice the strip."""
+def _limits_with_strip(ax, q, lam: float) -> None:
+    """y-limits covering the data and at least twice the strip, with room for the
+    legend below the data."""
     lo = min(float(np.min(q)), -2 * lam)
     hi = max(float(np.max(q)), 2 * lam)
-    pad = margin * (hi - lo)
-    ax.set_ylim(lo - pad, hi + pad)
+    ax.set_ylim(lo - 0.45 * (hi - lo), hi + 0.1 * (hi - lo))
 
 
 def _style(ax, ylabel: str, t_end: float) -> None:

@@ -648,7 +648,7 @@ def decisions(results: Sequence[Result], sim_defaults: dict[str, Any]) -> list[s
     n_in = in_bound_noise(lam)
     n_over = over_bound_noise(lam)
     lines += [
-        f"- **Output noise** (Sec. VI fixes no signal): finite sums of sinusoids n(t) = sum a_i sin(omega_i t + "
+        f"- **Output noise** (Sec. VI fixes no signal): a sum of sinusoids n(t) = sum a_i sin(omega_i t + "
         f"psi_i), smooth and in the class R, with ||n||_inf <= sum |a_i|, the bound checked against (8). Inside "
         f"the bound: `Noise.smooth({_fmt(NOISE_BOUND_FRACTION * lam)}, {NOISE_BAND}, {NOISE_COUNT}, "
         f"seed={NOISE_SEED})`, sum |a_i| = {_fmt(sum(abs(a) for a, _, _ in n_in))} rad = "
