@@ -35,8 +35,8 @@ static int all_finite(const double *v, int n) {
 
 /* ------------------------------------------------------------------ dense LU */
 
-/* In-place LU with partial pivoting of the row-major m x m matrix a. Returns 1 if a
- * pivot is exactly zero or not finite. */
+/* In-place LU with partial pivoting of the row-major m x m matrix a; the diagonal holds
+ * the reciprocals of U's pivots. Returns 1 if a pivot is exactly zero or not finite. */
 static inline __attribute__((always_inline)) int lu_factor_inl(double *a, int m, int *piv) {
     for (int k = 0; k < m; ++k) {
         int p = k;
@@ -58,6 +58,7 @@ static inline __attribute__((always_inline)) int lu_factor_inl(double *a, int m,
             if (l != 0.0)
                 for (int c = k + 1; c < m; ++c) a[r * m + c] -= l * a[k * m + c];
         }
+        a[k * m + k] = inv; /* the solves multiply by the reciprocal pivot */
     }
     return 0;
 }
@@ -75,7 +76,7 @@ static inline __attribute__((always_inline)) void lu_solve_inl(const double *a, 
     for (int k = m - 1; k >= 0; --k) {
         double v = b[k];
         for (int c = k + 1; c < m; ++c) v -= a[k * m + c] * b[c];
-        b[k] = v / a[k * m + k];
+        b[k] = v * a[k * m + k];
     }
 }
 
@@ -114,6 +115,7 @@ static int clu_factor(double complex *a, int m, int *piv) {
             a[r * m + k] = l;
             for (int c = k + 1; c < m; ++c) a[r * m + c] -= l * a[k * m + c];
         }
+        a[k * m + k] = inv; /* reciprocal pivot: no complex division in the solves */
     }
     return 0;
 }
@@ -128,7 +130,7 @@ static void clu_solve(const double complex *a, int m, const int *piv, double com
     for (int k = m - 1; k >= 0; --k) {
         double complex v = b[k];
         for (int c = k + 1; c < m; ++c) v -= a[k * m + c] * b[c];
-        b[k] = v / a[k * m + k];
+        b[k] = v * a[k * m + k];
     }
 }
 
