@@ -18,7 +18,12 @@
  *   - a graze in and out between samples is looked for wherever three consecutive samples
  *     show a local maximum of the (signed) switching function whose parabolic
  *     interpolant comes near zero: the maximum is then searched by golden section on the
- *     dense output and, if it fires, brackets the event;
+ *     dense output and, if it fires, brackets the event; a maximum inside the first or
+ *     last sub-interval is recognised from the slopes at the step's ends (finite
+ *     differences over 1e-7 of the step), where a parabola would misplace it;
+ *   - the midpoint samples (and the searches) are skipped when, at the nodes, every
+ *     watched function stays further from firing than its own spread over the step
+ *     (the cubic through four samples cannot overshoot by more than that);
  *   - the bracket is shrunk by the Illinois method on the dense output to a width of
  *     HYB_TTOL_REL * max(1, |t|) seconds; the event time is the bracket's right end, where
  *     the condition holds;
