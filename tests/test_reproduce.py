@@ -105,6 +105,15 @@ def test_quick_summary_md_and_csv(quick_run):
         assert 0.0 <= float(r["fraction_outside"]) <= 1.0
         for col in ("gust_phi", "gust_u", "gust_k", "accepted", "nfev"):
             assert r[col] != "", col
+    # Markdown tables: every row has as many (unescaped) cell separators as its header
+    import re
+    table = []
+    for line in md.splitlines() + [""]:
+        if line.startswith("|"):
+            table.append(len(re.findall(r"(?<!\\)\|", line)))
+        elif table:
+            assert len(set(table)) == 1, table
+            table = []
     # the claim table has a verdict on every row
     claim_rows = [l for l in md.splitlines() if l.startswith("| ") and ("**yes**" in l or "**no**" in l)]
     assert len(claim_rows) >= 15

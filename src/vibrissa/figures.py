@@ -143,6 +143,29 @@ def _plot_signal(ax, t, q, **kw):
     ax.plot(tt, qq, lw=0.7, **kw)
 
 
+#: The torque peak of switching the controller on (t < SWITCH_ON s) is clipped from the
+#: y-range when it exceeds the rest of the run's range CLIP_FACTOR times (and labelled).
+SWITCH_ON = 1.0
+CLIP_FACTOR = 3.0
+
+
+def _clip_switch_on_peak(ax, t, q) -> None:
+    """Scale the y-axis to the run after the switch-on transient when that transient's
+    peak would flatten everything else; write the clipped peak into the panel."""
+    late = t >= SWITCH_ON
+    if not np.any(late) or np.all(late):
+        return
+    lo, hi = float(q[late].min()), float(q[late].max())
+    span = max(hi - lo, 1e-300)
+    early = q[~late]
+    if max(hi - float(early.min()), float(early.max()) - lo) <= CLIP_FACTOR * span:
+        return
+    ax.set_ylim(lo - 0.15 * span, hi + 0.15 * span)
+    j = int(np.argmax(np.abs(early)))
+    ax.text(0.01, 0.03, f"switch-on peak {early[j]:.3g} N m at t = {t[~late][j]:.2g} s (clipped)",
+            transform=ax.transAxes, fontsize=7, ha="left", va="bottom", color="0.3")
+
+
 def panel_signal(ax, traj, scenario: Scenario, name: str, D: float | None = None,
                  strip: bool = False) -> None:
     """One panel: observable ``name`` ('phi', 'e', 'k', 'u') vs t, with the gust window
@@ -154,6 +177,8 @@ def panel_signal(ax, traj, scenario: Scenario, name: str, D: float | None = None
     gust_marks(ax, scenario, D, {"u": "M_u", "phi": r"\varphi"}.get(name, name))
     if strip:
         _limits_with_strip(ax, q, scenario.lam)
+    if name == "u":
+        _clip_switch_on_peak(ax, np.asarray(traj.t, dtype=float), q)
     _style(ax, LABELS[name], scenario.t_end)
 
 

@@ -677,6 +677,11 @@ def decisions(results: Sequence[Result], sim_defaults: dict[str, Any]) -> list[s
     return lines
 
 
+def _md(text: Any) -> str:
+    """A table cell: pipes escaped so |e| and ||n|| do not split the row."""
+    return str(text).replace("|", "\\|")
+
+
 def write_summary(results: Sequence[Result], claims: Sequence[Claim], out: Path, *,
                   sim_defaults: dict[str, Any], wall: float) -> Path:
     """``summary.md``: decisions, per-case table, events/solver table, claims."""
@@ -688,24 +693,24 @@ def write_summary(results: Sequence[Result], claims: Sequence[Claim], out: Path,
     main_cols = ["case", "noise_bound", "k_19", "k_final", "k_max", "fraction_outside", "e_max", "u_max",
                  "exits", "gust_phi", "gust_u", "gust_k", "gust_e"]
     head = dict(COLUMNS)
-    lines.append("| " + " | ".join(head[c] for c in main_cols) + " |")
+    lines.append("| " + " | ".join(_md(head[c]) for c in main_cols) + " |")
     lines.append("|" + "---|" * len(main_cols))
     for r in results:
         row = _row(r)
-        lines.append("| " + " | ".join(_cell(c, row[c]) for c in main_cols) + " |")
+        lines.append("| " + " | ".join(_md(_cell(c, row[c])) for c in main_cols) + " |")
     lines += ["", "## Events and solver statistics", ""]
     ev_cols = ["case", "n_entries", "exits", "n_decay_starts", "accepted", "rejected", "nfev", "njev", "nlu",
                "seconds"]
-    lines.append("| " + " | ".join(head[c] for c in ev_cols) + " |")
+    lines.append("| " + " | ".join(_md(head[c]) for c in ev_cols) + " |")
     lines.append("|" + "---|" * len(ev_cols))
     for r in results:
         row = _row(r)
-        lines.append("| " + " | ".join(_cell(c, row[c]) for c in ev_cols) + " |")
+        lines.append("| " + " | ".join(_md(_cell(c, row[c])) for c in ev_cols) + " |")
     lines += ["", "## The paper's claims", "",
               "| # | where | claim | reading | reproduced | evidence |", "|---|---|---|---|---|---|"]
     for i, c in enumerate(claims, 1):
         rep = "n/a" if c.reproduced is None else ("**yes**" if c.reproduced else "**no**")
-        lines.append(f"| {i} | {c.where} | {c.claim} | {c.reading} | {rep} | {c.evidence} |")
+        lines.append(f"| {i} | {_md(c.where)} | {_md(c.claim)} | {_md(c.reading)} | {rep} | {_md(c.evidence)} |")
     n_yes = sum(1 for c in claims if c.reproduced)
     lines += ["", f"{n_yes} of {len(claims)} claims reproduce under these readings. Claims that do not are "
               "reported as they come out of the model; nothing was tuned towards the paper's figures.", "",
