@@ -431,7 +431,7 @@ int hyb_run(const hyb_config *cfg, const double *p, int adaptor, const double *x
                 for (int j = 1; j < HYB_NSAMPLE; j += 2) probe_g(&q, SAMPLE_THETA[j], gs[j]);
             }
             double best = 2.0;
-            int best_kind = HYB_EV_NONE;
+            int best_kind = HYB_EV_NONE, best_k = -1;
             double tol = HYB_TTOL_REL * fmax(1.0, fabs(s->t));
             tol = fmax(tol, 4.0 * DBL_EPSILON * fabs(s->t));
             double ttol = q.h > 0.0 ? tol / q.h : 1.0;
@@ -447,7 +447,7 @@ int hyb_run(const hyb_config *cfg, const double *p, int adaptor, const double *x
                 double th = first_firing(&q, &w[k], Gs,
                                          w[k].sign * (g_eps[w[k].idx] - w[k].offset),
                                          w[k].sign * (g_1eps[w[k].idx] - w[k].offset), ttol);
-                if (th >= 0.0 && th < best) { best = th; best_kind = w[k].kind; }
+                if (th >= 0.0 && th < best) { best = th; best_kind = w[k].kind; best_k = k; }
             }
             res->n_graze_search += q.graze_searches;
             if (q.model_error) {
@@ -463,8 +463,34 @@ int hyb_run(const hyb_config *cfg, const double *p, int adaptor, const double *x
                 ev = best_kind;
                 t_ev = best >= 1.0 ? s->t : s->t_prev + best * q.h;
                 if (t_ev < s->t) {
+                    /* slope of the event function on the dense output at the root */
+                    const watch *we = &w[best_k];
+                    double dth = fmin(1e-6, best);
+                    double dGdt = dth > 0.0 && q.h > 0.0
+                        ? (probe_G(&q, we, best) - probe_G(&q, we, best - dth)) / (dth * q.h) : 0.0;
+                    double t_cap = s->t;
                     res->n_redo++;
                     if (!r5_redo(s, t_ev)) res->n_redo_fallback++;
+                    if (s->status != R5_OK) { status = map_r5(s->status); break; }
+                    /* The recomputed state differs from the dense output by the latter's
+                     * error; if the event condition does not yet hold there, the crossing
+                     * of the accurate solution is a little later: move the event there
+                     * (a few secant corrections), so that the new mode does not start on
+                     * the wrong side and fire back at once. */
+                    for (int it = 0; it < 3 && dGdt > 0.0 && isfinite(dGdt); ++it) {
+                        double gr[VIB_NSW];
+                        if (vib_switch(s->t, s->y, p, tE, gr) != 0) break;
+                        double G = we->sign * (gr[we->idx] - we->offset);
+                        if (!isfinite(G) || fired(we, G)) break;
+                        double dt = 1.5 * (-G) / dGdt;
+                        dt = fmax(dt, 4.0 * DBL_EPSILON * fmax(1.0, fabs(s->t)));
+                        double t_new = s->t + dt;
+                        if (!(t_new < t_cap)) break;
+                        res->n_redo++;
+                        if (!r5_redo(s, t_new)) res->n_redo_fallback++;
+                        if (s->status != R5_OK) break;
+                        t_ev = t_new;
+                    }
                     if (s->status != R5_OK) { status = map_r5(s->status); break; }
                 }
             } else if (dwell_watch && s->hit_stop && t_stop == t_dwell) {

@@ -43,19 +43,19 @@
  * cannot ping-pong.
  *
  * Exit hysteresis h (HYB_DEFAULT_HYSTERESIS, rad). With h = 0 the automaton is the
- * paper's adaptor exactly, but numerically degenerate: an entry located on the dense
- * output is followed, whenever the recomputed state lands at s >= 0, by an immediate
- * exit, and the loop crawls along |e| = lam (millions of zero-length events in the
- * passive dual case). Measured on the paper's cases with the dual adaptor (40 s,
- * rtol 1e-6): the square-root law holds the error in a quasi-steady sliding state just
- * outside the tube, at s* ~ 4e-8 rad (passive). With h above s* every exit overshoots
- * back inside and the loop chatters (h = 1e-7: 47 000 entries, 3 s of CPU time); with h
- * well below s* the sliding phases are outside the tube for good and cost no events
- * (h = 1e-10: 232 entries, 0.18 s). k(20 s), k(40 s), max k and max |M_u| agree between
- * h = 1e-8 and 1e-12 to ~1e-6 relative in all three cases, and the torque jump that the
- * square-root law makes at an exit, kappa gamma sqrt(h) |e| ~ 1e-4 N m for h = 1e-10,
- * stays below 0.2 % of max |M_u|. Smaller h only adds immediate re-exits caused by the
- * dense output's error. Hence the default h = 1e-10 rad.
+ * paper's adaptor exactly, but numerically fragile: a state recomputed at an entry can
+ * still lie at s >= 0 after the secant corrections, and then exits at once (passive
+ * dual case, 40 s, rtol 1e-6: 37 500 entries, 36 800 of them such immediate pairs).
+ * Measured on the paper's cases with the dual adaptor (40 s, rtol 1e-6): the
+ * square-root law holds the error in a quasi-steady sliding state just outside the
+ * tube, at s* ~ 4e-8 rad (passive). With h above s* every exit overshoots back inside
+ * and the loop chatters (h = 1e-7: 43 800 entries, 2 s of CPU time); with h well below
+ * s* the sliding phases stay outside the tube and cost no events (h = 1e-10: 146
+ * entries, 0.07 s; exploratory 8 700 entries, 0.33 s; foveal 2 100, 0.13 s). k(20 s),
+ * k(40 s), max k and max |M_u| agree between h = 1e-8 and 1e-10 to ~1e-6 relative
+ * (exploratory k(40 s): 2e-4 against h = 1e-12, where immediate pairs multiply), and
+ * the torque jump of the square-root law at an exit, kappa gamma sqrt(h) |e| ~ 1e-4 N m
+ * for h = 1e-10, stays below 0.2 % of max |M_u|. Hence the default h = 1e-10 rad.
  *
  * Per-step observers: hyb_run calls an optional observer once at the start and once per
  * accepted (sub)step [t0, t1] (a step that ends in an event is cut at the event), with the

@@ -553,6 +553,7 @@ int r5_step(r5_solver *s, double t_stop) {
             memcpy(s->f_prev, s->f0, sizeof(double) * n);
             dense_coeffs(s, z);
             s->t = t1;
+            s->t_step_end = t1;
             memcpy(s->y, y1, sizeof(double) * n);
             memcpy(s->f0, f1, sizeof(double) * n);
             s->st.accepted++;
@@ -583,7 +584,8 @@ int r5_redo(r5_solver *s, double t_new) {
     const int n = s->n;
     double h = t_new - s->t_prev;
     double z[3 * R5_NMAX], ynew[R5_NMAX], fnew[R5_NMAX];
-    if (t_new >= s->t) return 1; /* nothing to cut */
+    if (t_new > s->t_step_end) t_new = s->t_step_end;
+    if (t_new == s->t) return 1; /* nothing to change */
     int recomputed = 0;
     if (h > 0.0 && factor(s, h) == 0) {
         for (int k = 0; k < 3; ++k) {

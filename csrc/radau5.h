@@ -78,6 +78,7 @@ typedef struct {
     /* last accepted step: dense output u(t_prev + theta*h_dense) = y_prev + sum_j b_j theta^j,
      * valid for t in [t_prev, t] */
     double t_prev, h_dense, y_prev[R5_NMAX], f_prev[R5_NMAX];
+    double t_step_end;        /* end of the last accepted step before any r5_redo */
     double b[3 * R5_NMAX];    /* b[j*n + i], j = 0..2 for theta^1..theta^3 */
     int dense_ok;             /* extrapolation of the last polynomial is usable for starting values */
     int hit_stop;             /* the last step ended exactly at its t_stop */
@@ -114,9 +115,10 @@ int r5_init(r5_solver *s, int n, r5_fun f, r5_jac jac, void *ctx, const r5_optio
  * r5_dense is valid on it. Other statuses leave the state at the last accepted point. */
 int r5_step(r5_solver *s, double t_stop);
 
-/* Recompute the last accepted step from s->t_prev to t_new in (t_prev, t] with the
- * full-order method, so that the state at t_new (an event) is accurate to the step's
- * order rather than the dense output's. Falls back to the dense output if Newton
+/* Recompute the last accepted step from s->t_prev to t_new in (t_prev, t_step_end]
+ * (it may be called again with a later t_new) with the full-order method, so that the
+ * state at t_new (an event) is accurate to the step's order rather than the dense
+ * output's. Falls back to the dense output if Newton
  * fails. The step proposal s->h is kept. Returns 1 if recomputed, 0 if interpolated. */
 int r5_redo(r5_solver *s, double t_new);
 

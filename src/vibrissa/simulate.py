@@ -184,12 +184,12 @@ def simulate(scenario, t_eval=None, rtol: float = 1e-6, atol: float = 1e-9, *,
         the dual adaptor, 40 s, rtol 1e-6): the square-root law keeps the error in a
         quasi-steady sliding state just outside the tube (|e| - lam ~ 4e-8 rad in the
         passive case). With h above that offset every exit overshoots back in and the
-        loop chatters (h = 1e-7: ~47 000 entries and ~3 s); with h well below it there
-        are a few hundred entries (h = 1e-10: 232, ~0.2 s). k(20), k(40), max k and max
-        |M_u| agree between h = 1e-8 and 1e-12 to ~1e-6 relative, and the torque jump of
-        the square-root law at an exit, kappa gamma sqrt(h) |e|, stays ~1e-4 N m. h = 0 is
-        the paper's adaptor exactly but chatters numerically (each entry located on the
-        dense output can land at |e| >= lam and exit at once).
+        loop chatters (h = 1e-7: ~44 000 entries, ~2 s); with h well below it the
+        passive case has 146 entries (h = 1e-10, ~0.07 s). k(20), k(40), max k and max
+        |M_u| agree between h = 1e-8 and 1e-10 to ~1e-6 relative, and the torque jump of
+        the square-root law at an exit, kappa gamma sqrt(h) |e|, stays ~1e-4 N m. h = 0
+        is the paper's adaptor exactly but chatters numerically (an entry recomputed at
+        |e| >= lam exits at once: 37 500 entries in the passive dual case).
     max_steps, k_max, max_events
         Limits: step attempts, |k| (N m/rad), number of events.
 
