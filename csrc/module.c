@@ -16,6 +16,7 @@
 #include <string.h>
 
 #include "hybrid.h"
+#include "metrics.h"
 #include "radau5.h"
 #include "vib_model.h"
 
@@ -181,7 +182,8 @@ static int rec_observer(void *ctx, const hyb_view *v) {
         if (v->kind == HYB_OBS_STEP && r->n > 0 && v->t1 <= r->t[r->n - 1]) return 0;
         if (r->n == r->cap && rec_grow(r)) return -1;
         r->t[r->n] = v->t1;
-        if (rec_point(r, r->n, v->mode, v->t1, v->x1, v->p)) return 1;
+        /* an event point is recorded with the mode after the switch (right limit) */
+        if (rec_point(r, r->n, v->new_mode, v->t1, v->x1, v->p)) return 1;
         r->n++;
         return 0;
     }
@@ -189,7 +191,7 @@ static int rec_observer(void *ctx, const hyb_view *v) {
     while (r->next < r->n_eval && r->t_eval[r->next] <= v->t1) {
         double t = r->t_eval[r->next];
         hyb_dense(v, t, x);
-        if (rec_point(r, r->next, v->mode, t, x, v->p)) return 1;
+        if (rec_point(r, r->next, t == v->t1 ? v->new_mode : v->mode, t, x, v->p)) return 1;
         r->next++;
     }
     return 0;
@@ -200,7 +202,17 @@ static int rec_observer(void *ctx, const hyb_view *v) {
 typedef struct {
     hyb_result res;
     recorder rec;
+    met_acc met;                  /* used when the batch asks for metrics */
+    double metrics[MET_COUNT];
 } point_out;
+
+/* Observer of a metrics run: record (t_eval points, if any) and accumulate. */
+static int rec_met_observer(void *ctx, const hyb_view *v) {
+    point_out *o = ctx;
+    int rc = rec_observer(&o->rec, v);
+    if (rc) return rc;
+    return met_observe(&o->met, v);
+}
 
 typedef struct {
     const double *params, *x0;
@@ -209,6 +221,8 @@ typedef struct {
     const double *t_end; /* per point */
     const double *t_eval;
     long n_eval;        /* -1: step points */
+    int with_metrics;   /* accumulate the run metrics (metrics.h) */
+    double transient;   /* their T_tr, s */
     hyb_config cfg;
     Py_ssize_t n_points;
     point_out *out;
@@ -243,8 +257,21 @@ static void run_point(batch *b, Py_ssize_t i) {
             for (long k = 0; k < VIB_NOUT * b->n_eval; ++k) r->y[k] = NAN;
         }
     }
-    hyb_run(&b->cfg, b->params + (size_t)i * VIB_NP, adaptor_at(b, i), b->x0 + (size_t)i * VIB_NX,
-            b->t_end[i], rec_observer, r, &o->res);
+    const double *p = b->params + (size_t)i * VIB_NP;
+    if (b->with_metrics) {
+        if (met_init(&o->met, p, b->t_end[i], b->transient) != 0) {
+            o->res.status = HYB_NO_MEMORY;
+            snprintf(o->res.message, sizeof o->res.message, "out of memory for metric windows");
+            return;
+        }
+        hyb_run(&b->cfg, p, adaptor_at(b, i), b->x0 + (size_t)i * VIB_NX, b->t_end[i],
+                rec_met_observer, o, &o->res);
+        met_finish(&o->met, &o->res, o->metrics);
+        met_free(&o->met);
+    } else {
+        hyb_run(&b->cfg, p, adaptor_at(b, i), b->x0 + (size_t)i * VIB_NX, b->t_end[i],
+                rec_observer, r, &o->res);
+    }
     if (r->out_error && o->res.status == HYB_OBSERVER_STOP) {
         o->res.status = HYB_MODEL_ERROR;
         snprintf(o->res.message, sizeof o->res.message,
@@ -271,7 +298,7 @@ static int dict_set(PyObject *d, const char *key, PyObject *v) {
     return rc;
 }
 
-static PyObject *point_dict(const point_out *o, long n_eval) {
+static PyObject *point_dict(const point_out *o, long n_eval, int with_metrics) {
     const hyb_result *r = &o->res;
     PyObject *d = PyDict_New();
     if (!d) return NULL;
@@ -311,6 +338,7 @@ static PyObject *point_dict(const point_out *o, long n_eval) {
     if (rows > 0 && (!rec->x || !rec->y)) rows = 0;
     if (dict_set(d, "x", bytes_of(rec->x, VIB_NX * rows))) goto fail;
     if (dict_set(d, "y", bytes_of(rec->y, VIB_NOUT * rows))) goto fail;
+    if (with_metrics && dict_set(d, "metrics", bytes_of(o->metrics, MET_COUNT))) goto fail;
     return d;
 fail_stats:
     Py_DECREF(stats);
@@ -329,19 +357,27 @@ PyDoc_STRVAR(simulate_batch_doc,
 "float64 (n,) inside [0, min(t_end)] (n = 0: no trajectory). Each dict has status, status_name,\n"
 "message, t_stop, x_stop (bytes), mode_stop, stats (dict), entries/exits/decay_starts/\n"
 "exponent_switches (bytes of float64 times), t (bytes, step points only, else None),\n"
-"x (bytes, rows x 3), y (bytes, rows x 2: e, u). Results do not depend on nthreads.");
+"x (bytes, rows x 3), y (bytes, rows x 2: e, u). With transient >= 0 (s) each dict also has\n"
+"metrics (bytes of MET_COUNT float64, docs/metrics.md, accumulated during the run).\n"
+"Results do not depend on nthreads.");
 
 static PyObject *simulate_batch(PyObject *self, PyObject *args, PyObject *kw) {
     static char *kwlist[] = {"params", "adaptors", "x0", "t_end", "t_eval", "rtol", "atol",
-                             "hysteresis", "max_steps", "k_max", "max_events", "nthreads", NULL};
+                             "hysteresis", "max_steps", "k_max", "max_events", "nthreads",
+                             "transient", NULL};
     PyObject *o_params, *o_adapt, *o_x0, *o_teval, *o_tend;
     double rtol, atol, hyst, k_max;
     long long max_steps, max_events;
     int nthreads;
-    if (!PyArg_ParseTupleAndKeywords(args, kw, "OOOOOdddLdLi", kwlist, &o_params, &o_adapt, &o_x0,
+    double transient = -1.0;
+    if (!PyArg_ParseTupleAndKeywords(args, kw, "OOOOOdddLdLi|d", kwlist, &o_params, &o_adapt, &o_x0,
                                      &o_tend, &o_teval, &rtol, &atol, &hyst, &max_steps, &k_max,
-                                     &max_events, &nthreads))
+                                     &max_events, &nthreads, &transient))
         return NULL;
+    if (!(transient >= -1.0) || !isfinite(transient) || (transient < 0.0 && transient != -1.0)) {
+        raise_fmt(PyExc_ValueError, "transient must be finite and >= 0 s, got %g", transient);
+        return NULL;
+    }
     if (check_rtol(rtol) || check_pos(atol, "atol")) return NULL;
     if (!(hyst >= 0.0) || !isfinite(hyst)) {
         raise_fmt(PyExc_ValueError, "hysteresis must be finite and >= 0, got %g", hyst);
@@ -414,6 +450,8 @@ static PyObject *simulate_batch(PyObject *self, PyObject *args, PyObject *kw) {
     b.t_end = tends;
     b.t_eval = n_eval >= 0 ? bt.view.buf : NULL;
     b.n_eval = n_eval;
+    b.with_metrics = transient >= 0.0;
+    b.transient = transient;
     hyb_default_config(&b.cfg);
     b.cfg.rtol = rtol;
     b.cfg.atol = atol;
@@ -444,7 +482,7 @@ static PyObject *simulate_batch(PyObject *self, PyObject *args, PyObject *kw) {
     result = PyList_New(N);
     if (result) {
         for (Py_ssize_t i = 0; i < N; ++i) {
-            PyObject *d = point_dict(&b.out[i], n_eval);
+            PyObject *d = point_dict(&b.out[i], n_eval, b.with_metrics);
             if (!d) { Py_CLEAR(result); break; }
             PyList_SET_ITEM(result, i, d);
         }
@@ -658,6 +696,7 @@ PyMODINIT_FUNC PyInit__core(void) {
     for (int k = 0; names && k <= HYB_MODEL_ERROR; ++k)
         PyTuple_SET_ITEM(names, k, PyUnicode_FromString(hyb_status_name(k)));
     PyModule_AddObject(m, "STATUS_NAMES", names);
+    PyModule_AddIntConstant(m, "MET_COUNT", MET_COUNT);
     PyModule_AddIntConstant(m, "EV_ENTRY", HYB_EV_ENTRY);
     PyModule_AddIntConstant(m, "EV_EXIT", HYB_EV_EXIT);
     PyModule_AddIntConstant(m, "EV_DWELL", HYB_EV_DWELL);

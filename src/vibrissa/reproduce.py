@@ -186,17 +186,10 @@ def sample_times(scenarios: Scenario | Sequence[Scenario]) -> np.ndarray:
 
 # ----------------------------------------------------------------------------- running
 def _simulation():
-    """The module with ``simulate`` / ``simulate_many`` (vibrissa.simulation, formerly
-    vibrissa.simulate)."""
-    import importlib
+    """The module with ``simulate`` / ``simulate_many``."""
+    from vibrissa import simulation
 
-    for name in ("vibrissa.simulation", "vibrissa.simulate"):
-        try:
-            return importlib.import_module(name)
-        except ModuleNotFoundError as exc:
-            if exc.name != name:
-                raise
-    raise ImportError("no simulation module (vibrissa.simulation) is installed")
+    return simulation
 
 
 def simulation_defaults() -> dict[str, Any]:

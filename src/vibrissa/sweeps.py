@@ -73,22 +73,34 @@ class SweepExistsError(FileExistsError):
 
 
 # ----------------------------------------------------------------------------- options
-def _check_options(rtol: float, atol: float, hysteresis: float | None,
-                   transient: float) -> dict[str, Any]:
-    def real(name: str, value: Any, positive: bool) -> float:
+def _check_options(rtol: float, atol: float, hysteresis: float | None, transient: float,
+                   max_steps: int | None = None, k_max: float | None = None,
+                   max_events: int | None = None) -> dict[str, Any]:
+    def real(name: str, value: Any, positive: bool, allow_inf: bool = False) -> float:
         if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
             raise ValueError(f"{name} must be a real number, got {value!r}")
         value = float(value)
-        if not math.isfinite(value) or (value <= 0 if positive else value < 0):
-            raise ValueError(f"{name} must be finite and {'> 0' if positive else '>= 0'}, got {value!r}")
+        bad = (math.isnan(value) or (math.isinf(value) and not allow_inf)
+               or (value <= 0 if positive else value < 0))
+        if bad:
+            raise ValueError(f"{name} must be {'finite and ' if not allow_inf else ''}"
+                             f"{'> 0' if positive else '>= 0'}, got {value!r}")
         return value
 
-    return {
+    options = {
         "rtol": real("rtol", rtol, True),
         "atol": real("atol", atol, True),
         "hysteresis": None if hysteresis is None else real("hysteresis", hysteresis, False),
         "transient": real("transient", transient, False),
     }
+    # Run limits: only passed on when given, so the backend's defaults apply otherwise.
+    if max_steps is not None:
+        options["max_steps"] = _check_count("max_steps", max_steps)
+    if k_max is not None:
+        options["k_max"] = real("k_max", k_max, True, allow_inf=True)
+    if max_events is not None:
+        options["max_events"] = _check_count("max_events", max_events)
+    return options
 
 
 def _check_count(name: str, value: Any) -> int | None:
@@ -447,7 +459,9 @@ def sweep(base: Scenario, *, workers: int | None = None, chunk: int | None = Non
           out: str | Path | None = None, resume: bool = False, overwrite: bool = False,
           progress: ProgressCallback | None = None, rtol: float = 1e-6, atol: float = 1e-9,
           hysteresis: float | None = None, transient: float = 5.0,
-          noise: Mapping[str, Any] | None = None, **axes: Sequence[Any]) -> "xarray.Dataset":
+          noise: Mapping[str, Any] | None = None, max_steps: int | None = None,
+          k_max: float | None = None, max_events: int | None = None,
+          **axes: Sequence[Any]) -> "xarray.Dataset":
     """Evaluate the full grid of ``axes`` around ``base`` and return the metrics.
 
     Parameters
@@ -485,6 +499,9 @@ def sweep(base: Scenario, *, workers: int | None = None, chunk: int | None = Non
     rtol, atol, hysteresis, transient
         Integrator tolerances, tube-exit hysteresis (rad; ``None``: the backend's default)
         and the transient T_tr (s) of the metrics.
+    max_steps, k_max, max_events
+        Limits of one run (step attempts, |k| in N m/rad, switching events); a point that
+        reaches one stops with a failure status. ``None``: the backend's defaults.
 
     Returns
     -------
@@ -520,7 +537,7 @@ def sweep(base: Scenario, *, workers: int | None = None, chunk: int | None = Non
     import xarray as xr
 
     base = _as_scenario(base, "sweep base")
-    options = _check_options(rtol, atol, hysteresis, transient)
+    options = _check_options(rtol, atol, hysteresis, transient, max_steps, k_max, max_events)
     order, changes, noise_opts = _check_axes(base, axes, noise)
     scenarios = _build_grid(base, order, changes)
     dims = tuple(name for name, _ in order)
@@ -553,7 +570,8 @@ def sweep_points(scenarios: Sequence[Scenario], *, workers: int | None = None,
                  chunk: int | None = None, out: str | Path | None = None, resume: bool = False,
                  overwrite: bool = False, progress: ProgressCallback | None = None,
                  rtol: float = 1e-6, atol: float = 1e-9, hysteresis: float | None = None,
-                 transient: float = 5.0) -> "xarray.Dataset":
+                 transient: float = 5.0, max_steps: int | None = None, k_max: float | None = None,
+                 max_events: int | None = None) -> "xarray.Dataset":
     """Evaluate an arbitrary list of scenarios; the Dataset has a ``point`` dimension.
 
     Parameters are those of :func:`sweep` (without axes). The fields that differ between
@@ -574,7 +592,7 @@ def sweep_points(scenarios: Sequence[Scenario], *, workers: int | None = None,
     scenarios = [_as_scenario(s, f"scenarios[{i}]") for i, s in enumerate(scenarios)]
     if not scenarios:
         raise ValueError("sweep_points needs at least one scenario")
-    options = _check_options(rtol, atol, hysteresis, transient)
+    options = _check_options(rtol, atol, hysteresis, transient, max_steps, k_max, max_events)
     dicts = [s.to_dict() for s in scenarios]
     digest = hashlib.sha256(json.dumps(dicts, sort_keys=True).encode()).hexdigest()
     manifest = {
