@@ -254,3 +254,24 @@ def test_sweep_values_equal_single_simulations():
         assert k_final == pytest.approx(traj.k[-1], rel=1e-12, abs=1e-300)
         assert k_max == pytest.approx(np.max(traj.k), rel=1e-12, abs=1e-300)
         assert ds.exits.values[i] == len(traj.exits)
+
+
+def test_points_stopped_by_a_run_limit_are_recorded_and_the_others_finish():
+    # k0 = 5 N m/rad already exceeds the cap k_max = 1: those points stop at once.
+    ds = sweep(SHORT, k0=[0.0, 5.0], gamma=[10.0, 100.0], k_max=1.0, transient=0.5, chunk=3, workers=2)
+    assert (ds.status.sel(k0=0.0).values == 0).all()
+    assert (ds.status.sel(k0=5.0).values != 0).all()
+    for msg in ds.message.sel(k0=5.0).values:
+        assert "k_max" in msg and "exceeded" in msg
+    assert np.isnan(ds.e_rms.sel(k0=5.0).values).all()
+    alone = sweep(SHORT, gamma=[10.0, 100.0], k_max=1.0, transient=0.5)
+    for m in METRICS:
+        assert np.array_equal(ds[m].sel(k0=0.0).values, alone[m].values, equal_nan=True), m
+
+
+def test_run_limits_are_validated_and_passed_on(spy):
+    with pytest.raises(ValueError, match="max_steps must be a positive integer"):
+        sweep(BASE, gamma=[1.0], max_steps=0)
+    with pytest.raises(ValueError, match="k_max must be > 0"):
+        sweep(BASE, gamma=[1.0], k_max=-1.0)
+    assert spy.calls == []
