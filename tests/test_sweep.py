@@ -254,6 +254,19 @@ def test_sweep_values_equal_single_simulations():
         assert k_final == pytest.approx(traj.k[-1], rel=1e-12, abs=1e-300)
         assert k_max == pytest.approx(np.max(traj.k), rel=1e-12, abs=1e-300)
         assert ds.exits.values[i] == len(traj.exits)
+        assert ds.accepted.values[i] == traj.stats["accepted"]  # the same steps
+
+
+@pytest.mark.slow
+def test_full_horizon_foveal_sweep_equals_single_simulations():
+    simulate = _simulate()
+    scen = [Scenario.paper("foveal", adaptor="dual", gamma=g, t_d=td) for g, td in [(10.0, 0.25), (200.0, 2.0)]]
+    ds = sweep_points(scen)
+    for i, s in enumerate(scen):
+        traj = simulate(s)
+        assert ds.k_final.values[i] == pytest.approx(traj.k[-1], rel=1e-12)
+        assert ds.k_max.values[i] == pytest.approx(np.max(traj.k), rel=1e-12)
+        assert ds.exits.values[i] == len(traj.exits)
 
 
 def test_points_stopped_by_a_run_limit_are_recorded_and_the_others_finish():
