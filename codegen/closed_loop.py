@@ -15,11 +15,19 @@ from ..model import parameters as P
 from ..model.plant import rod_acceleration
 
 
+#: The time signals every closed-loop function reads, in vector order: tip force F (N),
+#: reference and its rate (rad, rad/s), output noise and its rate (rad, rad/s). They
+#: depend on t only, so the integrator computes them once per stage time.
+TIME_SIGNALS: tuple[str, ...] = ("F", "y_ref", "dy_ref", "n", "dn")
+NT = len(TIME_SIGNALS)
+
+
 @dataclass(frozen=True)
 class Symbols:
     t: ca.SX
     x: ca.SX
     p: ca.SX
+    T: ca.SX
     t_entry: ca.SX
     par: dict
 
@@ -28,9 +36,10 @@ def symbols() -> Symbols:
     t = ca.SX.sym("t")
     x = ca.SX.sym("x", P.NX)
     p = ca.SX.sym("p", P.NP)
+    T = ca.SX.sym("T", NT)
     t_entry = ca.SX.sym("tE")
     par = {name: p[i] for i, name in enumerate(P.SCALAR_NAMES)}
-    return Symbols(t, x, p, t_entry, par)
+    return Symbols(t, x, p, T, t_entry, par)
 
 
 def _noise_blocks(sym: Symbols):
@@ -40,52 +49,55 @@ def _noise_blocks(sym: Symbols):
             p[P.NOISE_PHASE:P.NOISE_PHASE + P.NOISE_MAX])
 
 
-def error_signals(sym: Symbols, noisy: bool = True):
-    """(e, e') of (7): e = phi - y_ref + n (rad), e' (rad/s); n = 0 if not ``noisy``."""
-    phi, dphi = sym.x[0], sym.x[1]
+def time_signals(sym: Symbols, noisy: bool = True) -> ca.SX:
+    """The vector :data:`TIME_SIGNALS` as expressions of t; n = 0 if not ``noisy``."""
     y_ref, dy_ref = signals.reference(sym.t, sym.par)
     n, dn = signals.noise(sym.t, *_noise_blocks(sym)) if noisy else (0, 0)
-    return phi - y_ref + n, dphi - dy_ref + dn
+    return ca.vertcat(signals.excitation(sym.t, sym.par), y_ref, dy_ref, n, dn)
 
 
-def mode_expressions(sym: Symbols, mode: str, *, noisy: bool = True, jacobian_form: bool = False):
-    """(xdot, e, u) of the closed loop in one adaptor mode."""
+def error_signals(sym: Symbols):
+    """(e, e') of (7) from the time signals: e = phi - y_ref + n (rad), e' (rad/s)."""
+    phi, dphi = sym.x[0], sym.x[1]
+    T = sym.T
+    return phi - T[1] + T[3], dphi - T[2] + T[4]
+
+
+def mode_expressions(sym: Symbols, mode: str, *, jacobian_form: bool = False):
+    """(xdot, e, u) of the closed loop in one adaptor mode, in terms of (T, x, p)."""
     phi, dphi, k = sym.x[0], sym.x[1], sym.x[2]
-    e, de = error_signals(sym, noisy)
+    e, de = error_signals(sym)
     kdot = controller.gain_rate(mode, e, k, sym.par, jacobian_form=jacobian_form)
     u = controller.control(e, de, k, kdot, sym.par)
-    F = signals.excitation(sym.t, sym.par)
-    phidd = rod_acceleration(phi, dphi, F, u, sym.par)
+    phidd = rod_acceleration(phi, dphi, sym.T[0], u, sym.par)
     return ca.vertcat(dphi, phidd, kdot), e, u
 
 
 def functions() -> list[ca.Function]:
     """All Functions the C integrator needs, in a fixed order.
 
-    Per mode: ``rhs_<mode>`` (t, x, p) -> xdot, ``jac_<mode>`` (t, x, p) -> dense
-    d xdot/dx (column-major), ``out_<mode>`` (t, x, p) -> (e, u); each also as a
-    ``_clean`` variant without output noise (the noise sum costs two transcendental
-    calls per slot, so noise-free scenarios skip it). Shared: ``switch`` (t, x, p, tE)
-    -> switching functions, ``signals`` (t, p) -> (F, y_ref, n). Expressions go
-    through common-subexpression elimination.
+    ``time`` (t, p) -> T, the time signals, and its ``_clean`` variant without output
+    noise (the noise sum costs two transcendental calls per slot, so noise-free
+    scenarios skip it). Per mode: ``rhs_<mode>`` (T, x, p) -> xdot, ``jac_<mode>``
+    (T, x, p) -> dense d xdot/dx (column-major), ``out_<mode>`` (T, x, p) -> (e, u).
+    ``switch`` (t, T, x, p, tE) -> switching functions. Expressions go through
+    common-subexpression elimination.
     """
     sym = symbols()
-    args, names = [sym.t, sym.x, sym.p], ["t", "x", "p"]
     out: list[ca.Function] = []
     for noisy, suffix in ((True, ""), (False, "_clean")):
-        for mode in P.MODES:
-            xdot, e, u = mode_expressions(sym, mode, noisy=noisy)
-            xdot_j, _, _ = mode_expressions(sym, mode, noisy=noisy, jacobian_form=True)
-            jac = ca.densify(ca.jacobian(xdot_j, sym.x))
-            for kind, expr, res in (("rhs", xdot, "xdot"), ("jac", jac, "J"),
-                                    ("out", ca.vertcat(e, u), "y")):
-                out.append(ca.Function(f"vib_casadi_{kind}_{mode}{suffix}", args, [ca.cse(expr)],
-                                       names, [res]))
+        out.append(ca.Function(f"vib_casadi_time{suffix}", [sym.t, sym.p],
+                               [ca.cse(time_signals(sym, noisy))], ["t", "p"], ["T"]))
+    args, names = [sym.T, sym.x, sym.p], ["T", "x", "p"]
+    for mode in P.MODES:
+        xdot, e, u = mode_expressions(sym, mode)
+        xdot_j, _, _ = mode_expressions(sym, mode, jacobian_form=True)
+        jac = ca.densify(ca.jacobian(xdot_j, sym.x))
+        for kind, expr, res in (("rhs", xdot, "xdot"), ("jac", jac, "J"),
+                                ("out", ca.vertcat(e, u), "y")):
+            out.append(ca.Function(f"vib_casadi_{kind}_{mode}", args, [ca.cse(expr)], names, [res]))
     e, _ = error_signals(sym)
     sw = controller.switching_functions(sym.t, e, sym.t_entry, sym.par)
-    out.append(ca.Function("vib_casadi_switch", args + [sym.t_entry], [sw], names + ["tE"], ["g"]))
-    y_ref, _ = signals.reference(sym.t, sym.par)
-    n, _ = signals.noise(sym.t, *_noise_blocks(sym))
-    sig = ca.vertcat(signals.excitation(sym.t, sym.par), y_ref, n)
-    out.append(ca.Function("vib_casadi_signals", [sym.t, sym.p], [sig], ["t", "p"], ["s"]))
+    out.append(ca.Function("vib_casadi_switch", [sym.t, sym.T, sym.x, sym.p, sym.t_entry], [sw],
+                           ["t", "T", "x", "p", "tE"], ["g"]))
     return out

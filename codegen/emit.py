@@ -61,28 +61,39 @@ def _model_header(functions: list[ca.Function]) -> str:
     lines = ["#ifndef VIB_MODEL_H", "#define VIB_MODEL_H", "",
              f"#define VIB_NX {P.NX}  /* x = (phi rad, dphi rad/s, k N*m/rad) */",
              f"#define VIB_NP {P.NP}  /* parameter vector, layout of vibrissa.model.parameters */",
+             f"#define VIB_NT {closed_loop.NT}  /* time signals T = ({', '.join(closed_loop.TIME_SIGNALS)}) */",
              "#define VIB_NOUT 2  /* (e rad, u = M_u N*m) */",
              "#define VIB_NSW 3  /* (|e|-lam, |e|-lam-dual_switch, t-tE-t_d) */",
-             "#define VIB_NSIG 3  /* (F N, y_ref rad, n rad) */",
              f"#define VIB_NOISE_MAX {P.NOISE_MAX}", ""]
     for i, (name, unit) in enumerate(P.SCALARS):
         lines.append(f"#define {_macro(name)} {i}  /* {unit} */")
     lines += [f"#define VIB_P_NOISE_AMP {P.NOISE_AMP}  /* rad, VIB_NOISE_MAX entries */",
               f"#define VIB_P_NOISE_OMEGA {P.NOISE_OMEGA}  /* rad/s */",
               f"#define VIB_P_NOISE_PHASE {P.NOISE_PHASE}  /* rad */", ""]
+    lines += [f"#define VIB_T_{name.upper()} {i}" for i, name in enumerate(closed_loop.TIME_SIGNALS)]
+    lines.append("")
     lines.append("enum { " + ", ".join(f"VIB_{m.upper()} = {i}" for i, m in enumerate(P.MODES)) + " };")
     lines.append(f"#define VIB_NMODES {len(P.MODES)}")
     adaptor_names = {"monotone": "VIB_MONOTONE", "decay": "VIB_DECAY_ADAPTOR", "dual": "VIB_DUAL"}
     lines.append("enum { " + ", ".join(f"{adaptor_names[a]} = {i}" for i, a in enumerate(P.ADAPTORS)) + " };")
     lines.append(f"#define VIB_NADAPTORS {len(P.ADAPTORS)}")
     lines += ["", "/* All return 0 on success. Pure and thread-safe. */",
-              "int vib_rhs(int mode, double t, const double *x, const double *p, double *xdot);",
+              "/* The time signals T at t: they depend on t only, so a caller may compute them",
+              " * once per time and pass them to the _T variants below. */",
+              "int vib_time(double t, const double *p, double *T);",
+              "int vib_rhs_T(int mode, const double *T, const double *x, const double *p, double *xdot);",
               "/* column-major VIB_NX x VIB_NX: J[i + VIB_NX*j] = d xdot_i / d x_j; for grow_sqrt the",
               " * Jacobian of sqrt(s + offset) (finite at s = 0), used by Newton only */",
+              "int vib_jac_T(int mode, const double *T, const double *x, const double *p, double *J);",
+              "int vib_out_T(int mode, const double *T, const double *x, const double *p, double *y);",
+              "int vib_switch_T(double t, const double *T, const double *x, const double *p, double tE,",
+              "                 double *g);",
+              "/* The same, computing T from t. */",
+              "int vib_rhs(int mode, double t, const double *x, const double *p, double *xdot);",
               "int vib_jac(int mode, double t, const double *x, const double *p, double *J);",
               "int vib_out(int mode, double t, const double *x, const double *p, double *y);",
               "int vib_switch(double t, const double *x, const double *p, double tE, double *g);",
-              "int vib_signals(double t, const double *p, double *s);", "", "#endif", ""]
+              "", "#endif", ""]
     return "\n".join(lines)
 
 
@@ -94,39 +105,46 @@ def _work_size(fs: list[ca.Function]) -> tuple[int, int, int, int]:
 def _model_source(functions: list[ca.Function]) -> str:
     n_arg, n_res, n_iw, n_w = _work_size(functions)
     body = ['#include "vib_model.h"', '#include "vib_casadi.h"', "",
-            f"#define VIB_SZ_ARG {max(n_arg, 1)}", f"#define VIB_SZ_RES {max(n_res, 1)}",
+            f"#define VIB_SZ_ARG {max(n_arg, 5)}", f"#define VIB_SZ_RES {max(n_res, 1)}",
             f"#define VIB_SZ_IW {max(n_iw, 1)}", f"#define VIB_SZ_W {max(n_w, 1)}", "",
             "typedef int (*vib_casadi_fn)(const casadi_real **, casadi_real **, casadi_int *, casadi_real *, int);",
             "",
             "static int call(vib_casadi_fn f, const double *a0, const double *a1, const double *a2,",
-            "                const double *a3, double *r0) {",
+            "                const double *a3, const double *a4, double *r0) {",
             "  const casadi_real *arg[VIB_SZ_ARG] = {0};",
             "  casadi_real *res[VIB_SZ_RES] = {0};",
             "  casadi_int iw[VIB_SZ_IW];",
             "  casadi_real w[VIB_SZ_W];",
-            "  arg[0] = a0; arg[1] = a1; arg[2] = a2;",
-            "  if (VIB_SZ_ARG > 3) arg[3] = a3;",
+            "  arg[0] = a0; arg[1] = a1; arg[2] = a2; arg[3] = a3; arg[4] = a4;",
             "  res[0] = r0;",
             "  return f(arg, res, iw, w, 0);",
+            "}", "",
+            "/* 1 if any noise amplitude is non-zero: then the noisy variant is needed. */",
+            "static int noisy(const double *p) {",
+            "  for (int i = 0; i < VIB_NOISE_MAX; ++i)",
+            "    if (p[VIB_P_NOISE_AMP + i] != 0.0) return 1;",
+            "  return 0;", "}", "",
+            "int vib_time(double t, const double *p, double *T) {",
+            "  return call(noisy(p) ? vib_casadi_time : vib_casadi_time_clean, &t, p, 0, 0, 0, T);",
             "}", ""]
-    body += ["/* 1 if any noise amplitude is non-zero: then the noisy variant is needed. */",
-             "static int noisy(const double *p) {",
-             "  for (int i = 0; i < VIB_NOISE_MAX; ++i)",
-             "    if (p[VIB_P_NOISE_AMP + i] != 0.0) return 1;",
-             "  return 0;", "}", ""]
     for kind in ("rhs", "jac", "out"):
-        rows = []
-        for suffix in ("_clean", ""):
-            rows.append("{" + ", ".join(f"vib_casadi_{kind}_{m}{suffix}" for m in P.MODES) + "}")
-        body += [f"static const vib_casadi_fn {kind}_table[2][VIB_NMODES] = {{{', '.join(rows)}}};", ""]
+        table = ", ".join(f"vib_casadi_{kind}_{m}" for m in P.MODES)
+        body += [f"static const vib_casadi_fn {kind}_table[VIB_NMODES] = {{{table}}};", ""]
     for kind, res in (("rhs", "xdot"), ("jac", "J"), ("out", "y")):
-        body += [f"int vib_{kind}(int mode, double t, const double *x, const double *p, double *{res}) {{",
+        body += [f"int vib_{kind}_T(int mode, const double *T, const double *x, const double *p, double *{res}) {{",
                  "  if (mode < 0 || mode >= VIB_NMODES) return -1;",
-                 f"  return call({kind}_table[noisy(p)][mode], &t, x, p, 0, {res});", "}", ""]
-    body += ["int vib_switch(double t, const double *x, const double *p, double tE, double *g) {",
-             "  return call(vib_casadi_switch, &t, x, p, &tE, g);", "}", "",
-             "int vib_signals(double t, const double *p, double *s) {",
-             "  return call(vib_casadi_signals, &t, p, 0, 0, s);", "}", ""]
+                 f"  return call({kind}_table[mode], T, x, p, 0, 0, {res});", "}", "",
+                 f"int vib_{kind}(int mode, double t, const double *x, const double *p, double *{res}) {{",
+                 "  double T[VIB_NT];",
+                 "  if (vib_time(t, p, T) != 0) return -1;",
+                 f"  return vib_{kind}_T(mode, T, x, p, {res});", "}", ""]
+    body += ["int vib_switch_T(double t, const double *T, const double *x, const double *p, double tE,",
+             "                 double *g) {",
+             "  return call(vib_casadi_switch, &t, T, x, p, &tE, g);", "}", "",
+             "int vib_switch(double t, const double *x, const double *p, double tE, double *g) {",
+             "  double T[VIB_NT];",
+             "  if (vib_time(t, p, T) != 0) return -1;",
+             "  return vib_switch_T(t, T, x, p, tE, g);", "}", ""]
     return "\n".join(body)
 
 

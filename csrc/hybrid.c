@@ -72,19 +72,52 @@ void hyb_dense(const hyb_view *v, double t, double *x) {
 
 /* ------------------------------------------------------------------ vector field */
 
+/* The time signals depend on t only; Radau evaluates f repeatedly at the same stage
+ * times (Newton iterations, error estimate), so the last few are cached by exact t.
+ * A cached vector is the one vib_time returns: results are unchanged bit for bit. */
+#define FIELD_TCACHE 8
+
 typedef struct {
     const double *p;
     int mode;
+    double tc[FIELD_TCACHE];
+    double Tc[FIELD_TCACHE][VIB_NT];
+    int next;
 } field_ctx;
 
+static void field_init(field_ctx *c, const double *p, int mode) {
+    c->p = p;
+    c->mode = mode;
+    for (int i = 0; i < FIELD_TCACHE; ++i) c->tc[i] = NAN; /* matches no t */
+    c->next = 0;
+}
+
+static const double *field_time(field_ctx *c, double t) {
+    for (int i = 0; i < FIELD_TCACHE; ++i)
+        if (c->tc[i] == t) return c->Tc[i];
+    const int i = c->next;
+    c->next = (i + 1) % FIELD_TCACHE;
+    if (vib_time(t, c->p, c->Tc[i]) != 0) { c->tc[i] = NAN; return NULL; }
+    c->tc[i] = t;
+    return c->Tc[i];
+}
+
 static int field_rhs(void *ctx, double t, const double *x, double *f) {
-    const field_ctx *c = ctx;
-    return vib_rhs(c->mode, t, x, c->p, f);
+    field_ctx *c = ctx;
+    const double *T = field_time(c, t);
+    return T ? vib_rhs_T(c->mode, T, x, c->p, f) : -1;
 }
 
 static int field_jac(void *ctx, double t, const double *x, double *J) {
-    const field_ctx *c = ctx;
-    return vib_jac(c->mode, t, x, c->p, J);
+    field_ctx *c = ctx;
+    const double *T = field_time(c, t);
+    return T ? vib_jac_T(c->mode, T, x, c->p, J) : -1;
+}
+
+/* Switching functions at (t, x), with the cached time signals. */
+static int field_switch(field_ctx *c, double t, const double *x, double tE, double *g) {
+    const double *T = field_time(c, t);
+    return T ? vib_switch_T(t, T, x, c->p, tE, g) : -1;
 }
 
 /* ------------------------------------------------------------------ watched events */
@@ -124,7 +157,7 @@ static int watches_of(int mode, int adaptor, double h, watch *w) {
 /* Everything the search on one step needs. */
 typedef struct {
     const r5_solver *s;
-    const double *p;
+    field_ctx *fc;
     double tE;
     double t0, h;        /* the step: t = t0 + theta h */
     const double *x0, *x1;
@@ -139,7 +172,7 @@ static void probe_g(step_probe *q, double theta, double *g) {
     if (theta <= 0.0) { xp = q->x0; t = q->t0; }
     else if (theta >= 1.0) { xp = q->x1; t = q->t0 + q->h; }
     else { t = q->t0 + theta * q->h; r5_dense(q->s, t, x); }
-    if (vib_switch(t, xp, q->p, q->tE, g) != 0) {
+    if (field_switch(q->fc, t, xp, q->tE, g) != 0) {
         q->model_error = 1;
         g[0] = g[1] = g[2] = NAN;
     }
@@ -342,7 +375,8 @@ int hyb_run(const hyb_config *cfg, const double *p, int adaptor, const double *x
     }
     res->mode = mode;
 
-    field_ctx fc = {p, mode};
+    field_ctx fc;
+    field_init(&fc, p, mode);
     r5_solver *s = malloc(sizeof *s);
     if (!s) goto nomem;
     if (r5_init(s, VIB_NX, field_rhs, field_jac, &fc, &opt, 0.0, x0) != R5_OK) {
@@ -409,7 +443,7 @@ int hyb_run(const hyb_config *cfg, const double *p, int adaptor, const double *x
             t0 = s->t_prev;
             memcpy(x_prev, s->y_prev, sizeof x_prev);
             /* sample the watched switching functions on the step */
-            step_probe q = {s, p, tE, s->t_prev, s->t - s->t_prev, s->y_prev, s->y, 0, 0};
+            step_probe q = {s, &fc, tE, s->t_prev, s->t - s->t_prev, s->y_prev, s->y, 0, 0};
             double gs[HYB_NSAMPLE][VIB_NSW];
             memcpy(gs[0], g_start, sizeof g_start);
             int nw = watches_of(mode, adaptor, h_hyst, w);
@@ -479,7 +513,7 @@ int hyb_run(const hyb_config *cfg, const double *p, int adaptor, const double *x
                      * the wrong side and fire back at once. */
                     for (int it = 0; it < 3 && dGdt > 0.0 && isfinite(dGdt); ++it) {
                         double gr[VIB_NSW];
-                        if (vib_switch(s->t, s->y, p, tE, gr) != 0) break;
+                        if (field_switch(&fc, s->t, s->y, tE, gr) != 0) break;
                         double G = we->sign * (gr[we->idx] - we->offset);
                         if (!isfinite(G) || fired(we, G)) break;
                         double dt = 1.5 * (-G) / dGdt;
@@ -501,7 +535,7 @@ int hyb_run(const hyb_config *cfg, const double *p, int adaptor, const double *x
         /* switching functions at the new point, and the mode after it */
         if (have_g_end) {
             memcpy(g, g_end, sizeof g);
-        } else if (vib_switch(s->t, s->y, p, tE, g) != 0 || !isfinite(g[0]) || !isfinite(g[1])) {
+        } else if (field_switch(&fc, s->t, s->y, tE, g) != 0 || !isfinite(g[0]) || !isfinite(g[1])) {
             status = HYB_MODEL_ERROR;
             break;
         }
@@ -540,7 +574,7 @@ int hyb_run(const hyb_config *cfg, const double *p, int adaptor, const double *x
             fc.mode = mode;
             if (r5_reset(s) != R5_OK) { status = map_r5(s->status); break; }
             /* the dwell clock may have restarted */
-            if (vib_switch(s->t, s->y, p, tE, g) != 0) { status = HYB_MODEL_ERROR; break; }
+            if (field_switch(&fc, s->t, s->y, tE, g) != 0) { status = HYB_MODEL_ERROR; break; }
         }
         memcpy(g_start, g, sizeof g);
     }

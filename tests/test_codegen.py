@@ -58,7 +58,7 @@ def _closed_loop_by_hand(mode, t, x, s: Scenario):
 def test_generated_functions_equal_hand_written_closed_loop(noisy):
     funcs = {f.name(): f for f in closed_loop.functions()}
     rng = np.random.default_rng(7)
-    suffix = "" if noisy else "_clean"
+    time_fn = funcs["vib_casadi_time" + ("" if noisy else "_clean")]
     for trial in range(200):
         s = Scenario.paper(["passive", "exploratory", "foveal"][trial % 3],
                            m=rng.uniform(1e-3, 1e-2), c=rng.uniform(0, 10), d=rng.uniform(0, 1),
@@ -68,10 +68,11 @@ def test_generated_functions_equal_hand_written_closed_loop(noisy):
         p = s.to_vector()
         t = rng.uniform(0, 40)
         x = np.array([rng.uniform(-1, 1), rng.uniform(-10, 10), rng.uniform(0, 500)])
+        T = time_fn(t, p)
         for mode in P.MODES:
             xdot_ref, e_ref, u_ref = _closed_loop_by_hand(mode, t, x, s)
-            xdot = np.array(funcs[f"vib_casadi_rhs_{mode}{suffix}"](t, x, p)).ravel()
-            y = np.array(funcs[f"vib_casadi_out_{mode}{suffix}"](t, x, p)).ravel()
+            xdot = np.array(funcs[f"vib_casadi_rhs_{mode}"](T, x, p)).ravel()
+            y = np.array(funcs[f"vib_casadi_out_{mode}"](T, x, p)).ravel()
             np.testing.assert_allclose(xdot, xdot_ref, rtol=1e-11, atol=1e-9)
             np.testing.assert_allclose(y, [e_ref, u_ref], rtol=1e-11, atol=1e-12)
 
@@ -81,13 +82,13 @@ def test_jacobian_matches_finite_differences():
     s = Scenario.paper("exploratory", noise=Noise.smooth(0.05, (5.0, 50.0), 2, 1))
     p = s.to_vector()
     x = np.array([0.7, 3.0, 120.0])  # outside the tube: |e| - lam > 0 for grow_sqrt
-    t = 0.3
+    T = funcs["vib_casadi_time"](0.3, p)
     for mode in P.MODES:
-        J = np.array(funcs[f"vib_casadi_jac_{mode}"](t, x, p))
+        J = np.array(funcs[f"vib_casadi_jac_{mode}"](T, x, p))
         f = funcs[f"vib_casadi_rhs_{mode}"]
         fd = np.empty((3, 3))
         for j in range(3):
             dx = np.zeros(3)
             dx[j] = 1e-6 * max(1.0, abs(x[j]))
-            fd[:, j] = (np.array(f(t, x + dx, p)).ravel() - np.array(f(t, x - dx, p)).ravel()) / (2 * dx[j])
+            fd[:, j] = (np.array(f(T, x + dx, p)).ravel() - np.array(f(T, x - dx, p)).ravel()) / (2 * dx[j])
         np.testing.assert_allclose(J, fd, rtol=1e-6, atol=1e-6 * np.abs(fd).max())
