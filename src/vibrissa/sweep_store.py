@@ -120,11 +120,20 @@ class PartsStore:
         return (self.dir / "manifest.json").is_file()
 
     def create(self, manifest: dict[str, Any]) -> None:
-        """Start a new parts folder (an old one is removed) holding ``manifest``."""
-        if self.dir.exists():
-            shutil.rmtree(self.dir)
-        self.dir.mkdir(parents=True)
-        self.acquire()
+        """Start a new parts folder holding ``manifest``; the contents of an old one are
+        removed, unless another process holds its lock (then ValueError)."""
+        if self.dir.is_dir():
+            self.acquire()
+            for path in self.dir.iterdir():
+                if path.name == "lock":
+                    continue
+                if path.is_dir():
+                    shutil.rmtree(path)
+                else:
+                    path.unlink()
+        else:
+            self.dir.mkdir(parents=True)
+            self.acquire()
         atomic_write_bytes(self.dir / "manifest.json",
                            json.dumps(manifest, indent=1, sort_keys=True).encode())
 

@@ -256,9 +256,10 @@ def _build_grid(base: Scenario, order: list[tuple[str, list[Any]]],
 
 # ----------------------------------------------------------------------------- running
 class _DeferredInterrupt:
-    """While active, a first SIGINT is remembered instead of raised, so that the chunk being
-    computed is still saved; :meth:`check` raises it between chunks. A second SIGINT raises
-    at once. Only installed in the main thread and over Python's default handler."""
+    """While active, a first SIGINT is remembered (``pending``) instead of raised, so that the
+    chunk being computed is still saved; the sweep raises KeyboardInterrupt after saving it.
+    A second SIGINT raises at once. Only installed in the main thread and over Python's
+    default handler (an application's own SIGINT handler is left alone)."""
 
     def __init__(self, enabled: bool):
         self.enabled = enabled
@@ -378,12 +379,15 @@ def _run(scenarios: list[Scenario], manifest: dict[str, Any], build: Callable[..
                 f"an interrupted sweep is stored in {str(store.dir)!r}; pass resume=True to complete "
                 "it or overwrite=True to discard it")
         store.acquire()
-        diff = sweep_store.describe_differences(_identity(store.manifest()), _identity(manifest))
-        if diff:
+        try:
+            diff = sweep_store.describe_differences(_identity(store.manifest()), _identity(manifest))
+            if diff:
+                raise ValueError(f"refusing to resume {str(out)!r}: the stored sweep differs in "
+                                 + "; ".join(diff))
+            store.clean_temporaries()
+        except BaseException:
             store.release()
-            raise ValueError(f"refusing to resume {str(out)!r}: the stored sweep differs in "
-                             + "; ".join(diff))
-        store.clean_temporaries()
+            raise
     elif out.exists() and not overwrite:
         if not resume:
             raise SweepExistsError(f"sweep output {str(out)!r} exists; pass resume=True to reuse "
