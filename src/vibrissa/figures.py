@@ -18,8 +18,8 @@ def save(fig, out_dir: Path, name: str) -> list[Path]:
     """Write ``name``.png and ``name``.pdf into ``out_dir``; close the figure."""
     out_dir.mkdir(parents=True, exist_ok=True)
     paths = [out_dir / f"{name}.png", out_dir / f"{name}.pdf"]
-    fig.savefig(paths[0], dpi=DPI, bbox_inches="tight")
-    fig.savefig(paths[1], bbox_inches="tight")
+    fig.savefig(paths[0], dpi=DPI)
+    fig.savefig(paths[1])
     plt.close(fig)
     return paths
 
@@ -34,7 +34,7 @@ def excitation(t, scenario: Scenario) -> np.ndarray:
 def fig10_excitation(scenario: Scenario, out_dir: Path) -> list[Path]:
     """Fig. 10: the excitation F vs t."""
     t = np.linspace(0.0, scenario.t_end, 4001)
-    fig, ax = plt.subplots(figsize=(5.0, 3.0))
+    fig, ax = plt.subplots(figsize=(5.0, 3.0), constrained_layout=True)
     ax.plot(t, excitation(t, scenario), lw=1.0)
     ax.set_xlabel("t [s]")
     ax.set_ylabel("F [N]")

@@ -371,6 +371,39 @@ def _draw(res: Result, stem: str, layout: str, caption: str, out: Path) -> list[
     return paths + [js]
 
 
+def _draw_job(job: tuple, out: Path) -> tuple[str, list[Path], float]:
+    t0 = time.perf_counter()
+    r, stem, layout, caption = job
+    return stem, _draw(r, stem, layout, caption, out), time.perf_counter() - t0
+
+
+def _draw_all(jobs: list[tuple], out: Path, progress: Callable[[str], None]) -> list[Path]:
+    """Render the figures, on a process pool of the machine's cores (matplotlib is
+    single-threaded); the figure files do not depend on the order."""
+    from concurrent.futures import ProcessPoolExecutor
+    from multiprocessing import get_context
+
+    from vibrissa.sweep_backend import default_workers
+
+    written: list[Path] = []
+    workers = min(default_workers(), len(jobs))
+    if workers <= 1:
+        done = (_draw_job(job, out) for job in jobs)
+        for k, (stem, paths, dt) in enumerate(done, 1):
+            written += paths
+            progress(f"[{k}/{len(jobs)}] figure {stem} done in {dt:.2f} s")
+        return written
+    from concurrent.futures import as_completed
+
+    with ProcessPoolExecutor(workers, mp_context=get_context("spawn")) as pool:
+        futures = [pool.submit(_draw_job, job, out) for job in jobs]
+        for k, fut in enumerate(as_completed(futures), 1):
+            stem, paths, dt = fut.result()
+            written += paths
+            progress(f"[{k}/{len(jobs)}] figure {stem} done in {dt:.2f} s")
+    return written
+
+
 # ----------------------------------------------------------------------------- claims
 @dataclass
 class Claim:
@@ -740,17 +773,14 @@ def reproduce(out: Path, *, quick: bool = False, simulator: Callable | None = No
     written.append(out / "fig10_excitation.json")
 
     results = run_cases(selected, simulator=simulator, progress=progress)
-    k = 0
+    jobs = []
     for r in results:
         if not r.case.figures:
             js = out / f"case_{r.case.key}.json"
             js.write_text(r.case.scenario.to_json(indent=2) + "\n")
             written.append(js)
-        for stem, layout, caption in r.case.figures:
-            k += 1
-            t0 = time.perf_counter()
-            written += _draw(r, stem, layout, caption, out)
-            progress(f"[{k}/{n_fig}] figure {stem} done in {time.perf_counter() - t0:.2f} s")
+        jobs += [(r, stem, layout, caption) for stem, layout, caption in r.case.figures]
+    written += _draw_all(jobs, out, progress)
     by_key = {r.case.key: r for r in results}
     claims = paper_claims(by_key)
     sim_defaults = simulation_defaults()
