@@ -573,6 +573,13 @@ int hyb_run(const hyb_config *cfg, const double *p, int adaptor, const double *x
             mode = new_mode;
             fc.mode = mode;
             if (r5_reset(s) != R5_OK) { status = map_r5(s->status); break; }
+            /* the new mode's field can be much stiffer than the old one (e.g. the
+             * square-root law just outside the tube): bound the kept proposal by the
+             * starting-step estimate from the new field */
+            {
+                double h0 = r5_initial_step(s, t_end - s->t);
+                if (h0 > 0.0 && h0 < s->h) s->h = h0;
+            }
             /* the dwell clock may have restarted */
             if (field_switch(&fc, s->t, s->y, tE, g) != 0) { status = HYB_MODEL_ERROR; break; }
         }

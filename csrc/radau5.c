@@ -270,6 +270,71 @@ static int newton(r5_solver *s, double t0, const double *y0, double h, double *z
     return 1;
 }
 
+/* Full Newton on the coupled 3n x 3n stage system, for small n: each iteration takes
+ * the Jacobian at every stage value, R5_FULL_NMAX bounds n. Used when simplified Newton
+ * (one J at y0 for all stages) fails: near a point where the Jacobian varies by factors
+ * over the stage values (e.g. a square-root law close to its branch point), simplified
+ * Newton diverges at step sizes whose error would be acceptable, while Newton with the
+ * stages' own Jacobians converges. Same collocation equations, same convergence
+ * tolerance; z (3n) in/out. Returns 0 when converged (*nit iterations), 1 otherwise,
+ * 2 when f or J fails. */
+#define R5_FULL_NMAX 5
+#define R5_FULL_ITMAX 8
+static int newton_full(r5_solver *s, double t0, const double *y0, double h, double *z, int *nit) {
+    const int n = s->n, m = 3 * n;
+    if (n > R5_FULL_NMAX) return 1;
+    double scal[R5_NMAX], F[3 * R5_FULL_NMAX], Jk[3][R5_FULL_NMAX * R5_FULL_NMAX];
+    double M[9 * R5_FULL_NMAX * R5_FULL_NMAX], r[3 * R5_FULL_NMAX], yk[R5_FULL_NMAX];
+    int piv[3 * R5_FULL_NMAX];
+    for (int i = 0; i < n; ++i) scal[i] = s->atol_int[i] + s->rtol_int * fabs(y0[i]);
+    double dyno_old = 0.0;
+    int rises = 0;
+    for (int it = 0; it < R5_FULL_ITMAX; ++it) {
+        for (int k = 0; k < 3; ++k) {
+            double tk = t0 + node(k) * h;
+            for (int i = 0; i < n; ++i) yk[i] = y0[i] + z[k * n + i];
+            if (eval_f(s, tk, yk, F + k * n)) return 2;
+            s->st.njev++;
+            if (s->jac(s->ctx, tk, yk, Jk[k]) != 0 || !all_finite(Jk[k], n * n)) return 2;
+        }
+        /* residual r = h (A (x) I) F - Z and matrix I - h (A (x) I) diag(J_k), row-major */
+        for (int k = 0; k < 3; ++k)
+            for (int i = 0; i < n; ++i) {
+                const int row = k * n + i;
+                r[row] = h * (A[k][0] * F[i] + A[k][1] * F[n + i] + A[k][2] * F[2 * n + i]) - z[row];
+                for (int l = 0; l < 3; ++l) {
+                    const double ha = h * A[k][l];
+                    for (int j = 0; j < n; ++j)
+                        M[row * m + l * n + j] = (row == l * n + j ? 1.0 : 0.0) - ha * Jk[l][i + n * j];
+                }
+            }
+        s->st.nlu++;
+        if (lu_factor(M, m, piv)) return 1;
+        lu_solve(M, m, piv, r);
+        double acc = 0.0;
+        for (int k = 0; k < 3; ++k)
+            for (int i = 0; i < n; ++i) {
+                double q = r[k * n + i] / scal[i];
+                acc += q * q;
+            }
+        double dyno = sqrt(acc / m);
+        if (!isfinite(dyno)) return 2;
+        for (int q = 0; q < m; ++q) z[q] += r[q];
+        if (it >= 1) {
+            double theta = dyno / dyno_old;
+            if (theta >= 0.99) {
+                if (++rises > 2) return 1; /* far from the solution: allow a few rises */
+            } else if (dyno * theta / (1.0 - theta) <= s->fnewt) {
+                *nit = it + 1;
+                return 0;
+            }
+        }
+        if (dyno <= 1e-3 * s->fnewt) { *nit = it + 1; return 0; }
+        dyno_old = fmax(dyno, DBL_EPSILON);
+    }
+    return 1;
+}
+
 /* Scaled error estimate of a converged step (Hairer's filtered estimate). */
 static double estimate_error(r5_solver *s, double t0, const double *y0, const double *f0, double h,
                              const double *z, int refine) {
@@ -500,7 +565,17 @@ int r5_step(r5_solver *s, double t_stop) {
         }
         int nit = 0;
         double hfac = 0.5;
+        double z_start[3 * R5_NMAX];
+        memcpy(z_start, z, sizeof(double) * 3 * n);
         int rc = newton(s, s->t, s->y, h, z, &nit, &hfac);
+        if (rc == 1 && n <= R5_FULL_NMAX) {
+            memcpy(z, z_start, sizeof(double) * 3 * n);
+            if (newton_full(s, s->t, s->y, h, z, &nit) == 0) {
+                rc = 0;
+                s->st.full_newton++;
+                s->theta = 1.0; /* J at y0 did not serve: take a fresh one next step */
+            }
+        }
         if (rc != 0) {
             s->st.rejected++;
             s->st.newton_fail++;

@@ -60,6 +60,7 @@ typedef struct {
     long accepted, rejected;  /* rejected includes Newton failures */
     long newton_fail;         /* steps shrunk because Newton diverged / f failed */
     long steps;               /* attempts */
+    long full_newton;         /* steps whose stages were solved by full Newton after simplified Newton failed */
 } r5_stats;
 
 typedef struct {
