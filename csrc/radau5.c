@@ -109,7 +109,13 @@ static int clu_factor(double complex *a, int m, int *piv) {
             for (int c = 0; c < m; ++c) {
                 double complex tmp = a[k * m + c]; a[k * m + c] = a[p * m + c]; a[p * m + c] = tmp;
             }
-        double complex inv = 1.0 / a[k * m + k];
+        /* 1 / (x + i y) = (x - i y) / (x^2 + y^2) written out: the C complex division
+         * goes through libgcc's __divdc3 (scaling for extreme exponents, which the
+         * shifted matrices of the stage system do not reach) */
+        const double px = creal(a[k * m + k]), py = cimag(a[k * m + k]);
+        const double pd = 1.0 / (px * px + py * py);
+        if (!isfinite(pd)) return 1;
+        double complex inv = CMPLX(px * pd, -py * pd);
         for (int r = k + 1; r < m; ++r) {
             double complex l = a[r * m + k] * inv;
             a[r * m + k] = l;
