@@ -23,7 +23,7 @@ from .parameters import MODES
 
 #: Offset added under the square root of the grow_sqrt law in the Jacobian used by
 #: Newton iterations only (keeps it finite on the tube boundary s = 0); rad.
-SQRT_JACOBIAN_OFFSET = 1e-12
+SQRT_JACOBIAN_OFFSET = 1e-20
 
 
 def tube_distance(e, par: Mapping):
