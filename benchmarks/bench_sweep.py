@@ -21,6 +21,7 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import os
 import platform
 import sys
 import time
@@ -38,15 +39,22 @@ def grid_axes(n: int) -> dict[str, list[float]]:
             "t_d": np.linspace(0.25, 2.0, n).tolist()}
 
 
-def time_sweep(base, axes, workers: int, repeat: int, options: dict) -> tuple[float, object]:
+def _cpu() -> float:
+    t = os.times()
+    return t.user + t.system  # all threads of this process
+
+
+def time_sweep(base, axes, workers: int, repeat: int, options: dict) -> tuple[float, float, object]:
     from vibrissa.sweeps import sweep
 
-    best, ds = math.inf, None
+    best, cpu, ds = math.inf, math.nan, None
     for _ in range(repeat):
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), _cpu()
         ds = sweep(base, workers=workers, **options, **axes)
-        best = min(best, time.perf_counter() - t0)
-    return best, ds
+        wall = time.perf_counter() - t0
+        if wall < best:
+            best, cpu = wall, _cpu() - c0
+    return best, cpu, ds
 
 
 def time_reference(points, options: dict, hysteresis: float) -> tuple[float, int, list[str]]:
@@ -68,19 +76,23 @@ def cvodes_monotone(options: dict, t_end: float):
     model's expressions; inputs x0 (phi, dphi, k) and the parameter vector p."""
     import casadi as ca
 
-    from vibrissa.codegen.closed_loop import error_signals, symbols
     from vibrissa.model import controller, signals
+    from vibrissa.model import parameters as P
     from vibrissa.model.plant import rod_acceleration
 
-    sym = symbols()
-    phi, dphi, k = sym.x[0], sym.x[1], sym.x[2]
-    e, de = error_signals(sym, noisy=False)
-    s = controller.tube_distance(e, sym.par)
-    kdot = sym.par["gamma"] * ca.fmax(s, 0.0) ** 2
-    u = controller.control(e, de, k, kdot, sym.par)
-    xdot = ca.vertcat(dphi, rod_acceleration(phi, dphi, signals.excitation(sym.t, sym.par), u, sym.par),
-                      kdot)
-    dae = {"t": sym.t, "x": sym.x, "p": sym.p, "ode": xdot}
+    t, x, p = ca.SX.sym("t"), ca.SX.sym("x", P.NX), ca.SX.sym("p", P.NP)
+    par = {name: p[i] for i, name in enumerate(P.SCALAR_NAMES)}
+    phi, dphi, k = x[0], x[1], x[2]
+    y_ref, dy_ref = signals.reference(t, par)
+    n, dn = signals.noise(t, p[P.NOISE_AMP:P.NOISE_AMP + P.NOISE_MAX],
+                          p[P.NOISE_OMEGA:P.NOISE_OMEGA + P.NOISE_MAX],
+                          p[P.NOISE_PHASE:P.NOISE_PHASE + P.NOISE_MAX])
+    e, de = phi - y_ref + n, dphi - dy_ref + dn
+    s = controller.tube_distance(e, par)
+    kdot = par["gamma"] * ca.fmax(s, 0.0) ** 2
+    u = controller.control(e, de, k, kdot, par)
+    xdot = ca.vertcat(dphi, rod_acceleration(phi, dphi, signals.excitation(t, par), u, par), kdot)
+    dae = {"t": t, "x": x, "p": p, "ode": xdot}
     opts = {"reltol": options["rtol"], "abstol": options["atol"], "max_num_steps": 10**7}
     return ca.integrator("monotone", "cvodes", dae, 0.0, [t_end], opts)
 
@@ -106,6 +118,8 @@ def main(argv=None) -> int:
     ap.add_argument("--t-end", type=float, default=40.0)
     ap.add_argument("--sample", type=int, default=5, help="points for the Python integrators (default 5)")
     ap.add_argument("--repeat", type=int, default=1, help="sweep timings: best of REPEAT (default 1)")
+    ap.add_argument("--hysteresis", type=float, default=None,
+                    help="exit hysteresis (rad) of the timed sweeps (default: the backend's)")
     ap.add_argument("--ref-hysteresis", type=float, default=1e-3,
                     help="exit hysteresis (rad) of the Radau-reference comparison (default 1e-3)")
     ap.add_argument("--workers", default="1,2", help="worker counts to time (default 1,2)")
@@ -125,20 +139,25 @@ def main(argv=None) -> int:
     rows, results = [], {"machine": platform.platform(), "cores": sweep_backend.default_workers(),
                          "points": n_points, "t_end": args.t_end, "options": options, "runs": []}
 
-    def add(name, adaptor, n, seconds, failed=0, note=""):
+    def add(name, adaptor, n, seconds, cpu, failed=0, note=""):
         rate = n / seconds if seconds > 0 else math.inf
-        rows.append((name, adaptor, n, seconds, rate, failed, note))
+        rows.append((name, adaptor, n, seconds, cpu, rate, failed, note))
         results["runs"].append(dict(name=name, adaptor=adaptor, points=n, seconds=seconds,
-                                    points_per_s=rate, failed=failed, note=note))
-        print(f"  {name}: {n} points in {seconds:.3f} s = {rate:.1f} points/s", file=sys.stderr)
+                                    cpu_seconds=cpu, points_per_s=rate, failed=failed, note=note))
+        print(f"  {name}: {n} points in {seconds:.3f} s (CPU {cpu:.3f} s) = {rate:.2f} points/s",
+              file=sys.stderr)
         return rate
 
+    results["load_average_at_start"] = os.getloadavg()
+
+    sweep_options = dict(options, hysteresis=args.hysteresis)
+    hyst_text = "backend default" if args.hysteresis is None else f"{args.hysteresis:g} rad"
     rates = {}
     for w in [int(x) for x in args.workers.split(",")]:
-        seconds, ds = time_sweep(base, axes, w, args.repeat, options)
+        seconds, cpu, ds = time_sweep(base, axes, w, args.repeat, sweep_options)
         failed = int((ds.status.values != 0).sum())
         rates[w] = add(f"vibrissa.sweep, {w} worker{'s' if w > 1 else ''}", "dual", n_points, seconds,
-                       failed, f"best of {args.repeat}")
+                       cpu, failed, f"best of {args.repeat}; hysteresis {hyst_text}")
         results.setdefault("sweep_summary", {"events_mean": float(np.nanmean(ds.events.values)),
                                              "accepted_mean": float(np.nanmean(ds.accepted.values)),
                                              "exits_mean": float(np.nanmean(ds.exits.values))})
@@ -155,24 +174,27 @@ def main(argv=None) -> int:
         # |e| = lam with thousands of events per second, which the Python automaton cannot
         # afford; both sides of this comparison therefore use --ref-hysteresis.
         h = args.ref_hysteresis
+        c0 = _cpu()
         seconds, n, failures = time_reference(sample, options, h)
-        add("scipy solve_ivp Radau (tests/reference.py), per point", "dual", n, seconds, len(failures),
-            f"{n} sampled points, hysteresis {h:g} rad")
+        add("scipy solve_ivp Radau (tests/reference.py), per point", "dual", n, seconds, _cpu() - c0,
+            len(failures), f"{n} sampled points, hysteresis {h:g} rad")
         results["reference_failures"] = failures
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), _cpu()
         ds = sweep_points(sample, workers=1, hysteresis=h, **options)
         add("vibrissa.sweep_points, 1 worker, same points", "dual", n, time.perf_counter() - t0,
-            int((ds.status.values != 0).sum()), f"like-for-like with Radau (hysteresis {h:g} rad)")
+            _cpu() - c0, int((ds.status.values != 0).sum()),
+            f"like-for-like with Radau (hysteresis {h:g} rad)")
 
     if not args.no_casadi:
         mono = [s.replace(adaptor="monotone") for s in sample]
+        c0 = _cpu()
         seconds, n, failures, k_end = time_cvodes(mono, options)
-        add("CasADi cvodes from Python, per point", "monotone", n, seconds, len(failures),
-            f"{n} sampled points; smooth monotone law (no events)")
-        t0 = time.perf_counter()
+        add("CasADi cvodes from Python, per point", "monotone", n, seconds, _cpu() - c0, len(failures),
+            f"{n} sampled points; smooth monotone law (no events); integrator built once")
+        t0, c0 = time.perf_counter(), _cpu()
         ds = sweep_points(mono, workers=1, **options)
         add("vibrissa.sweep_points, 1 worker, same points", "monotone", n, time.perf_counter() - t0,
-            int((ds.status.values != 0).sum()), "like-for-like with cvodes")
+            _cpu() - c0, int((ds.status.values != 0).sum()), "like-for-like with cvodes")
         ok = np.isfinite(k_end) & (ds.status.values == 0)
         if ok.any():
             rel = np.abs(ds.k_final.values[ok] - k_end[ok]) / np.maximum(np.abs(k_end[ok]), 1e-300)
@@ -180,10 +202,12 @@ def main(argv=None) -> int:
 
     print(f"\n{n_points}-point gamma x sigma x t_d sweep, foveal, t_end = {args.t_end:g} s, "
           f"rtol {options['rtol']:g}, atol {options['atol']:g}, {results['cores']} cores\n")
-    print("| method | adaptor | points | time (s) | points/s | failed | note |")
-    print("|---|---|---:|---:|---:|---:|---|")
-    for name, adaptor, n, seconds, rate, failed, note in rows:
-        print(f"| {name} | {adaptor} | {n} | {seconds:.3f} | {rate:.1f} | {failed} | {note} |")
+    print("| method | adaptor | points | wall (s) | CPU (s) | points/s | failed | note |")
+    print("|---|---|---:|---:|---:|---:|---:|---|")
+    for name, adaptor, n, seconds, cpu, rate, failed, note in rows:
+        print(f"| {name} | {adaptor} | {n} | {seconds:.3f} | {cpu:.3f} | {rate:.2f} | {failed} | {note} |")
+    print(f"\nload average at start: {', '.join(f'{v:.2f}' for v in results['load_average_at_start'])} "
+          "(other processes on the machine slow the wall-clock rates and the scaling)")
     if "scaling_2_over_1" in results:
         print(f"\nscaling 2 workers / 1 worker: {results['scaling_2_over_1']:.2f}x")
     if "cvodes_vs_sweep_k_final_max_rel_diff" in results:
