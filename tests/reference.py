@@ -117,6 +117,12 @@ def error_signal(P, t, phi, dphi):
 
 
 # ----------------------------------------------------------------------------- modes
+#: Floor of s in the Jacobian of the square-root law.  The quasi-steady sliding state
+#: of the dual adaptor sits at s ~ 1e-8 and its oscillations come within ~1e-14 of 0;
+#: a floor above that makes Newton's matrix wrong there and the steps collapse.
+JAC_SQRT_FLOOR = 1e-24
+
+
 def kdot_law(P, mode, s, k):
     """kdot of one mode, and its partial derivatives d/ds and d/dk.
 
@@ -124,12 +130,12 @@ def kdot_law(P, mode, s, k):
     which overshoots the entry surface before the event is located integrates a
     smooth field; grow_sqrt uses gamma sqrt(max(s, 0)), which has no smooth
     continuation.  Its derivative is unbounded at s = 0; the Jacobian uses it with s
-    floored at 1e-12 (only Newton's iteration matrix sees this)."""
+    floored at JAC_SQRT_FLOOR (only Newton's iteration matrix sees this)."""
     if mode == GROW_SQ:
         return P.gamma * s * s, 2.0 * P.gamma * s, 0.0
     if mode == GROW_SQRT:
         sp = s if s > 0.0 else 0.0
-        r = math.sqrt(max(s, 1e-12))
+        r = math.sqrt(max(s, JAC_SQRT_FLOOR))
         return P.gamma * math.sqrt(sp), (0.5 * P.gamma / r if s > 0.0 else 0.0), 0.0
     if mode == HOLD:
         return 0.0, 0.0, 0.0
@@ -412,6 +418,8 @@ def _first_graze(P, mode, h, f, jac, ts, ys, t_extrema, t_stop, opts, account):
             continue
 
         def state_at(t):
+            if t <= ta:
+                return np.array(ya, dtype=float)
             r = solve_ivp(f, (ta, t), ya, jac=jac, first_step=t - ta, **opts)
             account(r)
             return r.y[:, -1].copy()
@@ -440,6 +448,8 @@ def _refine_event(P, kind, h, f, jac, ta, ya, t_ev, opts, account):
     exact time derivative dg/dt = sign(e) de move the time to the root of the
     integrated solution.  The dwell event depends on t alone and needs no refinement."""
     def state_at(t):
+        if t <= ta:
+            return np.array(ya, dtype=float)
         r = solve_ivp(f, (ta, t), ya, jac=jac, first_step=t - ta, **opts)
         account(r)
         return r.y[:, -1].copy()
