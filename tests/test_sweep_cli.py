@@ -223,3 +223,15 @@ def test_tradeoff_without_detectability_ranks_error_and_gain(tmp_path):
     assert rows[0] == "point,gamma,e_rms,k_max,gust_k"
     want = set(np.flatnonzero(pareto_mask(np.column_stack([ds.e_rms.values, ds.k_max.values]))).tolist())
     assert {int(r.split(",")[0]) for r in rows[1:]} == want and want
+
+
+def test_cli_reports_points_stopped_by_a_run_limit(tmp_path, capsys):
+    out = tmp_path / "cap.nc"
+    assert main(["sweep", "--mode", "passive", "--k0", "0,5", "--k-cap", "1", "--t-end", "1",
+                 "--transient", "0.2", "--quiet", "--out", str(out)]) == 0
+    cap = capsys.readouterr()
+    assert "k0(2) = 2 points, 1 failed" in cap.out
+    assert "first failure: k_max:" in cap.err and cap.err.count("sweep:") == 0  # --quiet
+    with xr.open_dataset(out, engine="h5netcdf") as ds:
+        assert ds.status.values.tolist()[0] == 0 and ds.status.values.tolist()[1] != 0
+        assert json.loads(ds.attrs["solver"])["k_max"] == 1.0

@@ -20,7 +20,7 @@ import time
 from pathlib import Path
 from typing import Any, Callable, Sequence, TextIO
 
-from vibrissa.model.parameters import ADAPTORS
+from vibrissa.model.parameters import ADAPTORS, UNITS
 from vibrissa.scenario import PAPER_MODES, Scenario, scenario_fields
 
 #: Scenario fields that take no --field option: noise is given by --noise-* options.
@@ -135,25 +135,31 @@ def add_sweep_parsers(subparsers: Any, cmd_sweep: Callable[[argparse.Namespace],
     for name in scenario_fields():
         if name in _NO_OPTION:
             continue
+        unit = UNITS.get(name, {"t_end": "s", "phi0": "rad", "dphi0": "rad/s", "k0": "N*m/rad"}.get(name))
         p.add_argument(f"--{_dashed(name)}", dest=name, action=_OrderedSpec, metavar="SPEC",
                        help=argparse.SUPPRESS if name not in ("gamma", "sigma", "t_d", "lam",
                                                               "dual_switch", "kappa", "t_end")
-                       else f"Scenario.{name}")
+                       else f"Scenario.{name}" + (f" ({unit})" if unit else ""))
     p.add_argument("--noise-seed", dest="noise_seed", action=_OrderedSpec, metavar="SPEC",
                    help="seeds of Noise.smooth (a dimension, also for one value); needs --noise-bound")
     p.add_argument("--noise-bound", type=float, metavar="RAD", help="sum of noise amplitudes (rad)")
     p.add_argument("--noise-band", metavar="LO,HI", default="10,100",
                    help="noise angular frequency band (rad/s, default 10,100)")
-    p.add_argument("--noise-count", type=int, default=3, help="noise components (default 3)")
+    p.add_argument("--noise-count", type=int, default=3, metavar="N", help="noise components (default 3)")
     p.add_argument("--out", required=True, metavar="FILE", help="output .zarr or .nc")
     p.add_argument("--resume", action="store_true", help="complete an interrupted sweep of FILE")
     p.add_argument("--overwrite", action="store_true", help="replace an existing FILE")
-    p.add_argument("--workers", type=int, help="C threads (default: all available cores)")
-    p.add_argument("--chunk", type=int, help="points per batch and per saved part")
+    p.add_argument("--workers", type=int, metavar="N", help="C threads (default: all available cores)")
+    p.add_argument("--chunk", type=int, metavar="N",
+                   help="points per batch and per saved part (default: about 8 s of work)")
     p.add_argument("--rtol", type=float, default=1e-6)
     p.add_argument("--atol", type=float, default=1e-9)
     p.add_argument("--hysteresis", type=float, help="tube-exit hysteresis (rad; default: the backend's)")
     p.add_argument("--transient", type=float, default=5.0, help="transient T_tr of the metrics (s)")
+    p.add_argument("--max-steps", type=int, help="step attempts allowed per point (default: the backend's)")
+    p.add_argument("--max-events", type=int, help="switching events allowed per point")
+    p.add_argument("--k-cap", type=float, metavar="K",
+                   help="stop a point when |k| exceeds K (N*m/rad; default: the backend's)")
     p.add_argument("--quiet", action="store_true", help="no progress output")
     p.epilog = ("All Scenario fields are accepted as options: "
                 + ", ".join(f"--{_dashed(n)}" for n in scenario_fields() if n not in _NO_OPTION))
@@ -280,7 +286,8 @@ def run_sweep_command(args: argparse.Namespace) -> int:
     try:
         ds = sweep(base, workers=args.workers, chunk=args.chunk, out=args.out, resume=args.resume,
                    overwrite=args.overwrite, progress=progress, rtol=args.rtol, atol=args.atol,
-                   hysteresis=args.hysteresis, transient=args.transient, noise=noise, **axes)
+                   hysteresis=args.hysteresis, transient=args.transient, noise=noise,
+                   max_steps=args.max_steps, k_max=args.k_cap, max_events=args.max_events, **axes)
     except SweepExistsError as exc:
         print(f"vibrissa sweep: error: {exc} (use --resume or --overwrite)", file=sys.stderr)
         return 2

@@ -305,7 +305,7 @@ class _ChunkSizer:
     every worker busy and the per-call overhead small, short enough for frequent progress
     reports and a quick save on Ctrl-C. The size never changes any result."""
 
-    def __init__(self, chunk: int | None, workers: int, target: float = 4.0):
+    def __init__(self, chunk: int | None, workers: int, target: float = 8.0):
         self.fixed = chunk
         self.current = 4 * workers
         self.lo, self.hi = 2 * workers, 4096
@@ -486,7 +486,7 @@ def sweep(base: Scenario, *, workers: int | None = None, chunk: int | None = Non
         C threads per chunk (default :func:`vibrissa.sweep_backend.default_workers`).
     chunk
         Points per backend call and per stored part (default: adapted to the measured
-        throughput, about 4 s of work per chunk, at least ``2 * workers`` points).
+        throughput, about 8 s of work per chunk, at least ``2 * workers`` points).
         Neither ``workers`` nor ``chunk`` changes any result.
     out
         ``*.zarr`` or ``*.nc``: store each finished chunk at once (in ``out + '.parts'``)
