@@ -233,16 +233,9 @@ def test_results_do_not_depend_on_chunk_or_workers():
         assert np.array_equal(pts[m].values, ref[m].values.ravel(), equal_nan=True), m
 
 
-def _simulate():
-    try:
-        from vibrissa import simulate
-    except ImportError:  # the function lives in vibrissa.simulate until the package table points there
-        from vibrissa.simulate import simulate
-    return simulate
-
-
 def test_sweep_values_equal_single_simulations():
-    simulate = _simulate()
+    from vibrissa import simulate
+
 
     scen = [SHORT.replace(gamma=g, sigma=sg) for g, sg in [(10.0, 0.05), (120.0, 0.5)]] + [
         Scenario.paper("passive", adaptor="decay", t_end=2.0)]
@@ -259,7 +252,8 @@ def test_sweep_values_equal_single_simulations():
 
 @pytest.mark.slow
 def test_full_horizon_foveal_sweep_equals_single_simulations():
-    simulate = _simulate()
+    from vibrissa import simulate
+
     scen = [Scenario.paper("foveal", adaptor="dual", gamma=g, t_d=td) for g, td in [(10.0, 0.25), (200.0, 2.0)]]
     ds = sweep_points(scen)
     for i, s in enumerate(scen):
