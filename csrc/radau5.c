@@ -466,12 +466,12 @@ int r5_init(r5_solver *s, int n, r5_fun f, r5_jac jac, void *ctx, const r5_optio
     invert3(V, Vi);
     /* b = Vi z: row j of Vi gives coefficient j */
     memcpy(s->vinv, Vi, sizeof Vi);
-    /* The error estimate is that of an embedded formula of order 3, while the solution
-     * has order 5: as in Hairer's RADAU5 the tolerances the estimate is held to are
-     * rtol' = 0.1 rtol^(2/3), atol' = rtol' atol / rtol, which makes the global error
-     * of the order-5 solution come out near the requested rtol rather than far below. */
-    s->rtol_int = 0.1 * pow(opt->rtol, 2.0 / 3.0);
-    for (int i = 0; i < n; ++i) s->atol_int[i] = s->rtol_int * (opt->atol[i] / opt->rtol);
+    /* The local error estimate is held to rtol/atol as given, as scipy's Radau does.
+     * (Hairer's RADAU5 relaxes them to rtol' = 0.1 rtol^(2/3); on the closed loop that
+     * made the error at a given rtol ~10x that of scipy at the same rtol, and the
+     * square-root law amplifies state errors further, so rtol is taken literally.) */
+    s->rtol_int = opt->rtol;
+    for (int i = 0; i < n; ++i) s->atol_int[i] = opt->atol[i];
     s->fnewt = fmax(10.0 * DBL_EPSILON / s->rtol_int, fmin(0.03, sqrt(s->rtol_int)));
     eigenbasis(s);
     s->faccon = 1.0;

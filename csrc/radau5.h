@@ -12,9 +12,10 @@
  *   - the embedded error estimate err = (I - h g0 J)^{-1} (g0 h f(t0, y0) + sum e_i Z_i)
  *     whose filtering by (I - h g0 J)^{-1} keeps it bounded for stiff components, with
  *     the second, refined estimate on the first step and after rejections;
- *   - mixed error norm sqrt(mean((err_i / (atol_i' + rtol' max(|y0_i|, |y1_i|)))^2)) with
- *     Hairer's transformed tolerances rtol' = 0.1 rtol^(2/3), atol' = rtol' atol/rtol
- *     (the estimate is of order 3, the solution of order 5);
+ *   - mixed error norm sqrt(mean((err_i / (atol_i + rtol max(|y0_i|, |y1_i|)))^2)), with
+ *     rtol and atol taken literally (as scipy's Radau does; Hairer's RADAU5 relaxes them
+ *     to 0.1 rtol^(2/3), which on the closed loop gave ~10x the error of scipy at the
+ *     same rtol);
  *   - step control h_new = h * fac * err^{-1/4} with the Newton-dependent safety factor,
  *     limits, and the predictive (Gustafsson) controller;
  *   - Newton divergence or a non-finite right-hand side shrinks the step;

@@ -110,24 +110,9 @@ STATE_TOL_1E9 = 1e-6
 TIME_TOL_1E9 = 1e-6
 
 
-# Passive dual, 0.04 s, extension at rtol 1e-9 against the reference at 1e-11 (which
-# itself moves by < 7e-11 in k and < 4e-10 in u from 1e-11 to 1e-12): events agree to
-# 2.5e-9 s and phi to 2.6e-8, but dphi deviates by 3.2e-6, k by 1.0e-6 and M_u by
-# 1.3e-5 relative (worst u at t = 0.0398 s in grow_sqrt, s = 8e-6, where
-# du/ds = kappa gamma e / (2 sqrt s) amplifies a state error of ~4e-9 rad).  The
-# deviation shrinks with rtol (test_error_shrinks_with_tolerance) but is far above the
-# documented "global error near rtol"; kept as a strict expected failure so that it
-# is seen, and noticed when it is fixed.
-_PASSIVE_DUAL_XFAIL = pytest.mark.xfail(
-    strict=True, reason="extension's dphi/k/M_u error at rtol 1e-9 is ~1e3-1e4 rtol in the "
-                        "chattering start of passive dual (see comment)")
-
-
 @pytest.mark.parametrize("adaptor", ["monotone", "decay", "dual"])
 @pytest.mark.parametrize("mode", ["passive", "exploratory", "foveal"])
-def test_paper_modes_short(mode, adaptor, request):
-    if (mode, adaptor) == ("passive", "dual"):
-        request.applymarker(_PASSIVE_DUAL_XFAIL)
+def test_paper_modes_short(mode, adaptor):
     T = SHORT[mode, adaptor]
     h = HYST[adaptor]
     sc = Scenario.paper(mode, adaptor=adaptor).replace(t_end=T)

@@ -10,11 +10,10 @@ from vibrissa import _core
 
 
 def tol_int(rtol):
-    """The tolerance the order-3 error estimate is held to (Hairer's transformation,
-    csrc/radau5.c): the global error of the order-5 solution at step points comes out
-    near rtol, while the dense output (order 3) and stiff components subject to order
-    reduction carry errors of the size of this tolerance, ~ rtol^(2/3)."""
-    return 0.1 * rtol ** (2.0 / 3.0)
+    """The tolerance the order-3 error estimate is held to (csrc/radau5.c takes rtol
+    literally, as scipy's Radau does): the dense output (order 3) and stiff components
+    subject to order reduction carry errors of the size of this tolerance."""
+    return rtol
 
 
 def run(name, y0, t_end, t_eval=None, rtol=1e-6, atol=1e-9, mu=0.0, max_steps=1_000_000):
@@ -61,7 +60,7 @@ def test_vdp_error_shrinks_with_rtol(vdp_reference):
     for rtol in (1e-5, 1e-7, 1e-9):
         _, _, y = run("vdp", [2.0, 0.0], VDP_T[-1], VDP_T, rtol=rtol, atol=rtol, mu=MU)
         errs.append(np.abs(y[:, 0] - vdp_reference[:, 0]).max())
-    # four decades of rtol: the dense-output error falls like rtol^(2/3), 2.7 decades
+    # four decades of rtol: the dense-output error falls at least two decades
     assert errs[0] > errs[1] > errs[2]
     assert errs[2] < errs[0] * 10 ** -2
 
@@ -117,7 +116,7 @@ def test_prothero_robinson_global_error_tracks_rtol(lam):
         assert 0.7 < slope < 1.3, slope
     else:
         # very stiff: order reduction (stage order 3) makes the error as large as the
-        # estimate's tolerance, ~ rtol^(2/3)
+        # estimate's tolerance
         assert np.all(errs < 10 * tol_int(rtols)), errs
         assert np.all(np.diff(errs) <= 0.0), errs
         assert 0.3 < slope < 1.0, slope

@@ -130,7 +130,7 @@ def test_located_events_lie_on_the_tube_boundary():
     at_entries = simulate(sc, t_eval=tr.entries[1:], rtol=1e-8, atol=1e-12, hysteresis=h)
     at_exits = simulate(sc, t_eval=tr.exits, rtol=1e-8, atol=1e-12, hysteresis=h)
     # the located time is a root of the dense output; the recomputed state there differs
-    # from it by the dense output's error, ~ the estimate's tolerance 0.1 rtol^(2/3)
+    # from it by the dense output's error, ~ the estimate's tolerance rtol
     assert np.abs(np.abs(at_entries.e) - sc.lam).max() < 1e-7
     assert np.abs(np.abs(at_exits.e) - sc.lam - h).max() < 1e-7
     # the stepping does not depend on t_eval: same events, bitwise

@@ -245,7 +245,11 @@ def test_sweep_values_equal_single_simulations():
         traj = simulate(s)
         k_final, k_max = ds.k_final.values[i], ds.k_max.values[i]
         assert k_final == pytest.approx(traj.k[-1], rel=1e-12, abs=1e-300)
-        assert k_max == pytest.approx(np.max(traj.k), rel=1e-12, abs=1e-300)
+        # the sweep also samples the interior collocation nodes (docs/metrics.md): its
+        # maximum includes the step points' and exceeds it by at most the dense
+        # output's error (~ rtol)
+        assert k_max >= np.max(traj.k)
+        assert k_max == pytest.approx(np.max(traj.k), rel=1e-6)
         assert ds.exits.values[i] == len(traj.exits)
         assert ds.accepted.values[i] == traj.stats["accepted"]  # the same steps
 
