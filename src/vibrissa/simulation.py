@@ -8,7 +8,6 @@ extension's arrays and wraps its results as :class:`~vibrissa.trajectory.Traject
 from __future__ import annotations
 
 import math
-import os
 from typing import Any, Sequence
 
 import numpy as np
@@ -119,13 +118,6 @@ def _failure(traj: Trajectory, rec: dict) -> SimulationError:
                            reason=rec["status_name"], trajectory=traj)
 
 
-def _default_workers() -> int:
-    try:
-        return max(1, len(os.sched_getaffinity(0)))
-    except AttributeError:  # pragma: no cover - non-Linux
-        return max(1, os.cpu_count() or 1)
-
-
 def simulate_many(scenarios: Sequence[Any], t_eval=None, rtol: float = 1e-6, atol: float = 1e-9, *,
                   hysteresis: float | None = None, max_steps: int = DEFAULT_MAX_STEPS,
                   k_max: float = DEFAULT_K_MAX, max_events: int = DEFAULT_MAX_EVENTS,
@@ -142,7 +134,9 @@ def simulate_many(scenarios: Sequence[Any], t_eval=None, rtol: float = 1e-6, ato
     options = _check_options(rtol, atol, hysteresis, max_steps, k_max, max_events)
     scenarios = list(scenarios)
     if workers is None:
-        workers = _default_workers()
+        from vibrissa.sweep_backend import default_workers
+
+        workers = default_workers()
     if isinstance(workers, bool) or not isinstance(workers, (int, np.integer)) or workers < 1:
         raise ValueError(f"workers must be a positive integer or None, got {workers!r}")
     n = len(scenarios)
