@@ -44,18 +44,12 @@
  *
  * Exit hysteresis h (HYB_DEFAULT_HYSTERESIS, rad). With h = 0 the automaton is the
  * paper's adaptor exactly, but numerically fragile: a state recomputed at an entry can
- * still lie at s >= 0 after the secant corrections, and then exits at once (passive
- * dual case, 40 s, rtol 1e-6: 37 500 entries, 36 800 of them such immediate pairs).
- * Measured on the paper's cases with the dual adaptor (40 s, rtol 1e-6): the
- * square-root law holds the error in a quasi-steady sliding state just outside the
- * tube, at s* ~ 4e-8 rad (passive). With h above s* every exit overshoots back inside
- * and the loop chatters (h = 1e-7: 43 800 entries, 2 s of CPU time); with h well below
- * s* the sliding phases stay outside the tube and cost no events (h = 1e-10: 146
- * entries, 0.07 s; exploratory 8 700 entries, 0.33 s; foveal 2 100, 0.13 s). k(20 s),
- * k(40 s), max k and max |M_u| agree between h = 1e-8 and 1e-10 to ~1e-6 relative
- * (exploratory k(40 s): 2e-4 against h = 1e-12, where immediate pairs multiply), and
- * the torque jump of the square-root law at an exit, kappa gamma sqrt(h) |e| ~ 1e-4 N m
- * for h = 1e-10, stays below 0.2 % of max |M_u|. Hence the default h = 1e-10 rad.
+ * still lie at s >= 0 after the secant corrections, and then exits at once.
+ * The square-root law holds the error in a quasi-steady sliding state just outside the
+ * tube. With h above its offset every exit overshoots back inside and the loop chatters;
+ * with h at or below it the sliding phases stay outside the tube and cost few events.
+ * Measured numbers (passive dual, 40 s: h = 1e-7 ~54 000 entries, h = 1e-10 559) come
+ * from benchmarks/hysteresis.py and are in docs/hybrid.md. Hence the default 1e-10 rad.
  *
  * Per-step observers: hyb_run calls an optional observer once at the start and once per
  * accepted (sub)step [t0, t1] (a step that ends in an event is cut at the event), with the

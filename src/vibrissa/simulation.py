@@ -174,16 +174,15 @@ def simulate(scenario, t_eval=None, rtol: float = 1e-6, atol: float = 1e-9, *,
         component in its own unit). The global error comes out near rtol.
     hysteresis
         Exit hysteresis h >= 0 (rad): inside the tube, an exit is recognised once
-        |e| - lam reaches h. Default 1e-10 rad, chosen by measurement (paper cases with
-        the dual adaptor, 40 s, rtol 1e-6): the square-root law keeps the error in a
-        quasi-steady sliding state just outside the tube (|e| - lam ~ 4e-8 rad in the
-        passive case). With h above that offset every exit overshoots back in and the
-        loop chatters (h = 1e-7: ~44 000 entries, ~2 s); with h well below it the
-        passive case has 146 entries (h = 1e-10, ~0.07 s). k(20), k(40), max k and max
-        |M_u| agree between h = 1e-8 and 1e-10 to ~1e-6 relative, and the torque jump of
-        the square-root law at an exit, kappa gamma sqrt(h) |e|, stays ~1e-4 N m. h = 0
-        is the paper's adaptor exactly but chatters numerically (an entry recomputed at
-        |e| >= lam exits at once: 37 500 entries in the passive dual case).
+        |e| - lam reaches h. Default 1e-10 rad, chosen by measurement
+        (``python benchmarks/hysteresis.py``; passive dual, 40 s, rtol 1e-6): the
+        square-root law keeps the error in a quasi-steady sliding state just outside
+        the tube. With h above that offset every exit overshoots back in and the loop
+        chatters (h = 1e-7: ~54 000 entries, ~3 s); at or below it the sliding is one
+        excursion (h = 1e-10: 559 entries, ~0.05 s). k(40 s) and max k agree between
+        h = 1e-8, 1e-10 and 0 to ~1e-4 relative; the results converge as h -> 0
+        (tests/test_hysteresis.py). h = 0 is the paper's adaptor exactly but produces
+        numerically induced exit/entry pairs. See docs/hybrid.md.
     max_steps, k_max, max_events
         Limits: step attempts, |k| (N m/rad), number of events.
 
