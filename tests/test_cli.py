@@ -5,6 +5,7 @@ import json
 import subprocess
 import sys
 
+import numpy as np
 import pytest
 
 from vibrissa.cli import main
@@ -47,3 +48,23 @@ def test_console_script_entry_point():
     out = subprocess.run([sys.executable, "-m", "vibrissa.cli", "analyze", "--json"],
                          capture_output=True, text=True, check=True).stdout
     assert json.loads(out)["relative_degree"] == 2
+
+
+def test_missing_scenario_file_gives_a_clear_error(tmp_path, capsys):
+    assert main(["simulate", "--scenario", str(tmp_path / "nope.json")]) == 2
+    assert "No such file" in capsys.readouterr().err
+
+
+def test_simulate_reruns_a_saved_scenario(tmp_path, capsys):
+    path = tmp_path / "s.json"
+    path.write_text(Scenario.paper("passive", t_end=2.0).to_json())
+    out = tmp_path / "traj.npz"
+    assert main(["simulate", "--scenario", str(path), "--out", str(out)]) == 0
+    text = capsys.readouterr().out
+    summary = json.loads(text[:text.rindex("}") + 1])
+    assert summary["t_end"] == 2.0 and summary["stats"]["accepted"] > 0
+    from vibrissa import Trajectory, simulate
+
+    saved, again = Trajectory.load(out), simulate(Scenario.from_json(path.read_text()))
+    np.testing.assert_array_equal(saved.k, again.k)
+    assert saved.scenario == again.scenario and saved.stats == again.stats

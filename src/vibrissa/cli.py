@@ -109,7 +109,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     try:
         return args.func(args)
-    except ValueError as exc:
+    except (ValueError, OSError) as exc:
         print(f"vibrissa {args.command}: error: {exc}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:

@@ -43,8 +43,8 @@ class Trajectory:
     simulation ran with ``t_eval=None``, else the requested times. ``phi`` (rad), ``dphi``
     (rad/s), ``k`` (N m/rad) are the state, ``e`` (rad) the tracking error
     y - y_ref + n and ``u`` (N m) the control torque M_u. At an event time, ``u`` is
-    the value of the mode before the event (M_u jumps where kdot does: decay start, and
-    exits from decay).
+    the value of the mode after the event (right limit; M_u jumps where kdot does:
+    decay start, and exits from decay).
 
     Event times (s): ``entries`` (t = 0 is listed when the error starts inside the
     tube), ``exits``, ``decay_starts`` and ``exponent_switches`` (dual adaptor, either
@@ -80,3 +80,27 @@ class Trajectory:
 
     def __len__(self) -> int:
         return int(self.t.shape[0])
+
+    ARRAYS = ("t", "phi", "dphi", "k", "e", "u", "entries", "exits", "decay_starts",
+              "exponent_switches")
+
+    def save(self, path) -> None:
+        """Write the arrays, the scenario (JSON), stats and options to an ``.npz`` file."""
+        import json
+
+        np.savez_compressed(
+            path, **{name: getattr(self, name) for name in self.ARRAYS},
+            scenario=np.array(self.scenario.to_json()), status=np.array(self.status),
+            stats=np.array(json.dumps(self.stats)), options=np.array(json.dumps(self.options)))
+
+    @classmethod
+    def load(cls, path) -> "Trajectory":
+        """Read a file written by :meth:`save`."""
+        import json
+
+        from vibrissa.scenario import Scenario
+
+        with np.load(path, allow_pickle=False) as f:
+            return cls(**{name: f[name] for name in cls.ARRAYS}, status=str(f["status"]),
+                       stats=json.loads(str(f["stats"])), scenario=Scenario.from_json(str(f["scenario"])),
+                       options=json.loads(str(f["options"])))
