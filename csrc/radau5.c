@@ -521,6 +521,9 @@ int r5_reset(r5_solver *s) {
     return R5_OK;
 }
 
+#define NFAIL_SAFE 0.8
+#define NFAIL_RELAX 1.1
+
 int r5_step(r5_solver *s, double t_stop) {
     if (s->status != R5_OK) return s->status;
     const int n = s->n;
@@ -586,6 +589,7 @@ int r5_step(r5_solver *s, double t_stop) {
             s->st.rejected++;
             s->st.newton_fail++;
             s->last_rejected = 1;
+            s->h_nfail = h;
             s->h = h * hfac;
             if (!jac_fresh) s->jac_ok = 0;
             continue;
@@ -640,6 +644,14 @@ int r5_step(r5_solver *s, double t_stop) {
             s->st.accepted++;
             s->hit_stop = clip;
             if (s->last_rejected) hnew = fmin(hnew, h);
+            /* Newton failed at h_nfail recently: approach that step size again only
+             * gradually (the cap relaxes by NFAIL_RELAX per accepted step), instead of
+             * growing into the same failure and halving again */
+            if (s->h_nfail > 0.0) {
+                hnew = fmin(hnew, fmax(h, NFAIL_SAFE * s->h_nfail));
+                s->h_nfail *= NFAIL_RELAX;
+                if (s->h_nfail > 1e3 * h) s->h_nfail = 0.0;
+            }
             s->first = 0;
             s->last_rejected = 0;
             s->dense_ok = 1;

@@ -101,6 +101,7 @@ typedef struct {
     int first;                /* no step accepted since init/reset */
     int last_rejected;
     int status;
+    double h_nfail;           /* step of the last Newton failure (0: none), a soft cap on growth */
     double err_last;          /* scaled error of the last attempted step */
     double vinv[9];           /* inverse of V_ij = c_i^(j+1), for the dense coefficients */
 } r5_solver;
