@@ -59,8 +59,8 @@ static void window_sample(met_acc *a, double t, const double *q) {
     }
 }
 
-static void sample(met_acc *a, int mode, double t, const double *x, const double *p) {
-    double y[VIB_NOUT];
+/* Extrema and window ranges at one sample; returns the outputs (e, u) in y. */
+static void sample(met_acc *a, int mode, double t, const double *x, const double *p, double *y) {
     vib_out(mode, t, x, p, y);
     const double e = y[0], u = y[1];
     if (x[2] > a->k_max) a->k_max = x[2];
@@ -89,30 +89,42 @@ static void integrate(const hyb_view *v, double lo, double hi, double *ie2, doub
 int met_observe(void *ctx, const hyb_view *v) {
     met_acc *a = ctx;
     if (v->kind == HYB_OBS_START) {
-        sample(a, v->new_mode, 0.0, v->x1, v->p);
+        double y[VIB_NOUT];
+        sample(a, v->new_mode, 0.0, v->x1, v->p, y);
         a->k_last = v->x1[2];
         return 0;
     }
     const double t0 = v->t0, t1 = v->t1, h = t1 - t0;
-    double x[VIB_NX];
-    /* samples at the interior nodes and the end, in the substep's mode */
+    double x[VIB_NX], y[3][VIB_NOUT];
+    /* samples at the Radau nodes (the last one is the end point), in the substep's mode;
+     * their outputs also serve the quadrature over the whole substep */
     for (int i = 0; i < 2; ++i) {
         const double t = t0 + MET_C[i] * h;
         hyb_dense(v, t, x);
-        sample(a, v->mode, t, x, v->p);
+        sample(a, v->mode, t, x, v->p, y[i]);
     }
-    sample(a, v->mode, t1, v->x1, v->p);
+    sample(a, v->mode, t1, v->x1, v->p, y[2]);
     /* at an event, the state also counts with the new mode's output (k' jumps) */
-    if (v->event != HYB_EV_NONE && v->new_mode != v->mode) sample(a, v->new_mode, t1, v->x1, v->p);
+    if (v->event != HYB_EV_NONE && v->new_mode != v->mode) {
+        double y_new[VIB_NOUT];
+        sample(a, v->new_mode, t1, v->x1, v->p, y_new);
+    }
     a->k_last = v->x1[2];
-    double ie2, iu2, dummy;
-    integrate(v, t0, t1, &dummy, &iu2);
-    a->int_u2 += iu2;
-    const double lo = t0 > a->transient ? t0 : a->transient;
-    if (t1 > lo) {
-        integrate(v, lo, t1, &ie2, &dummy);
+    double ie2 = 0.0, iu2 = 0.0;
+    for (int i = 0; i < 3; ++i) {
+        ie2 += MET_B[i] * y[i][0] * y[i][0];
+        iu2 += MET_B[i] * y[i][1] * y[i][1];
+    }
+    a->int_u2 += iu2 * h;
+    if (t0 >= a->transient) {
+        a->int_e2 += ie2 * h;
+        if (is_outside(v->mode)) a->t_out += h;
+    } else if (t1 > a->transient) {
+        /* the substep straddles the end of the transient: integrate its later part */
+        double dummy;
+        integrate(v, a->transient, t1, &ie2, &dummy);
         a->int_e2 += ie2;
-        if (is_outside(v->mode)) a->t_out += t1 - lo;
+        if (is_outside(v->mode)) a->t_out += t1 - a->transient;
     }
     return 0;
 }

@@ -357,7 +357,7 @@ PyDoc_STRVAR(simulate_batch_doc,
 "float64 (n,) inside [0, min(t_end)] (n = 0: no trajectory). Each dict has status, status_name,\n"
 "message, t_stop, x_stop (bytes), mode_stop, stats (dict), entries/exits/decay_starts/\n"
 "exponent_switches (bytes of float64 times), t (bytes, step points only, else None),\n"
-"x (bytes, rows x 3), y (bytes, rows x 2: e, u). With transient >= 0 (s) each dict also has\n"
+"x (bytes, rows x 3), y (bytes, rows x 2: e, u). With transient (s, >= 0) given, each dict has\n"
 "metrics (bytes of MET_COUNT float64, docs/metrics.md, accumulated during the run).\n"
 "Results do not depend on nthreads.");
 
@@ -369,14 +369,21 @@ static PyObject *simulate_batch(PyObject *self, PyObject *args, PyObject *kw) {
     double rtol, atol, hyst, k_max;
     long long max_steps, max_events;
     int nthreads;
-    double transient = -1.0;
-    if (!PyArg_ParseTupleAndKeywords(args, kw, "OOOOOdddLdLi|d", kwlist, &o_params, &o_adapt, &o_x0,
+    PyObject *o_transient = Py_None;
+    if (!PyArg_ParseTupleAndKeywords(args, kw, "OOOOOdddLdLi|O", kwlist, &o_params, &o_adapt, &o_x0,
                                      &o_tend, &o_teval, &rtol, &atol, &hyst, &max_steps, &k_max,
-                                     &max_events, &nthreads, &transient))
+                                     &max_events, &nthreads, &o_transient))
         return NULL;
-    if (!(transient >= -1.0) || !isfinite(transient) || (transient < 0.0 && transient != -1.0)) {
-        raise_fmt(PyExc_ValueError, "transient must be finite and >= 0 s, got %g", transient);
-        return NULL;
+    /* transient None: no metrics; a number >= 0 (s): accumulate them */
+    const int with_metrics = o_transient != Py_None;
+    double transient = 0.0;
+    if (with_metrics) {
+        transient = PyFloat_AsDouble(o_transient);
+        if (transient == -1.0 && PyErr_Occurred()) return NULL;
+        if (!(transient >= 0.0) || !isfinite(transient)) {
+            raise_fmt(PyExc_ValueError, "transient must be finite and >= 0 s, got %g", transient);
+            return NULL;
+        }
     }
     if (check_rtol(rtol) || check_pos(atol, "atol")) return NULL;
     if (!(hyst >= 0.0) || !isfinite(hyst)) {
@@ -450,7 +457,7 @@ static PyObject *simulate_batch(PyObject *self, PyObject *args, PyObject *kw) {
     b.t_end = tends;
     b.t_eval = n_eval >= 0 ? bt.view.buf : NULL;
     b.n_eval = n_eval;
-    b.with_metrics = transient >= 0.0;
+    b.with_metrics = with_metrics;
     b.transient = transient;
     hyb_default_config(&b.cfg);
     b.cfg.rtol = rtol;
