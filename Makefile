@@ -37,13 +37,27 @@ test: $(VENV)/.installed
 test-slow: $(VENV)/.installed
 	$(PY) -m pytest -q -m slow
 
-generate: $(VENV)/.installed
-	$(PY) -m vibrissa.codegen generate generated
+# Code generation runs from the source tree (a staging folder of symlinks that maps the
+# folders into the package vibrissa, as the build backend does), so that it never needs
+# the extension it is about to regenerate.
+STAGE := build/stage
+define stage
+	rm -rf $(STAGE) && mkdir -p $(STAGE)/vibrissa
+	ln -s $(CURDIR)/src/vibrissa/*.py $(STAGE)/vibrissa/
+	for d in $(CURDIR)/src/vibrissa/*/; do ln -s $$d $(STAGE)/vibrissa/; done
+	ln -s $(CURDIR)/model $(STAGE)/vibrissa/model
+	ln -s $(CURDIR)/codegen $(STAGE)/vibrissa/codegen
+endef
+
+generate: $(VENV)/.deps
+	$(stage)
+	PYTHONPATH=$(STAGE) $(PY) -m vibrissa.codegen generate generated
 	$(PY) -m pip install --quiet --no-deps --no-build-isolation --force-reinstall .
 	touch $(VENV)/.installed
 
-check-generated: $(VENV)/.installed
-	$(PY) -m vibrissa.codegen check generated
+check-generated: $(VENV)/.deps
+	$(stage)
+	PYTHONPATH=$(STAGE) $(PY) -m vibrissa.codegen check generated
 
 bench: $(VENV)/.installed
 	$(PY) benchmarks/bench_simulate.py

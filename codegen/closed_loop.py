@@ -10,6 +10,7 @@ from dataclasses import dataclass
 
 import casadi as ca
 
+from ..model import automaton as A
 from ..model import controller, signals
 from ..model import parameters as P
 from ..model.plant import rod_acceleration
@@ -28,7 +29,7 @@ class Symbols:
     x: ca.SX
     p: ca.SX
     T: ca.SX
-    t_entry: ca.SX
+    clocks: ca.SX
     par: dict
 
 
@@ -37,9 +38,9 @@ def symbols() -> Symbols:
     x = ca.SX.sym("x", P.NX)
     p = ca.SX.sym("p", P.NP)
     T = ca.SX.sym("T", NT)
-    t_entry = ca.SX.sym("tE")
+    clocks = ca.SX.sym("clk", len(A.CLOCKS))
     par = {name: p[i] for i, name in enumerate(P.SCALAR_NAMES)}
-    return Symbols(t, x, p, T, t_entry, par)
+    return Symbols(t, x, p, T, clocks, par)
 
 
 def _noise_blocks(sym: Symbols):
@@ -80,8 +81,9 @@ def functions() -> list[ca.Function]:
     noise (the noise sum costs two transcendental calls per slot, so noise-free
     scenarios skip it). Per mode: ``rhs_<mode>`` (T, x, p) -> xdot, ``jac_<mode>``
     (T, x, p) -> dense d xdot/dx (column-major), ``out_<mode>`` (T, x, p) -> (e, u).
-    ``switch`` (t, T, x, p, tE) -> switching functions. Expressions go through
-    common-subexpression elimination.
+    ``switch`` (t, T, x, p, clk) -> switching functions (clk: the automaton's clocks);
+    ``time_scale`` (p) -> the shortest time scale of the time signals (s). Expressions
+    go through common-subexpression elimination.
     """
     sym = symbols()
     out: list[ca.Function] = []
@@ -97,7 +99,11 @@ def functions() -> list[ca.Function]:
                                 ("out", ca.vertcat(e, u), "y")):
             out.append(ca.Function(f"vib_casadi_{kind}_{mode}", args, [ca.cse(expr)], names, [res]))
     e, _ = error_signals(sym)
-    sw = controller.switching_functions(sym.t, e, sym.t_entry, sym.par)
-    out.append(ca.Function("vib_casadi_switch", [sym.t, sym.T, sym.x, sym.p, sym.t_entry], [sw],
-                           ["t", "T", "x", "p", "tE"], ["g"]))
+    clk = {name: sym.clocks[i] for i, name in enumerate(A.CLOCKS)}
+    sw = controller.switching_functions(sym.t, e, clk, sym.par)
+    out.append(ca.Function("vib_casadi_switch", [sym.t, sym.T, sym.x, sym.p, sym.clocks], [sw],
+                           ["t", "T", "x", "p", "clk"], ["g"]))
+    amp, omega, _ = _noise_blocks(sym)
+    out.append(ca.Function("vib_casadi_time_scale", [sym.p], [signals.time_scale(sym.par, amp, omega)],
+                           ["p"], ["tau"]))
     return out

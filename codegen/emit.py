@@ -8,6 +8,7 @@ pinned CasADi):
                      prototypes of the wrapper functions the integrator calls.
 ``vib_model.c``      the wrappers: fixed-size work arrays on the stack, so each call is
                      pure and thread-safe.
+``vib_tables.c``     the hybrid automata and the metrics as const tables (codegen.tables).
 
 Each file starts with a header naming the generator and the SHA-256 of its inputs
 (the source of ``vibrissa.model`` and ``vibrissa.codegen`` and the CasADi version).
@@ -21,17 +22,19 @@ from pathlib import Path
 import casadi as ca
 
 from .. import model as _model_pkg
-from . import closed_loop
+from . import closed_loop, tables
+from ..model import automaton as A
 from ..model import parameters as P
 
 GENERATOR = "vibrissa.codegen"
-FILES = ("vib_casadi.c", "vib_casadi.h", "vib_model.c", "vib_model.h")
+FILES = ("vib_casadi.c", "vib_casadi.h", "vib_model.c", "vib_model.h", "vib_tables.c")
 
 
 #: The sources the generated code is built from (model/ and codegen/ modules).
 INPUTS = {
-    "model": ("parameters.py", "signals.py", "controller.py", "plant.py", "mechanics.py"),
-    "codegen": ("closed_loop.py", "emit.py"),
+    "model": ("parameters.py", "signals.py", "controller.py", "plant.py", "mechanics.py",
+              "automaton.py", "metrics.py"),
+    "codegen": ("closed_loop.py", "emit.py", "tables.py"),
 }
 
 
@@ -59,11 +62,11 @@ def _macro(name: str) -> str:
 
 def _model_header(functions: list[ca.Function]) -> str:
     lines = ["#ifndef VIB_MODEL_H", "#define VIB_MODEL_H", "",
-             f"#define VIB_NX {P.NX}  /* x = (phi rad, dphi rad/s, k N*m/rad) */",
+             f"#define VIB_NX {P.NX}  /* x = ({', '.join(f'{s.name} {s.unit}' for s in A.STATE)}) */",
              f"#define VIB_NP {P.NP}  /* parameter vector, layout of vibrissa.model.parameters */",
              f"#define VIB_NT {closed_loop.NT}  /* time signals T = ({', '.join(closed_loop.TIME_SIGNALS)}) */",
-             "#define VIB_NOUT 2  /* (e rad, u = M_u N*m) */",
-             "#define VIB_NSW 3  /* (|e|-lam, |e|-lam-dual_switch, t-tE-t_d) */",
+             f"#define VIB_NOUT {len(A.OUTPUTS)}  /* y = ({', '.join(f'{s.name} {s.unit}' for s in A.OUTPUTS)}) */",
+             f"#define VIB_NSW {len(A.SWITCHING)}  /* g = ({', '.join(g.formula for g in A.SWITCHING)}) */",
              f"#define VIB_NOISE_MAX {P.NOISE_MAX}", ""]
     for i, (name, unit) in enumerate(P.SCALARS):
         lines.append(f"#define {_macro(name)} {i}  /* {unit} */")
@@ -72,11 +75,7 @@ def _model_header(functions: list[ca.Function]) -> str:
               f"#define VIB_P_NOISE_PHASE {P.NOISE_PHASE}  /* rad */", ""]
     lines += [f"#define VIB_T_{name.upper()} {i}" for i, name in enumerate(closed_loop.TIME_SIGNALS)]
     lines.append("")
-    lines.append("enum { " + ", ".join(f"VIB_{m.upper()} = {i}" for i, m in enumerate(P.MODES)) + " };")
-    lines.append(f"#define VIB_NMODES {len(P.MODES)}")
-    adaptor_names = {"monotone": "VIB_MONOTONE", "decay": "VIB_DECAY_ADAPTOR", "dual": "VIB_DUAL"}
-    lines.append("enum { " + ", ".join(f"{adaptor_names[a]} = {i}" for i, a in enumerate(P.ADAPTORS)) + " };")
-    lines.append(f"#define VIB_NADAPTORS {len(P.ADAPTORS)}")
+    lines += tables.header_lines()
     lines += ["", "/* All return 0 on success. Pure and thread-safe. */",
               "/* The time signals T at t: they depend on t only, so a caller may compute them",
               " * once per time and pass them to the _T variants below. */",
@@ -86,13 +85,16 @@ def _model_header(functions: list[ca.Function]) -> str:
               " * Jacobian of sqrt(s + offset) (finite at s = 0), used by Newton only */",
               "int vib_jac_T(int mode, const double *T, const double *x, const double *p, double *J);",
               "int vib_out_T(int mode, const double *T, const double *x, const double *p, double *y);",
-              "int vib_switch_T(double t, const double *T, const double *x, const double *p, double tE,",
-              "                 double *g);",
+              "/* clk: the VIB_NCLOCKS clocks of the automaton */",
+              "int vib_switch_T(double t, const double *T, const double *x, const double *p,",
+              "                 const double *clk, double *g);",
+              "/* The shortest time scale of the time signals (s; inf if none is on). */",
+              "int vib_time_scale(const double *p, double *tau);",
               "/* The same, computing T from t. */",
               "int vib_rhs(int mode, double t, const double *x, const double *p, double *xdot);",
               "int vib_jac(int mode, double t, const double *x, const double *p, double *J);",
               "int vib_out(int mode, double t, const double *x, const double *p, double *y);",
-              "int vib_switch(double t, const double *x, const double *p, double tE, double *g);",
+              "int vib_switch(double t, const double *x, const double *p, const double *clk, double *g);",
               "", "#endif", ""]
     return "\n".join(lines)
 
@@ -138,13 +140,15 @@ def _model_source(functions: list[ca.Function]) -> str:
                  "  double T[VIB_NT];",
                  "  if (vib_time(t, p, T) != 0) return -1;",
                  f"  return vib_{kind}_T(mode, T, x, p, {res});", "}", ""]
-    body += ["int vib_switch_T(double t, const double *T, const double *x, const double *p, double tE,",
-             "                 double *g) {",
-             "  return call(vib_casadi_switch, &t, T, x, p, &tE, g);", "}", "",
-             "int vib_switch(double t, const double *x, const double *p, double tE, double *g) {",
+    body += ["int vib_switch_T(double t, const double *T, const double *x, const double *p,",
+             "                 const double *clk, double *g) {",
+             "  return call(vib_casadi_switch, &t, T, x, p, clk, g);", "}", "",
+             "int vib_switch(double t, const double *x, const double *p, const double *clk, double *g) {",
              "  double T[VIB_NT];",
              "  if (vib_time(t, p, T) != 0) return -1;",
-             "  return vib_switch_T(t, T, x, p, tE, g);", "}", ""]
+             "  return vib_switch_T(t, T, x, p, clk, g);", "}", "",
+             "int vib_time_scale(const double *p, double *tau) {",
+             "  return call(vib_casadi_time_scale, p, 0, 0, 0, 0, tau);", "}", ""]
     return "\n".join(body)
 
 
@@ -164,6 +168,7 @@ def generate(out_dir: str | Path) -> list[Path]:
         texts = {name: (Path(tmp) / name).read_text() for name in ("vib_casadi.c", "vib_casadi.h")}
     texts["vib_model.h"] = _model_header(functions)
     texts["vib_model.c"] = _model_source(functions)
+    texts["vib_tables.c"] = tables.source()
     paths = []
     for name in FILES:
         path = out_dir / name

@@ -1,4 +1,5 @@
-/* The closed-loop hybrid automaton; see hybrid.h. */
+/* The hybrid automaton's runtime; see hybrid.h for the phases and automaton.h for the
+ * tables it interprets. */
 #include "hybrid.h"
 
 #include <float.h>
@@ -18,30 +19,28 @@ static const double SAMPLE_THETA[HYB_NSAMPLE] = {
     1.0,
 };
 
-void hyb_default_config(hyb_config *cfg) {
-    cfg->rtol = 1e-6;
-    cfg->atol = 1e-9;
-    cfg->hysteresis = HYB_DEFAULT_HYSTERESIS;
-    cfg->k_max = 1e12;
-    cfg->max_steps = 10000000;
-    cfg->max_events = 1000000;
-    cfg->h_init = 0.0;
-}
+const char *const HYB_COUNTER_NAMES[HYB_NCOUNTERS] = {
+    [HYB_C_REDO] = "event_redos",
+    [HYB_C_REDO_FALLBACK] = "event_redo_fallbacks",
+    [HYB_C_GRAZE_SEARCH] = "graze_searches",
+    [HYB_C_IMMEDIATE] = "immediate_events",
+};
+
+static const char *const STATUS_NAMES[HYB_NSTATUS] = {
+    [HYB_OK] = "ok",
+    [HYB_STEP_TOO_SMALL] = "step_too_small",
+    [HYB_MAX_STEPS] = "max_steps",
+    [HYB_NONFINITE] = "nonfinite",
+    [HYB_BAD_INPUT] = "bad_input",
+    [HYB_K_MAX] = "k_max",
+    [HYB_MAX_EVENTS] = "max_events",
+    [HYB_OBSERVER_STOP] = "observer_stop",
+    [HYB_NO_MEMORY] = "no_memory",
+    [HYB_MODEL_ERROR] = "model_error",
+};
 
 const char *hyb_status_name(int status) {
-    switch (status) {
-    case HYB_OK: return "ok";
-    case HYB_STEP_TOO_SMALL: return "step_too_small";
-    case HYB_MAX_STEPS: return "max_steps";
-    case HYB_NONFINITE: return "nonfinite";
-    case HYB_BAD_INPUT: return "bad_input";
-    case HYB_K_MAX: return "k_max";
-    case HYB_MAX_EVENTS: return "max_events";
-    case HYB_OBSERVER_STOP: return "observer_stop";
-    case HYB_NO_MEMORY: return "no_memory";
-    case HYB_MODEL_ERROR: return "model_error";
-    default: return "unknown";
-    }
+    return (status >= 0 && status < HYB_NSTATUS) ? STATUS_NAMES[status] : "unknown";
 }
 
 static int times_push(hyb_times *l, double t) {
@@ -56,12 +55,30 @@ static int times_push(hyb_times *l, double t) {
     return 0;
 }
 
+static int modelog_push(hyb_modelog *l, double t, int mode) {
+    if (l->n == l->cap) {
+        long cap = l->cap ? 2 * l->cap : 16;
+        double *p = realloc(l->t, sizeof(double) * (size_t)cap);
+        if (!p) return 1;
+        l->t = p;
+        int *m = realloc(l->mode, sizeof(int) * (size_t)cap);
+        if (!m) return 1;
+        l->mode = m;
+        l->cap = cap;
+    }
+    l->t[l->n] = t;
+    l->mode[l->n++] = mode;
+    return 0;
+}
+
 void hyb_result_free(hyb_result *r) {
-    free(r->entries.t);
-    free(r->exits.t);
-    free(r->decay_starts.t);
-    free(r->exponent_switches.t);
-    r->entries = r->exits = r->decay_starts = r->exponent_switches = (hyb_times){0};
+    for (int e = 0; e <= VIB_NEVENTS; ++e) {
+        free(r->times[e].t);
+        r->times[e] = (hyb_times){0};
+    }
+    free(r->modes.t);
+    free(r->modes.mode);
+    r->modes = (hyb_modelog){0};
 }
 
 void hyb_dense(const hyb_view *v, double t, double *x) {
@@ -75,28 +92,26 @@ void hyb_dense(const hyb_view *v, double t, double *x) {
 /* The time signals depend on t only; Radau evaluates f repeatedly at the same stage
  * times (Newton iterations, error estimate), so the last few are cached by exact t.
  * A cached vector is the one vib_time returns: results are unchanged bit for bit. */
-#define FIELD_TCACHE 8
-
 typedef struct {
     const double *p;
     int mode;
-    double tc[FIELD_TCACHE];
-    double Tc[FIELD_TCACHE][VIB_NT];
+    double tc[HYB_FIELD_TCACHE];
+    double Tc[HYB_FIELD_TCACHE][VIB_NT];
     int next;
 } field_ctx;
 
 static void field_init(field_ctx *c, const double *p, int mode) {
     c->p = p;
     c->mode = mode;
-    for (int i = 0; i < FIELD_TCACHE; ++i) c->tc[i] = NAN; /* matches no t */
+    for (int i = 0; i < HYB_FIELD_TCACHE; ++i) c->tc[i] = NAN; /* matches no t */
     c->next = 0;
 }
 
 static const double *field_time(field_ctx *c, double t) {
-    for (int i = 0; i < FIELD_TCACHE; ++i)
+    for (int i = 0; i < HYB_FIELD_TCACHE; ++i)
         if (c->tc[i] == t) return c->Tc[i];
     const int i = c->next;
-    c->next = (i + 1) % FIELD_TCACHE;
+    c->next = (i + 1) % HYB_FIELD_TCACHE;
     if (vib_time(t, c->p, c->Tc[i]) != 0) { c->tc[i] = NAN; return NULL; }
     c->tc[i] = t;
     return c->Tc[i];
@@ -114,51 +129,42 @@ static int field_jac(void *ctx, double t, const double *x, double *J) {
     return T ? vib_jac_T(c->mode, T, x, c->p, J) : -1;
 }
 
-/* Switching functions at (t, x), with the cached time signals. */
-static int field_switch(field_ctx *c, double t, const double *x, double tE, double *g) {
+/* Switching functions at (t, x) with the clocks, from the cached time signals. */
+static int field_switch(field_ctx *c, double t, const double *x, const double *clk, double *g) {
     const double *T = field_time(c, t);
-    return T ? vib_switch_T(t, T, x, c->p, tE, g) : -1;
+    return T ? vib_switch_T(t, T, x, c->p, clk, g) : -1;
 }
 
-/* ------------------------------------------------------------------ watched events */
-
-/* A root-located event: G = sign * (g[idx] - offset) fires when G > 0 (strict) or G >= 0. */
-typedef struct {
-    int kind;
-    int idx;
-    double sign, offset;
-    int strict;
-} watch;
-
-static int fired(const watch *w, double G) { return w->strict ? G > 0.0 : G >= 0.0; }
-
-static int outside(int mode) { return mode == VIB_GROW_SQ || mode == VIB_GROW_SQRT; }
-
-/* Mode entered on leaving the tube or when outside at t = 0. */
-static int outside_mode(int adaptor, double s, double dual_switch) {
-    if (adaptor == VIB_DUAL && s < dual_switch) return VIB_GROW_SQRT;
-    return VIB_GROW_SQ;
+static int all_finite(const double *g) {
+    for (int i = 0; i < VIB_NSW; ++i)
+        if (!isfinite(g[i])) return 0;
+    return 1;
 }
 
-static int watches_of(int mode, int adaptor, double h, watch *w) {
-    int n = 0;
-    if (outside(mode)) {
-        w[n++] = (watch){HYB_EV_ENTRY, 0, -1.0, 0.0, 1};
-        if (adaptor == VIB_DUAL) {
-            if (mode == VIB_GROW_SQRT) w[n++] = (watch){HYB_EV_EXPONENT, 1, 1.0, 0.0, 0};
-            else w[n++] = (watch){HYB_EV_EXPONENT, 1, -1.0, 0.0, 1};
-        }
-    } else {
-        w[n++] = (watch){HYB_EV_EXIT, 0, 1.0, h, 0};
-    }
-    return n;
+/* ------------------------------------------------------------------ conditions */
+
+/* The signed value G of a condition; it holds when G > 0 (strict) or G >= 0. */
+static double cond_G(const hyb_cond *c, const double *g, double h) {
+    return c->sign * (g[c->g] - (c->hysteresis ? h : 0.0));
 }
+
+static int holds(const hyb_cond *c, double G) { return c->strict ? G > 0.0 : G >= 0.0; }
+
+/* The first alternative of a selection rule that holds at g (-1 if none). */
+static int choose(const hyb_choice *ch, int n, const double *g, double h) {
+    for (int i = 0; i < n; ++i)
+        if (!ch[i].has_when || holds(&ch[i].when, cond_G(&ch[i].when, g, h))) return i;
+    return -1;
+}
+
+/* ------------------------------------------------------------------ one step's probe */
 
 /* Everything the search on one step needs. */
 typedef struct {
     const r5_solver *s;
     field_ctx *fc;
-    double tE;
+    const double *clk;
+    double hyst;
     double t0, h;        /* the step: t = t0 + theta h */
     const double *x0, *x1;
     long graze_searches;
@@ -172,36 +178,37 @@ static void probe_g(step_probe *q, double theta, double *g) {
     if (theta <= 0.0) { xp = q->x0; t = q->t0; }
     else if (theta >= 1.0) { xp = q->x1; t = q->t0 + q->h; }
     else { t = q->t0 + theta * q->h; r5_dense(q->s, t, x); }
-    if (field_switch(q->fc, t, xp, q->tE, g) != 0) {
+    if (field_switch(q->fc, t, xp, q->clk, g) != 0) {
         q->model_error = 1;
-        g[0] = g[1] = g[2] = NAN;
+        for (int i = 0; i < VIB_NSW; ++i) g[i] = NAN;
     }
 }
 
-static double probe_G(step_probe *q, const watch *w, double theta) {
+static double probe_G(step_probe *q, const hyb_watch *w, double theta) {
     double g[VIB_NSW];
     probe_g(q, theta, g);
-    return w->sign * (g[w->idx] - w->offset);
+    return cond_G(&w->cond, g, q->hyst);
 }
 
-/* Illinois (modified regula falsi) on [a, b] with G(a) not fired and G(b) fired;
- * returns the final right end (where the event condition holds). */
-static double locate(step_probe *q, const watch *w, double a, double Ga, double b, double Gb,
+/* Illinois (modified regula falsi) on [a, b] with G(a) not holding and G(b) holding;
+ * returns the final right end (where the condition holds). */
+static double locate(step_probe *q, const hyb_watch *w, double a, double Ga, double b, double Gb,
                      double tol) {
     int side = 0;
-    for (int it = 0; it < 200 && (b - a) > tol; ++it) {
+    for (int it = 0; it < HYB_LOCATE_MAXIT && (b - a) > tol; ++it) {
         double x;
         double den = Gb - Ga;
-        if (it % 4 == 3 || !(den > 0.0) || !isfinite(den)) x = 0.5 * (a + b);
+        if (it % HYB_LOCATE_BISECT == HYB_LOCATE_BISECT - 1 || !(den > 0.0) || !isfinite(den))
+            x = 0.5 * (a + b);
         else x = b - Gb * (b - a) / den;
         /* stay strictly inside and make some progress */
-        double m = 0.01 * (b - a);
+        double m = HYB_LOCATE_MARGIN * (b - a);
         if (!(x > a + m)) x = a + m;
         if (!(x < b - m)) x = b - m;
         if (tol > 0.0 && (b - a) < 4.0 * tol) x = 0.5 * (a + b);
         double G = probe_G(q, w, x);
         if (!isfinite(G)) { q->model_error = 1; return b; }
-        if (fired(w, G)) {
+        if (holds(&w->cond, G)) {
             b = x; Gb = G;
             if (side == 1) Ga *= 0.5;
             side = 1;
@@ -214,18 +221,18 @@ static double locate(step_probe *q, const watch *w, double a, double Ga, double 
     return b;
 }
 
-/* Golden-section search for the maximum of G on [a, b]; stops early at a point that
- * fires. Returns 1 and *theta_f if one was found. */
-static int graze_search(step_probe *q, const watch *w, double a, double b, double *theta_f) {
+/* Golden-section search for the maximum of G on [a, b]; stops early at a point where
+ * the condition holds. Returns 1 and *theta_f if one was found. */
+static int graze_search(step_probe *q, const hyb_watch *w, double a, double b, double *theta_f) {
     const double r = 0.6180339887498949;
     q->graze_searches++;
     double x1 = b - r * (b - a), x2 = a + r * (b - a);
     double G1 = probe_G(q, w, x1), G2 = probe_G(q, w, x2);
-    for (int it = 0; it < 60; ++it) {
-        if (fired(w, G1)) { *theta_f = x1; return 1; }
-        if (fired(w, G2)) { *theta_f = x2; return 1; }
+    for (int it = 0; it < HYB_GRAZE_MAXIT; ++it) {
+        if (holds(&w->cond, G1)) { *theta_f = x1; return 1; }
+        if (holds(&w->cond, G2)) { *theta_f = x2; return 1; }
         if (!isfinite(G1) || !isfinite(G2)) return 0;
-        if ((b - a) < 1e-9) break;
+        if ((b - a) < HYB_GRAZE_TOL) break;
         if (G1 >= G2) {
             b = x2; x2 = x1; G2 = G1;
             x1 = b - r * (b - a); G1 = probe_G(q, w, x1);
@@ -237,14 +244,14 @@ static int graze_search(step_probe *q, const watch *w, double a, double b, doubl
     return 0;
 }
 
-/* Earliest firing of w on the step, as theta in (0, 1], or -1 if none. Gs: samples;
- * G_eps, G_1eps: values at theta = EDGE_EPS and 1 - EDGE_EPS (slopes at the ends). */
-#define EDGE_EPS 1e-7
-static double first_firing(step_probe *q, const watch *w, const double *Gs, double G_eps,
+/* first_firing: earliest firing of w on the step, as theta in (0, 1], or -1 if none.
+ * Gs: the samples; G_eps, G_1eps: values at theta = HYB_EDGE_EPS and 1 - HYB_EDGE_EPS. */
+static double first_firing(step_probe *q, const hyb_watch *w, const double *Gs, double G_eps,
                            double G_1eps, double tol) {
+    const hyb_cond *c = &w->cond;
     int jb = -1;
     for (int j = 0; j + 1 < HYB_NSAMPLE; ++j)
-        if (!fired(w, Gs[j]) && fired(w, Gs[j + 1])) { jb = j; break; }
+        if (!holds(c, Gs[j]) && holds(c, Gs[j + 1])) { jb = j; break; }
     int jlimit = jb < 0 ? HYB_NSAMPLE - 1 : jb; /* grazes only before the first bracket */
     /* a maximum inside the first or the last sub-interval shows in the slope at the
      * step's end: rising at the start but lower at the first sample, or higher at the
@@ -257,7 +264,7 @@ static double first_firing(step_probe *q, const watch *w, const double *Gs, doub
         double Ga = e ? Gs[L - 1] : Gs[0], Gc = e ? Gs[L] : Gs[1];
         if (e && jb >= 0 && jb < L - 1) continue;
         if (!e && jb == 0) continue;
-        if (fired(w, Ga) || fired(w, Gc)) continue;
+        if (holds(c, Ga) || holds(c, Gc)) continue;
         int peak_inside = e ? (G_1eps > Gc && Gc >= Ga) : (G_eps > Ga && Gc <= Ga);
         if (!peak_inside || !isfinite(G_eps) || !isfinite(G_1eps)) continue;
         double top = fmax(Ga, Gc);
@@ -272,7 +279,7 @@ static double first_firing(step_probe *q, const watch *w, const double *Gs, doub
     }
     for (int j = 1; j < HYB_NSAMPLE - 1 && j <= jlimit; ++j) {
         double Ga = Gs[j - 1], Gm = Gs[j], Gc = Gs[j + 1];
-        if (fired(w, Ga) || fired(w, Gm) || fired(w, Gc)) continue;
+        if (holds(c, Ga) || holds(c, Gm) || holds(c, Gc)) continue;
         double ta = SAMPLE_THETA[j - 1], tm = SAMPLE_THETA[j], tc = SAMPLE_THETA[j + 1];
         /* parabola through the three samples: its maximum, if it is concave and the
          * vertex lies in [ta, tc] */
@@ -296,23 +303,32 @@ static double first_firing(step_probe *q, const watch *w, const double *Gs, doub
 
 /* ------------------------------------------------------------------ the run */
 
-/* Largest step: HYB_HMAX_FRACTION of the shortest time scale among the signals that are
- * switched on (reference period, noise and force periods, gust width). The switching
- * functions depend on t through y_ref and n directly, so the state's error alone does
- * not bound the step: where the loop barely moves (e.g. a resting rod), one step could
- * otherwise span whole periods of |e| and hide crossings from the sampling. */
-static double signal_step_limit(const double *p) {
-    double T = INFINITY;
-    const double two_pi = 6.283185307179586;
-    if (p[VIB_P_REF_AMP] != 0.0 && p[VIB_P_REF_FREQ] > 0.0) T = fmin(T, 1.0 / p[VIB_P_REF_FREQ]);
-    if (p[VIB_P_F_AMP] != 0.0 && p[VIB_P_F_OMEGA] > 0.0) T = fmin(T, two_pi / p[VIB_P_F_OMEGA]);
-    if (p[VIB_P_GUST_AMP] != 0.0 && p[VIB_P_GUST_WIDTH] > 0.0) T = fmin(T, p[VIB_P_GUST_WIDTH]);
-    for (int i = 0; i < VIB_NOISE_MAX; ++i) {
-        double w = fabs(p[VIB_P_NOISE_OMEGA + i]);
-        if (p[VIB_P_NOISE_AMP + i] != 0.0 && w > 0.0) T = fmin(T, two_pi / w);
-    }
-    return isfinite(T) ? HYB_HMAX_FRACTION * T : 0.0;
-}
+/* Everything one run carries from phase to phase. */
+typedef struct {
+    const hyb_config *cfg;
+    const double *p;
+    const hyb_automaton *A;
+    double t_end;
+    hyb_observer obs;
+    void *obs_ctx;
+    hyb_result *res;
+    r5_solver *s;
+    field_ctx fc;
+    int mode;
+    double clk[VIB_NCLOCKS];
+    double g[VIB_NSW];      /* switching functions where we stand */
+    long n_events;          /* events counted against max_events */
+} run;
+
+/* What one pass of the loop found. */
+typedef struct {
+    int event;              /* code, 0: none */
+    double t;               /* event time */
+    double t0;              /* start of the substep */
+    double x0[VIB_NX];      /* state there */
+    double g_end[VIB_NSW];  /* switching functions at the step's end, if have_g_end */
+    int have_g_end;
+} pass;
 
 static void set_msg(hyb_result *r, const char *fmt, double a, double b) {
     snprintf(r->message, sizeof r->message, fmt, a, b);
@@ -328,268 +344,243 @@ static int map_r5(int st) {
     }
 }
 
-int hyb_run(const hyb_config *cfg, const double *p, int adaptor, const double *x0, double t_end,
-            hyb_observer obs, void *obs_ctx, hyb_result *res) {
-    memset(res, 0, sizeof *res);
-    res->status = HYB_BAD_INPUT;
-    res->t = 0.0;
-    for (int i = 0; i < VIB_NX; ++i) res->x[i] = x0[i];
-    if (adaptor < 0 || adaptor >= VIB_NADAPTORS) {
-        set_msg(res, "unknown adaptor code", 0, 0);
-        return res->status;
-    }
-    if (!(t_end > 0.0) || !isfinite(t_end)) {
-        set_msg(res, "t_end must be finite and > 0", 0, 0);
-        return res->status;
-    }
-    if (!(cfg->hysteresis >= 0.0) || !isfinite(cfg->hysteresis)) {
-        set_msg(res, "hysteresis must be finite and >= 0", 0, 0);
-        return res->status;
-    }
-    const double h_hyst = cfg->hysteresis;
-    const double ds = p[VIB_P_DUAL_SWITCH], td = p[VIB_P_T_D];
+static int record_event(hyb_result *res, int ev, double t) {
+    res->n_event[ev]++;
+    return times_push(&res->times[ev], t);
+}
 
-    r5_options opt;
-    r5_default_options(&opt, VIB_NX);
-    opt.rtol = cfg->rtol;
-    for (int i = 0; i < VIB_NX; ++i) opt.atol[i] = cfg->atol;
-    opt.max_steps = cfg->max_steps;
-    opt.h_init = cfg->h_init;
-    opt.h_max = signal_step_limit(p);
+static const hyb_mode_spec *spec(const run *R) { return &R->A->mode[R->mode]; }
 
-    /* initial mode (docs/hybrid.md) */
-    double g[VIB_NSW];
-    double tE = 0.0;
-    if (vib_switch(0.0, x0, p, 0.0, g) != 0 || !isfinite(g[0]) || !isfinite(g[1])) {
-        res->status = HYB_MODEL_ERROR;
+/* The earliest timer of the current mode (its index, or -1) and its firing time. */
+static int next_timer(const run *R, double *t_fire) {
+    const hyb_mode_spec *m = spec(R);
+    int best = -1;
+    for (int i = 0; i < m->n_timer; ++i) {
+        double t = R->clk[m->timer[i].clock] + R->p[m->timer[i].delay];
+        if (best < 0 || t < *t_fire) { best = i; *t_fire = t; }
+    }
+    return best;
+}
+
+/* run_start: validate, choose the initial mode, start the solver and the observer.
+ * Returns HYB_OK or the status to stop with (res->message set). */
+static int run_start(run *R, const double *x0, const r5_options *opt) {
+    hyb_result *res = R->res;
+    for (int i = 0; i < VIB_NCLOCKS; ++i) R->clk[i] = 0.0;
+    if (vib_switch(0.0, x0, R->p, R->clk, R->g) != 0 || !all_finite(R->g)) {
         set_msg(res, "switching functions not finite at t = 0", 0, 0);
-        return res->status;
+        return HYB_MODEL_ERROR;
     }
-    int mode;
-    if (g[0] < 0.0) {
-        mode = VIB_HOLD;
-        if (times_push(&res->entries, 0.0)) goto nomem;
-        res->n_entry++;
-    } else {
-        mode = outside_mode(adaptor, g[0], ds);
-    }
-    res->mode = mode;
-
-    field_ctx fc;
-    field_init(&fc, p, mode);
-    r5_solver *s = malloc(sizeof *s);
-    if (!s) goto nomem;
-    if (r5_init(s, VIB_NX, field_rhs, field_jac, &fc, &opt, 0.0, x0) != R5_OK) {
-        free(s);
-        res->status = HYB_BAD_INPUT;
+    int i = choose(R->A->initial, R->A->n_initial, R->g, R->cfg->hysteresis);
+    if (i < 0) { set_msg(res, "no initial mode applies", 0, 0); return HYB_MODEL_ERROR; }
+    R->mode = R->A->initial[i].mode;
+    res->mode = R->mode;
+    if (R->A->initial[i].event && record_event(res, R->A->initial[i].event, 0.0)) goto nomem;
+    if (modelog_push(&res->modes, 0.0, R->mode)) goto nomem;
+    field_init(&R->fc, R->p, R->mode);
+    R->s = malloc(sizeof *R->s);
+    if (!R->s) goto nomem;
+    if (r5_init(R->s, VIB_NX, field_rhs, field_jac, &R->fc, opt, 0.0, x0) != R5_OK) {
         set_msg(res, "invalid tolerances, or the vector field is not finite at t = 0", 0, 0);
-        return res->status;
+        return HYB_BAD_INPUT;
     }
-
-    if (obs) {
-        hyb_view v = {HYB_OBS_START, 0.0, 0.0, mode, x0, x0, HYB_EV_NONE, mode, p, s};
-        int rc = obs(obs_ctx, &v);
+    if (R->obs) {
+        hyb_view v = {.kind = HYB_OBS_START, .t0 = 0.0, .t1 = 0.0, .mode = R->mode, .x0 = x0,
+                      .x1 = x0, .event = 0, .new_mode = R->mode, .p = R->p, .solver = R->s};
+        int rc = R->obs(R->obs_ctx, &v);
         if (rc) {
-            res->status = rc < 0 ? HYB_NO_MEMORY : HYB_OBSERVER_STOP;
             set_msg(res, "stopped by the observer at t = %.17g", 0.0, 0);
-            free(s);
-            return res->status;
+            return rc < 0 ? HYB_NO_MEMORY : HYB_OBSERVER_STOP;
         }
     }
+    return HYB_OK;
+nomem:
+    set_msg(res, "out of memory", 0, 0);
+    return HYB_NO_MEMORY;
+}
 
-    double g_start[VIB_NSW];
-    memcpy(g_start, g, sizeof g);
-    long n_events = 0;
-    int status = HYB_OK;
-    watch w[2];
-    double x_prev[VIB_NX];
+/* immediate_event: the event that fires where we stand (0: none): a watched condition
+ * that already holds (right after an event, the state recomputed at the event can lie
+ * across a nearby threshold; firing keeps the mode consistent with the state, and it
+ * cannot loop because each new mode's conditions exclude the state that led to it), or
+ * a timer already expired (its delay below the time resolution). */
+static int immediate_event(const run *R, int timer, double t_timer) {
+    const hyb_mode_spec *m = spec(R);
+    for (int k = 0; k < m->n_watch; ++k)
+        if (holds(&m->watch[k].cond, cond_G(&m->watch[k].cond, R->g, R->cfg->hysteresis)))
+            return m->watch[k].event;
+    if (timer >= 0 && R->s->t >= t_timer) return m->timer[timer].event;
+    return 0;
+}
 
-    while (s->t < t_end) {
-        int dwell_watch = (mode == VIB_HOLD && adaptor != VIB_MONOTONE);
-        double t_dwell = tE + td;
-        double t_stop = t_end;
-        if (dwell_watch && t_dwell < t_stop) t_stop = t_dwell;
-        int ev = HYB_EV_NONE;
-        double t_ev = s->t;
-        memcpy(x_prev, s->y, sizeof x_prev);
-        double t0 = s->t;
-        double g_end[VIB_NSW];
-        int have_g_end = 0;
-        /* A watched condition that already holds where we stand fires at once, as a
-         * zero-length substep. This happens right after an event: the event time is
-         * located on the dense output, whose error (of the order of the local error
-         * tolerance) can put the recomputed state at the event on the other side of a
-         * nearby threshold (e.g. past s = h just after an entry). Firing here keeps the
-         * mode consistent with the state, so no crossing is ever lost; it cannot loop,
-         * because each event leads to a mode whose conditions exclude the state's. */
-        int nw0 = watches_of(mode, adaptor, h_hyst, w);
-        for (int k = 0; k < nw0; ++k)
-            if (fired(&w[k], w[k].sign * (g_start[w[k].idx] - w[k].offset))) {
-                ev = w[k].kind;
-                break;
-            }
-        if (ev == HYB_EV_NONE && dwell_watch && s->t >= t_dwell) {
-            /* the dwell ends where we stand (t_d below the time resolution) */
-            ev = HYB_EV_DWELL;
+/* sample_step: the switching functions at the samples of the step just taken (gs[0] is
+ * the start); returns whether any watch comes near firing (then all samples are set). */
+static int sample_step(const run *R, step_probe *q, double gs[HYB_NSAMPLE][VIB_NSW]) {
+    const hyb_mode_spec *m = spec(R);
+    memcpy(gs[0], R->g, sizeof R->g);
+    /* first the collocation nodes and the end (the points the step's accuracy refers
+     * to); the midpoints only where a watched function comes within its own variation
+     * over the step of firing */
+    for (int j = 2; j < HYB_NSAMPLE; j += 2) probe_g(q, SAMPLE_THETA[j], gs[j]);
+    int near = 0;
+    for (int k = 0; k < m->n_watch && !near; ++k) {
+        double lo = INFINITY, hi = -INFINITY;
+        for (int j = 0; j < HYB_NSAMPLE; j += 2) {
+            double G = cond_G(&m->watch[k].cond, gs[j], q->hyst);
+            lo = fmin(lo, G);
+            hi = fmax(hi, G);
         }
-        if (ev != HYB_EV_NONE) {
-            res->n_immediate++;
-        } else {
-            int rc = r5_step(s, t_stop);
-            if (rc != R5_OK) {
-                status = map_r5(rc);
-                break;
-            }
-            t0 = s->t_prev;
-            memcpy(x_prev, s->y_prev, sizeof x_prev);
-            /* sample the watched switching functions on the step */
-            step_probe q = {s, &fc, tE, s->t_prev, s->t - s->t_prev, s->y_prev, s->y, 0, 0};
-            double gs[HYB_NSAMPLE][VIB_NSW];
-            memcpy(gs[0], g_start, sizeof g_start);
-            int nw = watches_of(mode, adaptor, h_hyst, w);
-            /* first the collocation nodes and the end (the points the step's accuracy
-             * refers to); the midpoints only where a watched function comes within its
-             * own variation over the step of firing */
-            for (int j = 2; j < HYB_NSAMPLE; j += 2) probe_g(&q, SAMPLE_THETA[j], gs[j]);
-            int near = 0;
-            for (int k = 0; k < nw && !near; ++k) {
-                double lo = INFINITY, hi = -INFINITY;
-                for (int j = 0; j < HYB_NSAMPLE; j += 2) {
-                    double G = w[k].sign * (gs[j][w[k].idx] - w[k].offset);
-                    lo = fmin(lo, G);
-                    hi = fmax(hi, G);
-                }
-                if (!(hi + (hi - lo) < 0.0)) near = 1;
-            }
-            if (near) {
-                for (int j = 1; j < HYB_NSAMPLE; j += 2) probe_g(&q, SAMPLE_THETA[j], gs[j]);
-            }
-            double best = 2.0;
-            int best_kind = HYB_EV_NONE, best_k = -1;
-            double tol = HYB_TTOL_REL * fmax(1.0, fabs(s->t));
-            tol = fmax(tol, 4.0 * DBL_EPSILON * fabs(s->t));
-            double ttol = q.h > 0.0 ? tol / q.h : 1.0;
-            double g_eps[VIB_NSW], g_1eps[VIB_NSW];
-            if (near) {
-                probe_g(&q, EDGE_EPS, g_eps);
-                probe_g(&q, 1.0 - EDGE_EPS, g_1eps);
-            }
-            for (int k = 0; k < nw && near; ++k) {
-                double Gs[HYB_NSAMPLE];
-                for (int j = 0; j < HYB_NSAMPLE; ++j)
-                    Gs[j] = w[k].sign * (gs[j][w[k].idx] - w[k].offset);
-                double th = first_firing(&q, &w[k], Gs,
-                                         w[k].sign * (g_eps[w[k].idx] - w[k].offset),
-                                         w[k].sign * (g_1eps[w[k].idx] - w[k].offset), ttol);
-                if (th >= 0.0 && th < best) { best = th; best_kind = w[k].kind; best_k = k; }
-            }
-            res->n_graze_search += q.graze_searches;
-            if (q.model_error) {
-                status = HYB_MODEL_ERROR;
-                break;
-            }
-            if (best_kind == HYB_EV_NONE && isfinite(gs[HYB_NSAMPLE - 1][0]) &&
-                isfinite(gs[HYB_NSAMPLE - 1][1])) {
-                memcpy(g_end, gs[HYB_NSAMPLE - 1], sizeof g_end);
-                have_g_end = 1;
-            }
-            if (best_kind != HYB_EV_NONE) {
-                ev = best_kind;
-                t_ev = best >= 1.0 ? s->t : s->t_prev + best * q.h;
-                if (t_ev < s->t) {
-                    /* slope of the event function on the dense output at the root */
-                    const watch *we = &w[best_k];
-                    double dth = fmin(1e-6, best);
-                    double dGdt = dth > 0.0 && q.h > 0.0
-                        ? (probe_G(&q, we, best) - probe_G(&q, we, best - dth)) / (dth * q.h) : 0.0;
-                    double t_cap = s->t;
-                    res->n_redo++;
-                    if (!r5_redo(s, t_ev)) res->n_redo_fallback++;
-                    if (s->status != R5_OK) { status = map_r5(s->status); break; }
-                    /* The recomputed state differs from the dense output by the latter's
-                     * error; if the event condition does not yet hold there, the crossing
-                     * of the accurate solution is a little later: move the event there
-                     * (a few secant corrections), so that the new mode does not start on
-                     * the wrong side and fire back at once. */
-                    for (int it = 0; it < 3 && dGdt > 0.0 && isfinite(dGdt); ++it) {
-                        double gr[VIB_NSW];
-                        if (field_switch(&fc, s->t, s->y, tE, gr) != 0) break;
-                        double G = we->sign * (gr[we->idx] - we->offset);
-                        if (!isfinite(G) || fired(we, G)) break;
-                        double dt = 1.5 * (-G) / dGdt;
-                        dt = fmax(dt, 4.0 * DBL_EPSILON * fmax(1.0, fabs(s->t)));
-                        double t_new = s->t + dt;
-                        if (!(t_new < t_cap)) break;
-                        res->n_redo++;
-                        if (!r5_redo(s, t_new)) res->n_redo_fallback++;
-                        if (s->status != R5_OK) break;
-                        t_ev = t_new;
-                    }
-                    if (s->status != R5_OK) { status = map_r5(s->status); break; }
-                }
-            } else if (dwell_watch && s->hit_stop && t_stop == t_dwell) {
-                ev = HYB_EV_DWELL;
-                t_ev = s->t;
-            }
-        }
-        /* switching functions at the new point, and the mode after it */
-        if (have_g_end) {
-            memcpy(g, g_end, sizeof g);
-        } else if (field_switch(&fc, s->t, s->y, tE, g) != 0 || !isfinite(g[0]) || !isfinite(g[1])) {
-            status = HYB_MODEL_ERROR;
-            break;
-        }
-        int new_mode = mode;
-        switch (ev) {
-        case HYB_EV_ENTRY: new_mode = VIB_HOLD; break;
-        case HYB_EV_EXIT: new_mode = outside_mode(adaptor, g[0], ds); break;
-        case HYB_EV_DWELL: new_mode = VIB_DECAY; break;
-        case HYB_EV_EXPONENT: new_mode = (mode == VIB_GROW_SQRT) ? VIB_GROW_SQ : VIB_GROW_SQRT; break;
-        default: break;
-        }
-        /* report the (sub)step */
-        if (obs) {
-            hyb_view v = {HYB_OBS_STEP, t0, s->t, mode, x_prev, s->y, ev, new_mode, p, s};
-            int rc = obs(obs_ctx, &v);
-            if (rc) { status = rc < 0 ? HYB_NO_MEMORY : HYB_OBSERVER_STOP; break; }
-        }
-        if (!(fabs(s->y[2]) <= cfg->k_max)) {
-            status = HYB_K_MAX;
-            break;
-        }
-        if (ev != HYB_EV_NONE) {
-            hyb_times *list = NULL;
-            switch (ev) {
-            case HYB_EV_ENTRY: tE = t_ev; list = &res->entries; res->n_entry++; break;
-            case HYB_EV_EXIT: list = &res->exits; res->n_exit++; break;
-            case HYB_EV_DWELL: list = &res->decay_starts; res->n_dwell++; break;
-            default: list = &res->exponent_switches; res->n_exponent++; break;
-            }
-            if (times_push(list, t_ev)) { status = HYB_NO_MEMORY; break; }
-            if (++n_events > cfg->max_events) {
-                status = HYB_MAX_EVENTS;
-                break;
-            }
-            mode = new_mode;
-            fc.mode = mode;
-            if (r5_reset(s) != R5_OK) { status = map_r5(s->status); break; }
-            /* the new mode's field can be much stiffer than the old one (e.g. the
-             * square-root law just outside the tube): bound the kept proposal by the
-             * starting-step estimate from the new field */
-            {
-                double h0 = r5_initial_step(s, t_end - s->t);
-                if (h0 > 0.0 && h0 < s->h) s->h = h0;
-            }
-            /* the dwell clock may have restarted */
-            if (field_switch(&fc, s->t, s->y, tE, g) != 0) { status = HYB_MODEL_ERROR; break; }
-        }
-        memcpy(g_start, g, sizeof g);
+        if (!(hi + (hi - lo) < 0.0)) near = 1;
     }
+    if (near)
+        for (int j = 1; j < HYB_NSAMPLE; j += 2) probe_g(q, SAMPLE_THETA[j], gs[j]);
+    return near;
+}
 
+/* earliest_watch: the watch that fires first on the step (-1: none) and its theta. */
+static int earliest_watch(const run *R, step_probe *q, double gs[HYB_NSAMPLE][VIB_NSW],
+                          double *theta) {
+    const hyb_mode_spec *m = spec(R);
+    const r5_solver *s = R->s;
+    double tol = HYB_TTOL_REL * fmax(1.0, fabs(s->t));
+    tol = fmax(tol, 4.0 * DBL_EPSILON * fabs(s->t));
+    const double ttol = q->h > 0.0 ? tol / q->h : 1.0;
+    double g_eps[VIB_NSW], g_1eps[VIB_NSW];
+    probe_g(q, HYB_EDGE_EPS, g_eps);
+    probe_g(q, 1.0 - HYB_EDGE_EPS, g_1eps);
+    double best = 2.0;
+    int best_k = -1;
+    for (int k = 0; k < m->n_watch; ++k) {
+        const hyb_cond *c = &m->watch[k].cond;
+        double Gs[HYB_NSAMPLE];
+        for (int j = 0; j < HYB_NSAMPLE; ++j) Gs[j] = cond_G(c, gs[j], q->hyst);
+        double th = first_firing(q, &m->watch[k], Gs, cond_G(c, g_eps, q->hyst),
+                                 cond_G(c, g_1eps, q->hyst), ttol);
+        if (th >= 0.0 && th < best) { best = th; best_k = k; }
+    }
+    *theta = best;
+    return best_k;
+}
+
+/* relocate: recompute the step to the event at theta (watch w), then, while the
+ * condition does not hold in the recomputed state, move the event later by secant
+ * corrections. Returns HYB_OK or a status; *t_ev is the event time. */
+static int relocate(run *R, step_probe *q, const hyb_watch *w, double theta, double *t_ev) {
+    r5_solver *s = R->s;
+    hyb_result *res = R->res;
+    /* slope of the event function on the dense output at the root */
+    double dth = fmin(1e-6, theta);
+    double dGdt = dth > 0.0 && q->h > 0.0
+        ? (probe_G(q, w, theta) - probe_G(q, w, theta - dth)) / (dth * q->h) : 0.0;
+    double t_cap = s->t;
+    res->counter[HYB_C_REDO]++;
+    if (!r5_redo(s, *t_ev)) res->counter[HYB_C_REDO_FALLBACK]++;
+    if (s->status != R5_OK) return map_r5(s->status);
+    for (int it = 0; it < HYB_CORRECT_MAXIT && dGdt > 0.0 && isfinite(dGdt); ++it) {
+        double gr[VIB_NSW];
+        if (field_switch(&R->fc, s->t, s->y, R->clk, gr) != 0) break;
+        double G = cond_G(&w->cond, gr, q->hyst);
+        if (!isfinite(G) || holds(&w->cond, G)) break;
+        double dt = HYB_CORRECT_OVERSHOOT * (-G) / dGdt;
+        dt = fmax(dt, 4.0 * DBL_EPSILON * fmax(1.0, fabs(s->t)));
+        double t_new = s->t + dt;
+        if (!(t_new < t_cap)) break;
+        res->counter[HYB_C_REDO]++;
+        if (!r5_redo(s, t_new)) res->counter[HYB_C_REDO_FALLBACK]++;
+        if (s->status != R5_OK) break;
+        *t_ev = t_new;
+    }
+    return s->status != R5_OK ? map_r5(s->status) : HYB_OK;
+}
+
+/* take_step: one step to at most t_stop, then the event on it, if any, located and the
+ * step cut there; a step that ends on its timer's time fires the timer. */
+static int take_step(run *R, double t_stop, int timer, double t_timer, pass *P) {
+    r5_solver *s = R->s;
+    const hyb_mode_spec *m = spec(R);
+    int rc = r5_step(s, t_stop);
+    if (rc != R5_OK) return map_r5(rc);
+    P->t0 = s->t_prev;
+    memcpy(P->x0, s->y_prev, sizeof P->x0);
+    step_probe q = {.s = s, .fc = &R->fc, .clk = R->clk, .hyst = R->cfg->hysteresis,
+                    .t0 = s->t_prev, .h = s->t - s->t_prev, .x0 = s->y_prev, .x1 = s->y};
+    double gs[HYB_NSAMPLE][VIB_NSW];
+    int k = -1;
+    double theta = 2.0;
+    if (sample_step(R, &q, gs)) k = earliest_watch(R, &q, gs, &theta);
+    R->res->counter[HYB_C_GRAZE_SEARCH] += q.graze_searches;
+    if (q.model_error) return HYB_MODEL_ERROR;
+    if (k < 0) {
+        if (all_finite(gs[HYB_NSAMPLE - 1])) {
+            memcpy(P->g_end, gs[HYB_NSAMPLE - 1], sizeof P->g_end);
+            P->have_g_end = 1;
+        }
+        if (timer >= 0 && s->hit_stop && t_stop == t_timer) {
+            P->event = m->timer[timer].event;
+            P->t = s->t;
+        }
+        return HYB_OK;
+    }
+    P->event = m->watch[k].event;
+    P->t = theta >= 1.0 ? s->t : s->t_prev + theta * q.h;
+    if (P->t < s->t) return relocate(R, &q, &m->watch[k], theta, &P->t);
+    return HYB_OK;
+}
+
+/* transition: report the substep, check the gain limit, then on an event switch mode,
+ * reset clocks, record it and restart the solver. Returns HYB_OK or a status. */
+static int transition(run *R, const pass *P) {
+    r5_solver *s = R->s;
+    hyb_result *res = R->res;
+    const hyb_config *cfg = R->cfg;
+    /* switching functions at the new point, and the mode after it */
+    if (P->have_g_end) memcpy(R->g, P->g_end, sizeof R->g);
+    else if (field_switch(&R->fc, s->t, s->y, R->clk, R->g) != 0 || !all_finite(R->g))
+        return HYB_MODEL_ERROR;
+    int new_mode = R->mode;
+    const hyb_target *tr = NULL;
+    if (P->event) {
+        tr = &spec(R)->on[P->event];
+        int i = choose(tr->choice, tr->n_choice, R->g, cfg->hysteresis);
+        if (i < 0) return HYB_MODEL_ERROR; /* the tables lack a transition */
+        new_mode = tr->choice[i].mode;
+    }
+    if (R->obs) {
+        hyb_view v = {.kind = HYB_OBS_STEP, .t0 = P->t0, .t1 = s->t, .mode = R->mode, .x0 = P->x0,
+                      .x1 = s->y, .event = P->event, .new_mode = new_mode, .p = R->p, .solver = s};
+        int rc = R->obs(R->obs_ctx, &v);
+        if (rc) return rc < 0 ? HYB_NO_MEMORY : HYB_OBSERVER_STOP;
+    }
+    if (!(fabs(s->y[VIB_X_GAIN]) <= cfg->k_max)) return HYB_K_MAX;
+    if (!P->event) return HYB_OK;
+    for (int c = 0; c < VIB_NCLOCKS; ++c)
+        if (tr->resets & (1u << c)) R->clk[c] = P->t;
+    if (record_event(res, P->event, P->t)) return HYB_NO_MEMORY;
+    if (++R->n_events > cfg->max_events) return HYB_MAX_EVENTS;
+    R->mode = new_mode;
+    R->fc.mode = new_mode;
+    if (new_mode != res->modes.mode[res->modes.n - 1] && modelog_push(&res->modes, P->t, new_mode))
+        return HYB_NO_MEMORY;
+    if (r5_reset(s) != R5_OK) return map_r5(s->status);
+    /* the new mode's field can be much stiffer than the old one (e.g. the square-root
+     * law just outside the tube): bound the kept proposal by the starting-step estimate
+     * from the new field */
+    double h0 = r5_initial_step(s, R->t_end - s->t);
+    if (h0 > 0.0 && h0 < s->h) s->h = h0;
+    /* the clocks may have been reset */
+    if (field_switch(&R->fc, s->t, s->y, R->clk, R->g) != 0) return HYB_MODEL_ERROR;
+    return HYB_OK;
+}
+
+/* run_finish: the result's end point, counters and message for `status`. */
+static void run_finish(run *R, int status) {
+    hyb_result *res = R->res;
+    const r5_solver *s = R->s;
+    const hyb_config *cfg = R->cfg;
     res->status = status;
     res->t = s->t;
     for (int i = 0; i < VIB_NX; ++i) res->x[i] = s->y[i];
-    res->mode = mode;
+    res->mode = R->mode;
     res->st = s->st;
     switch (status) {
     case HYB_OK: set_msg(res, "ok", 0, 0); break;
@@ -600,11 +591,13 @@ int hyb_run(const hyb_config *cfg, const double *p, int adaptor, const double *x
                 (double)cfg->max_steps, s->t); break;
     case HYB_NONFINITE:
         set_msg(res, "state or vector field not finite after t = %.17g", s->t, 0); break;
-    case HYB_K_MAX:
-        set_msg(res, "gain k = %.6g exceeded k_max = %.6g", s->y[2], cfg->k_max);
-        snprintf(res->message + strlen(res->message), sizeof res->message - strlen(res->message),
-                 " at t = %.17g", s->t);
+    case HYB_K_MAX: {
+        int n = snprintf(res->message, sizeof res->message, "gain %s = %.6g exceeded k_max = %.6g",
+                         VIB_STATE_NAMES[VIB_X_GAIN], s->y[VIB_X_GAIN], cfg->k_max);
+        if (n > 0 && (size_t)n < sizeof res->message)
+            snprintf(res->message + n, sizeof res->message - (size_t)n, " at t = %.17g", s->t);
         break;
+    }
     case HYB_MAX_EVENTS:
         set_msg(res, "more than max_events = %.0f events, at t = %.17g", (double)cfg->max_events, s->t);
         break;
@@ -613,11 +606,60 @@ int hyb_run(const hyb_config *cfg, const double *p, int adaptor, const double *x
     case HYB_MODEL_ERROR: set_msg(res, "generated model function failed at t = %.17g", s->t, 0); break;
     default: set_msg(res, "failed at t = %.17g", s->t, 0); break;
     }
-    free(s);
-    return res->status;
+}
 
-nomem:
-    res->status = HYB_NO_MEMORY;
-    set_msg(res, "out of memory", 0, 0);
+/* Largest step: HYB_HMAX_FRACTION of the shortest time scale of the time signals. */
+static double signal_step_limit(const double *p) {
+    double T = INFINITY;
+    if (vib_time_scale(p, &T) != 0) return 0.0;
+    return isfinite(T) ? HYB_HMAX_FRACTION * T : 0.0;
+}
+
+int hyb_run(const hyb_config *cfg, const double *p, int automaton, const double *x0, double t_end,
+            hyb_observer obs, void *obs_ctx, hyb_result *res) {
+    memset(res, 0, sizeof *res);
+    res->status = HYB_BAD_INPUT;
+    for (int i = 0; i < VIB_NX; ++i) res->x[i] = x0[i];
+    if (automaton < 0 || automaton >= VIB_NAUTOMATA) {
+        set_msg(res, "unknown automaton code", 0, 0);
+        return res->status;
+    }
+    if (!(t_end > 0.0) || !isfinite(t_end)) {
+        set_msg(res, "t_end must be finite and > 0", 0, 0);
+        return res->status;
+    }
+    if (!(cfg->hysteresis >= 0.0) || !isfinite(cfg->hysteresis)) {
+        set_msg(res, "hysteresis must be finite and >= 0", 0, 0);
+        return res->status;
+    }
+    r5_options opt;
+    r5_default_options(&opt, VIB_NX);
+    opt.rtol = cfg->rtol;
+    for (int i = 0; i < VIB_NX; ++i) opt.atol[i] = cfg->atol;
+    opt.max_steps = cfg->max_steps;
+    opt.h_init = cfg->h_init;
+    opt.h_max = signal_step_limit(p);
+
+    run R = {.cfg = cfg, .p = p, .A = &VIB_AUTOMATA[automaton], .t_end = t_end, .obs = obs,
+             .obs_ctx = obs_ctx, .res = res};
+    int status = run_start(&R, x0, &opt);
+    if (status != HYB_OK) {
+        res->status = status;
+        free(R.s);
+        return status;
+    }
+    while (R.s->t < t_end && status == HYB_OK) {
+        double t_timer = INFINITY;
+        const int timer = next_timer(&R, &t_timer);
+        const double t_stop = (timer >= 0 && t_timer < t_end) ? t_timer : t_end;
+        pass P = {.event = 0, .t = R.s->t, .t0 = R.s->t, .have_g_end = 0};
+        memcpy(P.x0, R.s->y, sizeof P.x0);
+        P.event = immediate_event(&R, timer, t_timer);
+        if (P.event) res->counter[HYB_C_IMMEDIATE]++;
+        else status = take_step(&R, t_stop, timer, t_timer, &P);
+        if (status == HYB_OK) status = transition(&R, &P);
+    }
+    run_finish(&R, status);
+    free(R.s);
     return res->status;
 }

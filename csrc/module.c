@@ -15,6 +15,7 @@
 #include <stdlib.h>
 #include <string.h>
 
+#include "automaton.h"
 #include "hybrid.h"
 #include "metrics.h"
 #include "radau5.h"
@@ -203,7 +204,7 @@ typedef struct {
     hyb_result res;
     recorder rec;
     met_acc met;                  /* used when the batch asks for metrics */
-    double metrics[MET_COUNT];
+    double metrics[VIB_NMET];
 } point_out;
 
 /* Observer of a metrics run: record (t_eval points, if any) and accumulate. */
@@ -304,18 +305,19 @@ static PyObject *point_dict(const point_out *o, long n_eval, int with_metrics) {
     if (!d) return NULL;
     PyObject *stats = PyDict_New();
     if (!stats) { Py_DECREF(d); return NULL; }
-    long events = r->n_entry + r->n_exit + r->n_dwell + r->n_exponent;
+    long events = 0;
+    for (int e = 1; e <= VIB_NEVENTS; ++e) events += r->n_event[e];
     struct { const char *k; long v; } items[] = {
         {"accepted", r->st.accepted}, {"rejected", r->st.rejected}, {"nfev", r->st.nfev},
         {"njev", r->st.njev}, {"nlu", r->st.nlu}, {"newton_failures", r->st.newton_fail},
-        {"step_attempts", r->st.steps}, {"events", events}, {"entries", r->n_entry},
-        {"exits", r->n_exit}, {"decay_starts", r->n_dwell},
-        {"exponent_switches", r->n_exponent}, {"event_redos", r->n_redo},
-        {"event_redo_fallbacks", r->n_redo_fallback}, {"graze_searches", r->n_graze_search},
-        {"immediate_events", r->n_immediate},
+        {"step_attempts", r->st.steps}, {"full_newton", r->st.full_newton}, {"events", events},
     };
     for (size_t k = 0; k < sizeof items / sizeof items[0]; ++k)
         if (dict_set(stats, items[k].k, PyLong_FromLong(items[k].v))) goto fail_stats;
+    for (int e = 1; e <= VIB_NEVENTS; ++e)
+        if (dict_set(stats, VIB_EVENT_RECORDS[e], PyLong_FromLong(r->n_event[e]))) goto fail_stats;
+    for (int c = 0; c < HYB_NCOUNTERS; ++c)
+        if (dict_set(stats, HYB_COUNTER_NAMES[c], PyLong_FromLong(r->counter[c]))) goto fail_stats;
     if (dict_set(d, "stats", stats)) { Py_DECREF(d); return NULL; }
     if (dict_set(d, "status", PyLong_FromLong(r->status))) goto fail;
     if (dict_set(d, "status_name", PyUnicode_FromString(hyb_status_name(r->status)))) goto fail;
@@ -323,10 +325,11 @@ static PyObject *point_dict(const point_out *o, long n_eval, int with_metrics) {
     if (dict_set(d, "t_stop", PyFloat_FromDouble(r->t))) goto fail;
     if (dict_set(d, "x_stop", bytes_of(r->x, VIB_NX))) goto fail;
     if (dict_set(d, "mode_stop", PyLong_FromLong(r->mode))) goto fail;
-    if (dict_set(d, "entries", bytes_of(r->entries.t, r->entries.n))) goto fail;
-    if (dict_set(d, "exits", bytes_of(r->exits.t, r->exits.n))) goto fail;
-    if (dict_set(d, "decay_starts", bytes_of(r->decay_starts.t, r->decay_starts.n))) goto fail;
-    if (dict_set(d, "exponent_switches", bytes_of(r->exponent_switches.t, r->exponent_switches.n)))
+    for (int e = 1; e <= VIB_NEVENTS; ++e)
+        if (dict_set(d, VIB_EVENT_RECORDS[e], bytes_of(r->times[e].t, r->times[e].n))) goto fail;
+    if (dict_set(d, "mode_t", bytes_of(r->modes.t, r->modes.n))) goto fail;
+    if (dict_set(d, "mode_seq", PyBytes_FromStringAndSize((const char *)r->modes.mode,
+                                                           r->modes.n * (Py_ssize_t)sizeof(int))))
         goto fail;
     const recorder *rec = &o->rec;
     long rows = rec->step_mode ? rec->n : n_eval;
@@ -338,7 +341,7 @@ static PyObject *point_dict(const point_out *o, long n_eval, int with_metrics) {
     if (rows > 0 && (!rec->x || !rec->y)) rows = 0;
     if (dict_set(d, "x", bytes_of(rec->x, VIB_NX * rows))) goto fail;
     if (dict_set(d, "y", bytes_of(rec->y, VIB_NOUT * rows))) goto fail;
-    if (with_metrics && dict_set(d, "metrics", bytes_of(o->metrics, MET_COUNT))) goto fail;
+    if (with_metrics && dict_set(d, "metrics", bytes_of(o->metrics, VIB_NMET))) goto fail;
     return d;
 fail_stats:
     Py_DECREF(stats);
@@ -352,13 +355,14 @@ PyDoc_STRVAR(simulate_batch_doc,
 "               k_max, max_events, nthreads) -> list of dict\n\n"
 "Integrate N closed-loop scenarios on [0, t_end] with Radau IIA (order 5) and the hybrid\n"
 "automaton of docs/hybrid.md, releasing the GIL and running on nthreads threads.\n\n"
-"params: float64 (N, NP); adaptors: int32 or int64 (N,), codes of ADAPTORS; x0: float64\n"
-"(N, 3); t_end: float64 (N,); t_eval: None for the accepted step points (with event points), or a sorted\n"
+"params: float64 (N, NP); adaptors: int32 or int64 (N,), automaton codes (AUTOMATA); x0: float64\n"
+"(N, NX); t_end: float64 (N,); t_eval: None for the accepted step points (with event points), or a sorted\n"
 "float64 (n,) inside [0, min(t_end)] (n = 0: no trajectory). Each dict has status, status_name,\n"
-"message, t_stop, x_stop (bytes), mode_stop, stats (dict), entries/exits/decay_starts/\n"
-"exponent_switches (bytes of float64 times), t (bytes, step points only, else None),\n"
-"x (bytes, rows x 3), y (bytes, rows x 2: e, u). With transient (s, >= 0) given, each dict has\n"
-"metrics (bytes of MET_COUNT float64, docs/metrics.md, accumulated during the run).\n"
+"message, t_stop, x_stop (bytes), mode_stop, stats (dict), one bytes of float64 event times per\n"
+"name in EVENT_RECORDS, mode_t/mode_seq (bytes of float64 / native int: the mode sequence),\n"
+"t (bytes, step points only, else None), x (bytes, rows x NX), y (bytes, rows x NOUT). With\n"
+"transient (s, >= 0) given, each dict has metrics (bytes of MET_COUNT float64, the observer\n"
+"metrics of vibrissa.model.metrics, accumulated during the run).\n"
 "Results do not depend on nthreads.");
 
 static PyObject *simulate_batch(PyObject *self, PyObject *args, PyObject *kw) {
@@ -404,7 +408,7 @@ static PyObject *simulate_batch(PyObject *self, PyObject *args, PyObject *kw) {
     if (get_f64(o_params, "params", 2, shp, &bp, "(N, NP) with NP = " Py_STRINGIFY(VIB_NP))) return NULL;
     Py_ssize_t N = bp.view.shape[0];
     Py_ssize_t shx[2] = {N, VIB_NX};
-    if (get_f64(o_x0, "x0", 2, shx, &bx, "(N, 3), N = len(params)")) goto done;
+    if (get_f64(o_x0, "x0", 2, shx, &bx, "(N, NX), N = len(params)")) goto done;
     if (get_f64(o_tend, "t_end", 1, &N, &be, "(N,), N = len(params)")) goto done;
     const double *tends = be.view.buf;
     double t_end_min = INFINITY;
@@ -448,9 +452,9 @@ static PyObject *simulate_batch(PyObject *self, PyObject *args, PyObject *kw) {
     b.adaptor_size = (int)ba.view.itemsize;
     for (Py_ssize_t i = 0; i < N; ++i) {
         int a = adaptor_at(&b, i);
-        if (a < 0 || a >= VIB_NADAPTORS) {
-            PyErr_Format(PyExc_ValueError, "adaptors[%zd] must be an adaptor code in [0, %d)", i,
-                         VIB_NADAPTORS);
+        if (a < 0 || a >= VIB_NAUTOMATA) {
+            PyErr_Format(PyExc_ValueError, "adaptors[%zd] must be an automaton code in [0, %d)", i,
+                         VIB_NAUTOMATA);
             goto done;
         }
     }
@@ -459,13 +463,9 @@ static PyObject *simulate_batch(PyObject *self, PyObject *args, PyObject *kw) {
     b.n_eval = n_eval;
     b.with_metrics = with_metrics;
     b.transient = transient;
-    hyb_default_config(&b.cfg);
-    b.cfg.rtol = rtol;
-    b.cfg.atol = atol;
-    b.cfg.hysteresis = hyst;
-    b.cfg.k_max = k_max;
-    b.cfg.max_steps = (long)max_steps;
-    b.cfg.max_events = (long)max_events;
+    b.cfg = (hyb_config){.rtol = rtol, .atol = atol, .hysteresis = hyst, .k_max = k_max,
+                         .max_steps = (long)max_steps, .max_events = (long)max_events,
+                         .h_init = 0.0};
     b.n_points = N;
     b.out = calloc(N > 0 ? (size_t)N : 1, sizeof(point_out));
     if (!b.out) { PyErr_NoMemory(); goto done; }
@@ -692,21 +692,30 @@ static struct PyModuleDef moddef = {
     -1, methods,
 };
 
+/* A tuple of n names: from `names`, the automata's names (automata), or the status names. */
+static PyObject *name_tuple(int n, const char *const *names, int automata) {
+    PyObject *t = PyTuple_New(n);
+    for (int k = 0; t && k < n; ++k) {
+        const char *s = names ? names[k] : automata ? VIB_AUTOMATA[k].name : hyb_status_name(k);
+        PyObject *u = PyUnicode_FromString(s);
+        if (!u) { Py_CLEAR(t); break; }
+        PyTuple_SET_ITEM(t, k, u);
+    }
+    return t;
+}
+
 PyMODINIT_FUNC PyInit__core(void) {
     PyObject *m = PyModule_Create(&moddef);
     if (!m) return NULL;
     PyModule_AddIntConstant(m, "NX", VIB_NX);
     PyModule_AddIntConstant(m, "NP", VIB_NP);
     PyModule_AddIntConstant(m, "NOUT", VIB_NOUT);
-    PyModule_AddObject(m, "DEFAULT_HYSTERESIS", PyFloat_FromDouble(HYB_DEFAULT_HYSTERESIS));
-    PyObject *names = PyTuple_New(HYB_MODEL_ERROR + 1);
-    for (int k = 0; names && k <= HYB_MODEL_ERROR; ++k)
-        PyTuple_SET_ITEM(names, k, PyUnicode_FromString(hyb_status_name(k)));
-    PyModule_AddObject(m, "STATUS_NAMES", names);
-    PyModule_AddIntConstant(m, "MET_COUNT", MET_COUNT);
-    PyModule_AddIntConstant(m, "EV_ENTRY", HYB_EV_ENTRY);
-    PyModule_AddIntConstant(m, "EV_EXIT", HYB_EV_EXIT);
-    PyModule_AddIntConstant(m, "EV_DWELL", HYB_EV_DWELL);
-    PyModule_AddIntConstant(m, "EV_EXPONENT", HYB_EV_EXPONENT);
+    PyModule_AddIntConstant(m, "MET_COUNT", VIB_NMET);
+    PyModule_AddObject(m, "STATUS_NAMES", name_tuple(HYB_NSTATUS, NULL, 0));
+    PyModule_AddObject(m, "EVENT_RECORDS", name_tuple(VIB_NEVENTS, VIB_EVENT_RECORDS + 1, 0));
+    PyModule_AddObject(m, "MODE_NAMES", name_tuple(VIB_NMODES, VIB_MODE_NAMES, 0));
+    PyModule_AddObject(m, "STATE_NAMES", name_tuple(VIB_NX, VIB_STATE_NAMES, 0));
+    PyModule_AddObject(m, "AUTOMATA", name_tuple(VIB_NAUTOMATA, NULL, 1));
+    PyModule_AddObject(m, "COUNTER_NAMES", name_tuple(HYB_NCOUNTERS, HYB_COUNTER_NAMES, 0));
     return m;
 }

@@ -1,17 +1,9 @@
-"""The lambda-tracker (7) and the adaptors' mode laws, as CasADi expressions.
+"""The lambda-tracker (7) and the adaptors' gain laws, as CasADi expressions.
 
 Error and control (7): e = y - y_ref + n, u = -(k e + kappa (kdot e + k e')).
-The adaptors (3), (9) and the two-exponent law are one hybrid automaton whose modes
-each have one smooth law for kdot (docs/hybrid.md):
-
-=========== ===================== ===========================================
-mode        kdot                  used while
-=========== ===================== ===========================================
-grow_sq     gamma s^2             outside the tube (s = |e| - lam >= 0)
-grow_sqrt   gamma sqrt(s)         dual adaptor, 0 <= s < dual_switch
-hold        0                     inside, for t - t_E < t_d (monotone: always)
-decay       -sigma k              inside, for t - t_E >= t_d
-=========== ===================== ===========================================
+The adaptors (3), (9) and the two-exponent law are hybrid automata whose modes each
+have one smooth law for kdot; modes, laws and switching functions are declared in
+:mod:`vibrissa.model.automaton` (and tabulated in docs/hybrid.md).
 """
 from __future__ import annotations
 
@@ -19,40 +11,24 @@ from typing import Mapping
 
 import casadi as ca
 
-from .parameters import MODES
+from . import automaton as A
+from .automaton import SQRT_JACOBIAN_OFFSET, tube_distance
 
-#: Offset added under the square root of the grow_sqrt law in the Jacobian used by
-#: Newton iterations only (keeps it finite on the tube boundary s = 0); rad.
-SQRT_JACOBIAN_OFFSET = 1e-20
-
-
-def tube_distance(e, par: Mapping):
-    """s = |e| - lam (rad): negative inside the tube."""
-    return ca.fabs(e) - par["lam"]
+__all__ = ["SQRT_JACOBIAN_OFFSET", "tube_distance", "gain_rate", "control", "switching_functions"]
 
 
 def gain_rate(mode: str, e, k, par: Mapping, *, jacobian_form: bool = False):
-    """kdot of one adaptor mode.
+    """kdot of one adaptor mode (N m/(rad s)).
 
     Parameters
     ----------
     mode
-        One of :data:`vibrissa.model.parameters.MODES`.
+        The name of one of :data:`vibrissa.model.automaton.MODES`.
     jacobian_form
-        For ``grow_sqrt``: the expression whose derivative the Newton Jacobian uses,
-        gamma sqrt(s + SQRT_JACOBIAN_OFFSET), finite at s = 0.
+        Ask for the expression whose derivative the Newton Jacobian uses (for
+        ``grow_sqrt``: gamma sqrt(s + SQRT_JACOBIAN_OFFSET), finite at s = 0).
     """
-    s = tube_distance(e, par)
-    if mode == "grow_sq":
-        return par["gamma"] * s**2
-    if mode == "grow_sqrt":
-        shift = SQRT_JACOBIAN_OFFSET if jacobian_form else 0.0
-        return par["gamma"] * ca.sqrt(ca.fmax(s, 0.0) + shift)
-    if mode == "hold":
-        return 0 * k
-    if mode == "decay":
-        return -par["sigma"] * k
-    raise ValueError(f"mode must be one of {', '.join(MODES)}, got {mode!r}")
+    return A.mode(mode).law(tube_distance(e, par), k, par, jacobian_form)
 
 
 def control(e, de, k, kdot, par: Mapping):
@@ -60,8 +36,7 @@ def control(e, de, k, kdot, par: Mapping):
     return -(k * e + par["kappa"] * (kdot * e + k * de))
 
 
-def switching_functions(t, e, t_entry, par: Mapping):
-    """(|e| - lam, |e| - lam - dual_switch, t - t_E - t_d): the zero crossings of these
-    are the automaton's events (tube entry/exit, exponent change, dwell expiry)."""
-    s = tube_distance(e, par)
-    return ca.vertcat(s, s - par["dual_switch"], t - t_entry - par["t_d"])
+def switching_functions(t, e, clocks: Mapping, par: Mapping):
+    """The vector of :data:`vibrissa.model.automaton.SWITCHING` at (t, e) with the
+    automaton's clocks (a mapping name -> value): its zero crossings are the events."""
+    return ca.vertcat(*[g.expr(t, e, clocks, par) for g in A.SWITCHING])

@@ -10,6 +10,8 @@ dimensionless operator, as the paper says: "just guaranteeing dimensions").
 """
 from __future__ import annotations
 
+from . import automaton as _A
+
 #: Maximum number of sinusoidal output-noise components a scenario may carry.
 NOISE_MAX = 16
 
@@ -50,12 +52,9 @@ NP = NOISE_PHASE + NOISE_MAX
 #: Index of each scalar parameter.
 INDEX: dict[str, int] = {name: i for i, name in enumerate(SCALAR_NAMES)}
 
-#: Closed-loop state: phi (rad), dphi (rad/s), k (gain, N*m/rad).
-STATE_NAMES: tuple[str, ...] = ("phi", "dphi", "k")
+#: Closed-loop state names and size, adaptor modes and adaptors (the index is the
+#: integer code of the generated C): declared in :mod:`vibrissa.model.automaton`.
+STATE_NAMES: tuple[str, ...] = tuple(s.name for s in _A.STATE)
 NX = len(STATE_NAMES)
-
-#: Adaptor modes; the value is the integer the C code uses.
-MODES: tuple[str, ...] = ("grow_sq", "grow_sqrt", "hold", "decay")
-
-#: Adaptors and their integer codes in the C code.
-ADAPTORS: tuple[str, ...] = ("monotone", "decay", "dual")
+MODES: tuple[str, ...] = tuple(m.name for m in _A.MODES)
+ADAPTORS: tuple[str, ...] = tuple(a.name for a in _A.AUTOMATA)

@@ -28,3 +28,25 @@ def noise(t, amp, omega, phase):
     """(n, n') of n(t) = sum_i amp_i sin(omega_i t + phase_i): rad, rad/s."""
     arg = omega * t + phase
     return ca.sum1(amp * ca.sin(arg)), ca.sum1(amp * omega * ca.cos(arg))
+
+
+def time_scale(par: Mapping, amp, omega):
+    """Shortest time scale (s) among the signals that are switched on: the reference
+    period 1/ref_freq, the excitation period 2 pi/F_omega, the gust width and the noise
+    periods 2 pi/|omega_i|; inf when none is on. The integrator bounds its steps by a
+    fraction of it, because the switching functions depend on t through these signals."""
+    def on(cond, scale):
+        return ca.if_else(cond, scale, ca.inf)
+
+    scales = [
+        on(ca.logic_and(par["ref_amp"] != 0, par["ref_freq"] > 0), 1 / par["ref_freq"]),
+        on(ca.logic_and(par["F_amp"] != 0, par["F_omega"] > 0), 2 * ca.pi / par["F_omega"]),
+        on(ca.logic_and(par["gust_amp"] != 0, par["gust_width"] > 0), par["gust_width"]),
+    ]
+    for i in range(amp.shape[0]):
+        w = ca.fabs(omega[i])
+        scales.append(on(ca.logic_and(amp[i] != 0, w > 0), 2 * ca.pi / w))
+    out = scales[0]
+    for s in scales[1:]:
+        out = ca.fmin(out, s)
+    return out

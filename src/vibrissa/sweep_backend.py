@@ -16,12 +16,10 @@ import numpy as np
 from vibrissa.model import parameters as P
 from vibrissa.scenario import Scenario
 
-#: Metric columns, in the order the extension returns them (docs/metrics.md).
-METRICS: tuple[str, ...] = (
-    "k_final", "k_max", "fraction_outside", "e_max", "e_rms", "effort", "u_max", "exits",
-    "gust_phi", "gust_u", "gust_k",
-    "accepted", "rejected", "nfev", "njev", "nlu", "events",
-)
+from vibrissa.model import metrics as _MET
+
+#: Metric columns (docs/metrics.md), declared in :mod:`vibrissa.model.metrics`.
+METRICS: tuple[str, ...] = _MET.NAMES
 
 #: Status codes of a point (0 = finished).
 STATUS_OK = 0
@@ -45,7 +43,10 @@ def default_workers() -> int:
 
 
 #: Metrics that describe the solution; NaN for a point that did not finish.
-PHYSICAL = METRICS[:METRICS.index("accepted")]
+PHYSICAL = tuple(m.name for m in _MET.METRICS if m.physical)
+_PHYS = np.array([m.physical for m in _MET.METRICS])
+_OBSERVED = [i for i, m in enumerate(_MET.METRICS) if m.kind != "counter"]
+_COUNTERS = [(i, m.counter) for i, m in enumerate(_MET.METRICS) if m.kind == "counter"]
 
 
 def evaluate(scenarios: Sequence[Scenario], *, rtol: float = 1e-6, atol: float = 1e-9,
@@ -73,8 +74,8 @@ def evaluate(scenarios: Sequence[Scenario], *, rtol: float = 1e-6, atol: float =
     if isinstance(workers, bool) or not isinstance(workers, (int, np.integer)) or workers < 1:
         raise ValueError(f"workers must be a positive integer or None, got {workers!r}")
     n = len(scenarios)
-    if core.MET_COUNT != len(METRICS):  # pragma: no cover - build mismatch
-        raise RuntimeError(f"the extension computes {core.MET_COUNT} metrics, expected {len(METRICS)}")
+    if core.MET_COUNT != len(_OBSERVED):  # pragma: no cover - build mismatch
+        raise RuntimeError(f"the extension computes {core.MET_COUNT} metrics, expected {len(_OBSERVED)}")
     params = np.zeros((n, P.NP))
     codes = np.zeros(n, dtype=np.int32)
     x0 = np.zeros((n, P.NX))
@@ -90,11 +91,12 @@ def evaluate(scenarios: Sequence[Scenario], *, rtol: float = 1e-6, atol: float =
                                   options["atol"], options["hysteresis"], options["max_steps"],
                                   options["k_max"], options["max_events"], int(workers),
                                   transient=transient)
-    n_phys = len(PHYSICAL)
     for i, rec in enumerate(records):
-        metrics[i] = np.frombuffer(rec["metrics"], dtype=float)
+        metrics[i, _OBSERVED] = np.frombuffer(rec["metrics"], dtype=float)
+        for j, name in _COUNTERS:
+            metrics[i, j] = rec["stats"][name]
         status[i] = rec["status"]
         if rec["status"] != STATUS_OK:
-            metrics[i, :n_phys] = np.nan
+            metrics[i, _PHYS] = np.nan
             messages[i] = f"{rec['status_name']}: {rec['message']}"
     return BatchResult(metrics, status, messages)

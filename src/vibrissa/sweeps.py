@@ -31,6 +31,7 @@ from typing import Any, Callable, Mapping, Sequence
 import numpy as np
 
 from vibrissa import sweep_backend
+from vibrissa.model import metrics as _MET
 from vibrissa.model.parameters import UNITS
 from vibrissa.noise import Noise
 from vibrissa.scenario import PAPER_MODES, Scenario, scenario_fields
@@ -43,25 +44,7 @@ __all__ = ["sweep", "sweep_points", "grid_scenarios", "SweepExistsError", "METRI
 SPECIAL_AXES = ("mode", "noise_seed")
 
 #: (units, description) of each metric column, written as variable attributes.
-METRIC_INFO: dict[str, tuple[str, str]] = {
-    "k_final": ("N m/rad", "gain k at t_end"),
-    "k_max": ("N m/rad", "max of k over [0, t_end]"),
-    "fraction_outside": ("1", "fraction of [T_tr, t_end] spent outside the tube"),
-    "e_max": ("rad", "max |e| over [T_tr, t_end]"),
-    "e_rms": ("rad", "rms of e over [T_tr, t_end]"),
-    "effort": ("N^2 m^2 s", "integral of M_u^2 over [0, t_end]"),
-    "u_max": ("N m", "max |M_u| over [0, t_end]"),
-    "exits": ("1", "number of tube exits"),
-    "gust_phi": ("1", "gust detectability of phi"),
-    "gust_u": ("1", "gust detectability of M_u"),
-    "gust_k": ("1", "gust detectability of k"),
-    "accepted": ("1", "accepted integrator steps"),
-    "rejected": ("1", "rejected integrator steps"),
-    "nfev": ("1", "right-hand side evaluations"),
-    "njev": ("1", "Jacobian evaluations"),
-    "nlu": ("1", "LU decompositions"),
-    "events": ("1", "switching events located"),
-}
+METRIC_INFO: dict[str, tuple[str, str]] = {m.name: (m.units, m.long_name) for m in _MET.METRICS}
 
 _EXTRA_UNITS = {"phi0": "rad", "dphi0": "rad/s", "k0": "N m/rad", "t_end": "s"}
 

@@ -1,0 +1,109 @@
+"""The automaton and metric declarations as C tables (``generated/vib_tables.c``) and
+as the enums and indices of ``generated/vib_model.h``.
+
+The C types are those of ``csrc/automaton.h`` and ``csrc/metrics.h``; the values come
+from :mod:`vibrissa.model.automaton` and :mod:`vibrissa.model.metrics` only.
+"""
+from __future__ import annotations
+
+from ..model import automaton as A
+from ..model import metrics as MET
+from ..model import parameters as P
+
+
+def c_name(prefix: str, name: str) -> str:
+    return f"{prefix}_{name.upper()}"
+
+
+def header_lines() -> list[str]:
+    """Enums and indices of the declarations, for vib_model.h."""
+    out = [f"#define VIB_NMODES {len(A.MODES)}",
+           "enum { " + ", ".join(f"{c_name('VIB_MODE', m.name)} = {i}" for i, m in enumerate(A.MODES)) + " };",
+           f"#define VIB_NAUTOMATA {len(A.AUTOMATA)}  /* adaptors: {', '.join(a.name for a in A.AUTOMATA)} */",
+           f"#define VIB_NEVENTS {len(A.EVENTS)}",
+           "enum { VIB_EV_NONE = 0, " + ", ".join(f"{c_name('VIB_EV', ev.name)} = {A.EVENT_INDEX[ev.name]}"
+                                                   for ev in A.EVENTS) + " };",
+           f"#define VIB_NCLOCKS {len(A.CLOCKS)}  /* ({', '.join(A.CLOCKS)}) */",
+           f"#define VIB_X_GAIN {[s.name for s in A.STATE].index(A.GAIN)}  /* the state bounded by k_max */",
+           "",
+           f"#define VIB_NMET {len(MET.OBSERVED)}  /* observer metrics: {', '.join(m.name for m in MET.OBSERVED)} */",
+           "enum { " + ", ".join(f"{c_name('VIB_MK', k)} = {i}" for i, k in enumerate(MET.KINDS)) + " };",
+           f"#define VIB_MET_GUST_CENTRE {P.INDEX[MET.GUST_CENTRE]}  /* parameter index */",
+           f"#define VIB_MET_GUST_WIDTH {P.INDEX[MET.GUST_WIDTH]}  /* parameter index */",
+           f"#define VIB_MET_GUST_SPAN {MET.GUST_SPAN!r}",
+           f"#define VIB_MET_PTP_FLOOR {MET.PTP_FLOOR!r}"]
+    return out
+
+
+def _cond(c: A.Condition | None) -> str:
+    if c is None:
+        return "{0, 0.0, 0, 0}"
+    return (f"{{{A.SWITCH_INDEX[c.g]}, {c.sign!r}, {int(c.strict)}, {int(c.offset == 'hysteresis')}}}"
+            f" /* {c.text()} */")
+
+
+def _choice(ch: A.Choice, event: str | None = None) -> str:
+    ev = A.EVENT_INDEX[event] if event else 0
+    return f"{{{c_name('VIB_MODE', ch.mode)}, {int(ch.when is not None)}, {_cond(ch.when)}, {ev}}}"
+
+
+def _mode_spec(a: A.Automaton, mode: str, indent: str) -> list[str]:
+    lines = [f"{indent}[{c_name('VIB_MODE', mode)}] = {{"]
+    ws = a.watches.get(mode, ())
+    lines.append(f"{indent}    .n_watch = {len(ws)},")
+    if ws:
+        lines.append(f"{indent}    .watch = {{")
+        for w in ws:
+            lines.append(f"{indent}        {{{c_name('VIB_EV', w.event)}, {_cond(w.condition)}}},")
+        lines.append(f"{indent}    }},")
+    ts = a.timers.get(mode, ())
+    lines.append(f"{indent}    .n_timer = {len(ts)},")
+    if ts:
+        lines.append(f"{indent}    .timer = {{")
+        for tm in ts:
+            lines.append(f"{indent}        {{{c_name('VIB_EV', tm.event)}, {A.CLOCKS.index(tm.clock)}, "
+                         f"{P.INDEX[tm.delay]}}}, /* at {tm.clock} + {tm.delay} */")
+        lines.append(f"{indent}    }},")
+    on = [tr for tr in a.transitions if mode in tr.sources]
+    if on:
+        lines.append(f"{indent}    .on = {{")
+        for tr in on:
+            resets = sum(1 << A.CLOCKS.index(r) for r in tr.resets)
+            choices = ", ".join(_choice(ch) for ch in tr.target)
+            lines.append(f"{indent}        [{c_name('VIB_EV', tr.event)}] = {{{len(tr.target)}, {{{choices}}}, "
+                         f"{resets}u}},")
+        lines.append(f"{indent}    }},")
+    lines.append(f"{indent}}},")
+    return lines
+
+
+def source() -> str:
+    """The text of vib_tables.c."""
+    out = ['#include "automaton.h"', '#include "metrics.h"', "",
+           "const int VIB_MODE_INSIDE[VIB_NMODES] = {"
+           + ", ".join(f"[{c_name('VIB_MODE', m.name)}] = {int(m.inside)}" for m in A.MODES) + "};",
+           "const char *const VIB_MODE_NAMES[VIB_NMODES] = {"
+           + ", ".join(f'"{m.name}"' for m in A.MODES) + "};",
+           'const char *const VIB_EVENT_RECORDS[VIB_NEVENTS + 1] = {""'
+           + "".join(f', "{ev.record}"' for ev in A.EVENTS) + "};",
+           "const char *const VIB_STATE_NAMES[VIB_NX] = {" + ", ".join(f'"{s.name}"' for s in A.STATE) + "};",
+           "", "const hyb_automaton VIB_AUTOMATA[VIB_NAUTOMATA] = {"]
+    for a in A.AUTOMATA:
+        out.append(f"    {{ /* {a.description} */")
+        out.append(f'        .name = "{a.name}",')
+        out.append(f"        .n_initial = {len(a.initial)},")
+        out.append("        .initial = {" + ", ".join(_choice(i.choice, i.event) for i in a.initial) + "},")
+        out.append("        .mode = {")
+        for m in a.modes:
+            out += _mode_spec(a, m, "            ")
+        out.append("        },")
+        out.append("    },")
+    out += ["};", "", "const met_spec VIB_METRICS[VIB_NMET] = {"]
+    signals = MET.SIGNALS
+    for m in MET.OBSERVED:
+        sig = signals.index(m.signal) if m.signal else 0
+        ev = A.EVENT_INDEX[m.event] if m.event else 0
+        out.append(f"    {{{c_name('VIB_MK', m.kind)}, {sig}, {int(m.window == 'late')}, {ev}, "
+                   f"{int(m.windows == 'before')}}}, /* {m.name} */")
+    out += ["};", ""]
+    return "\n".join(out)
