@@ -27,7 +27,8 @@ def runs():
 def steps(runs):
     """The paper cases again, output at the accepted step and event points only (no
     interpolation between steps)."""
-    sim = R._simulation()
+    from vibrissa import simulation as sim
+
     keys = ("passive_monotone", "exploratory_monotone", "foveal_monotone", "exploratory_decay",
             "exploratory_dual")
     return {key: sim.simulate(runs[key].case.scenario) for key in keys}

@@ -121,7 +121,8 @@ def test_quick_summary_md_and_csv(quick_run):
 
 def test_saved_scenario_reruns_the_same_trajectory(quick_run):
     out, _, _ = quick_run
-    sim = R._simulation()
+    from vibrissa import simulation as sim
+
     path = out / "fig17_exploratory_decay.json"
     sc = Scenario.from_json(path.read_text())
     case = next(c for c in R.cases(quick=True) if c.key == "exploratory_decay")
@@ -133,7 +134,7 @@ def test_saved_scenario_reruns_the_same_trajectory(quick_run):
         np.testing.assert_array_equal(getattr(a, name), getattr(b, name), err_msg=name)
     # ... and gives exactly the numbers of the summary, which came from the batch run
     row = next(r for r in csv.DictReader(open(out / "summary.csv")) if r["case"] == "exploratory_decay")
-    m = R.M.run_metrics(b, sc)
+    m = R.case_metrics(b, sc)
     for key in ("k_final", "k_max", "fraction_outside", "e_max", "u_max", "gust_u", "gust_k"):
         assert m[key] == float(row[key]), key
     assert m["exits"] == int(row["exits"])

@@ -1,0 +1,91 @@
+"""``vibrissa reproduce``: the paper's results from the model, into one folder.
+
+Every simulation of Sections V and VI runs through the compiled extension
+(:func:`vibrissa.simulate`); the folder then holds
+
+- ``analysis.json`` / ``analysis.txt``: the normal-form report of the plant;
+- Fig. 10 and Figs. 11-20 in the paper's layout, and one figure per Section-VI noise
+  case (PNG at 300 dpi and PDF), each with its scenario as JSON under the same stem
+  (``vibrissa simulate --scenario FILE`` re-runs it);
+- ``summary.md`` / ``summary.csv``: the modelling decisions, the metrics of every case
+  (``docs/metrics.md``), and the paper's qualitative claims, each with the number from
+  the simulation that decides whether it reproduces.
+
+The steps, one module each:
+
+- :mod:`~vibrissa.reproduce.cases`: the case table, the Section-VI noise, the output grid;
+- :mod:`~vibrissa.reproduce.run`: simulating the cases, their metrics
+  (:func:`case_metrics`) and derived numbers (:func:`case_extras`);
+- :mod:`~vibrissa.reproduce.claims`: the paper's claims, one function each, in a table;
+- :mod:`~vibrissa.reproduce.figure_jobs`: rendering the figures on a process pool;
+- :mod:`~vibrissa.reproduce.report`: the analysis report, ``summary.csv``, ``summary.md``.
+"""
+from __future__ import annotations
+
+import time
+from pathlib import Path
+from typing import Callable
+
+from vibrissa import figures
+from vibrissa.reproduce.cases import (HORIZON, MIN_RATE, QUICK_HORIZON, SAMPLES_PER_PERIOD, Case, cases,
+                                      in_bound_noise, over_bound_noise, sample_rate, sample_times)
+from vibrissa.reproduce.claims import CLAIMS, NOISE_COST, WORKS_INSIDE, Claim, ClaimCheck, Verdict, paper_claims
+from vibrissa.reproduce.figure_jobs import draw_all, figure_jobs, write_figureless_scenarios
+from vibrissa.reproduce.report import write_analysis, write_csv, write_summary
+from vibrissa.reproduce.run import (CaseResult, case_extras, case_metrics, decay_intervals, k_tolerance,
+                                    run_cases, simulation_defaults)
+from vibrissa.scenario import Scenario
+
+__all__ = [
+    "reproduce",
+    "Case", "cases", "HORIZON", "QUICK_HORIZON", "SAMPLES_PER_PERIOD", "MIN_RATE", "sample_rate",
+    "sample_times", "in_bound_noise", "over_bound_noise",
+    "CaseResult", "run_cases", "case_metrics", "case_extras", "decay_intervals", "k_tolerance",
+    "simulation_defaults",
+    "CLAIMS", "Claim", "ClaimCheck", "Verdict", "paper_claims", "WORKS_INSIDE", "NOISE_COST",
+]
+
+
+def reproduce(out: Path, *, quick: bool = False, simulator: Callable | None = None,
+              progress: Callable[[str], None] = print) -> list[Path]:
+    """Run every case, write the figures, their scenarios and the summary into ``out``.
+
+    Parameters
+    ----------
+    out : Path
+        The output folder (created if missing).
+    quick : bool
+        Shorten the horizon to ``QUICK_HORIZON`` (s) instead of ``HORIZON`` (all cases,
+        all figures).
+    simulator : callable, optional
+        Replaces :func:`vibrissa.simulate` (same signature), called per case; by default
+        all cases run in one batch.
+    progress : callable
+        Receives one line per step.
+
+    Returns
+    -------
+    list of Path
+        The written files.
+    """
+    t_start = time.perf_counter()
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    selected = cases(quick)
+    base = Scenario.paper("passive", t_end=QUICK_HORIZON if quick else HORIZON)
+    written = write_analysis(base, out)
+    progress(f"analysis report -> {written[1]}")
+    written += figures.fig10_excitation(base, out)
+    (out / "fig10_excitation.json").write_text(base.to_json(indent=2) + "\n")
+    written.append(out / "fig10_excitation.json")
+
+    results = run_cases(selected, simulator=simulator, progress=progress)
+    written += write_figureless_scenarios(results, out)
+    written += draw_all(figure_jobs(results), out, progress)
+    claims = paper_claims({r.case.key: r for r in results})
+    written.append(write_csv(results, out / "summary.csv"))
+    written.append(write_summary(results, claims, out, sim_defaults=simulation_defaults(),
+                                 wall=time.perf_counter() - t_start))
+    progress(f"summary -> {out / 'summary.md'} ({sum(1 for c in claims if c.reproduced)}/{len(claims)} "
+             f"claims reproduce); total {time.perf_counter() - t_start:.1f} s")
+    return written

@@ -1,0 +1,95 @@
+"""Rendering the figures of the cases, and the scenario JSON next to each.
+
+Every figure of a :class:`~vibrissa.reproduce.cases.Case` is one :class:`FigureJob`;
+:func:`draw_all` renders the jobs on a process pool (matplotlib is single-threaded).
+"""
+from __future__ import annotations
+
+import time
+from pathlib import Path
+from typing import Callable, NamedTuple, Sequence
+
+from vibrissa import figures
+from vibrissa.reproduce.run import CaseResult
+
+
+class FigureJob(NamedTuple):
+    """One figure to draw from a simulated case (see :class:`Case` for the layouts)."""
+
+    result: CaseResult
+    stem: str        # file name without extension, in the output folder
+    layout: str
+    caption: str
+
+
+def figure_jobs(results: Sequence[CaseResult]) -> list[FigureJob]:
+    """The figures of every case, in the order of the cases."""
+    return [FigureJob(r, stem, layout, caption) for r in results for stem, layout, caption in r.case.figures]
+
+
+def write_figureless_scenarios(results: Sequence[CaseResult], out: Path) -> list[Path]:
+    """``case_<key>.json``: the scenario of each case that has no figure (a figure's
+    scenario is saved under the figure's stem)."""
+    written = []
+    for r in results:
+        if not r.case.figures:
+            js = out / f"case_{r.case.key}.json"
+            js.write_text(r.case.scenario.to_json(indent=2) + "\n")
+            written.append(js)
+    return written
+
+
+def draw(job: FigureJob, out: Path) -> list[Path]:
+    """Render one figure (PNG + PDF) and save its scenario as ``<stem>.json``."""
+    res, stem, layout, caption = job
+    traj, sc, m = res.traj, res.case.scenario, res.metrics
+    D = {"phi": m["gust_phi"], "e": m["gust_e"], "k": m["gust_k"], "u": m["gust_u"]}
+    if layout in ("pair_phi", "pair_e"):
+        fig = figures.fig_pair(traj, sc, layout.split("_")[1], D, caption)
+    elif layout == "torque":
+        fig = figures.fig_torque(traj, sc, D, caption)
+    elif layout in ("case_phi", "case_e"):
+        fig = figures.fig_case(traj, sc, layout.split("_")[1], D, caption)
+    elif layout == "over_bound":
+        fig = figures.fig_over_bound(traj, sc, D, caption)
+    else:
+        raise ValueError(f"unknown figure layout {layout!r}")
+    paths = figures.save(fig, out, stem)
+    js = out / f"{stem}.json"
+    js.write_text(sc.to_json(indent=2) + "\n")
+    return paths + [js]
+
+
+def _timed_draw(job: FigureJob, out: Path) -> tuple[str, list[Path], float]:
+    """:func:`draw` in a worker: the stem, the written paths and the wall time (s)."""
+    t0 = time.perf_counter()
+    return job.stem, draw(job, out), time.perf_counter() - t0
+
+
+def draw_all(jobs: Sequence[FigureJob], out: Path, progress: Callable[[str], None]) -> list[Path]:
+    """Render the figures, on a process pool of the machine's cores (matplotlib is
+    single-threaded); the figure files do not depend on the order. ``progress``
+    receives one line per figure."""
+    from concurrent.futures import ProcessPoolExecutor
+    from multiprocessing import get_context
+
+    from vibrissa.sweep_backend import default_workers
+
+    jobs = list(jobs)
+    written: list[Path] = []
+    workers = min(default_workers(), len(jobs))
+    if workers <= 1:
+        done = (_timed_draw(job, out) for job in jobs)
+        for k, (stem, paths, dt) in enumerate(done, 1):
+            written += paths
+            progress(f"[{k}/{len(jobs)}] figure {stem} done in {dt:.2f} s")
+        return written
+    from concurrent.futures import as_completed
+
+    with ProcessPoolExecutor(workers, mp_context=get_context("spawn")) as pool:
+        futures = [pool.submit(_timed_draw, job, out) for job in jobs]
+        for k, fut in enumerate(as_completed(futures), 1):
+            stem, paths, dt = fut.result()
+            written += paths
+            progress(f"[{k}/{len(jobs)}] figure {stem} done in {dt:.2f} s")
+    return written
