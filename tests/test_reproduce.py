@@ -46,6 +46,13 @@ def test_sample_times_resolve_the_fastest_signal():
     assert 2 * math.pi / 300.0 / (t[1] - t[0]) >= R.SAMPLES_PER_PERIOD - 1e-9
 
 
+def test_claims_table_has_one_entry_per_claim_of_the_paper():
+    ids = [c.id for c in R.CLAIMS]
+    assert len(ids) == 19 and len(set(ids)) == 19
+    for c in R.CLAIMS:
+        assert c.where and c.claim and c.reading and callable(c.decide), c.id
+
+
 def test_envelope_keeps_every_extremum_and_the_time_order():
     t = np.linspace(0.0, 10.0, 200001)
     q = np.sin(2 * np.pi * 7 * t) + (np.abs(t - 3.3) < 1e-4) * 5.0   # one-sample spike
