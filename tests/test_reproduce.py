@@ -46,6 +46,13 @@ def test_sample_times_resolve_the_fastest_signal():
     assert 2 * math.pi / 300.0 / (t[1] - t[0]) >= R.SAMPLES_PER_PERIOD - 1e-9
 
 
+def test_claims_table_has_one_entry_per_claim_of_the_paper():
+    ids = [c.id for c in R.CLAIMS]
+    assert len(ids) == 19 and len(set(ids)) == 19
+    for c in R.CLAIMS:
+        assert c.where and c.claim and c.reading and callable(c.decide), c.id
+
+
 def test_envelope_keeps_every_extremum_and_the_time_order():
     t = np.linspace(0.0, 10.0, 200001)
     q = np.sin(2 * np.pi * 7 * t) + (np.abs(t - 3.3) < 1e-4) * 5.0   # one-sample spike
@@ -121,7 +128,8 @@ def test_quick_summary_md_and_csv(quick_run):
 
 def test_saved_scenario_reruns_the_same_trajectory(quick_run):
     out, _, _ = quick_run
-    sim = R._simulation()
+    from vibrissa import simulation as sim
+
     path = out / "fig17_exploratory_decay.json"
     sc = Scenario.from_json(path.read_text())
     case = next(c for c in R.cases(quick=True) if c.key == "exploratory_decay")
@@ -133,7 +141,7 @@ def test_saved_scenario_reruns_the_same_trajectory(quick_run):
         np.testing.assert_array_equal(getattr(a, name), getattr(b, name), err_msg=name)
     # ... and gives exactly the numbers of the summary, which came from the batch run
     row = next(r for r in csv.DictReader(open(out / "summary.csv")) if r["case"] == "exploratory_decay")
-    m = R.M.run_metrics(b, sc)
+    m = R.case_metrics(b, sc)
     for key in ("k_final", "k_max", "fraction_outside", "e_max", "u_max", "gust_u", "gust_k"):
         assert m[key] == float(row[key]), key
     assert m["exits"] == int(row["exits"])
