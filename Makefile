@@ -23,6 +23,7 @@ $(VENV)/.deps: requirements.lock
 
 # Non-editable install: the extension is compiled from generated/ + csrc/.
 $(VENV)/.installed: $(VENV)/.deps $(SOURCES)
+	rm -rf build/lib* build/temp* *.egg-info
 	$(PY) -m pip install --quiet --no-deps --no-build-isolation --force-reinstall .
 	touch $@
 
@@ -52,6 +53,7 @@ endef
 generate: $(VENV)/.deps
 	$(stage)
 	PYTHONPATH=$(STAGE) $(PY) -m vibrissa.codegen generate generated
+	rm -rf build/lib* build/temp* *.egg-info
 	$(PY) -m pip install --quiet --no-deps --no-build-isolation --force-reinstall .
 	touch $(VENV)/.installed
 

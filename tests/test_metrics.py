@@ -1,4 +1,9 @@
-"""Run metrics and gust detectability (docs/metrics.md) on synthetic signals with known answers."""
+"""Run metrics and gust detectability (docs/metrics.md).
+
+The reference implementation (tests/metrics_reference.py) is checked on synthetic
+signals with known answers; the package's metrics (computed in C during the integration)
+are checked against it on simulated runs, and shown to be the same numbers from
+simulate, simulate_many and sweep."""
 from __future__ import annotations
 
 import math
@@ -7,7 +12,7 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 
-from vibrissa import metrics as M
+import metrics_reference as M
 from vibrissa.scenario import Scenario
 
 T = np.linspace(0.0, 40.0, 80001)   # 2 kHz grid: contains every integer and half-integer time
@@ -128,3 +133,80 @@ def test_simultaneous_entry_and_exit_are_taken_in_the_automatons_order():
     entries, exits = [0.0, 1.5, 1.6], [1.0, 1.5]
     assert M.outside_intervals(entries, exits, 2.0) == [(1.0, 1.5), (1.5, 1.6)]
     assert M.fraction_outside(entries, exits, 2.0, 0.0) == pytest.approx(0.3)
+
+
+# ----------------------------------------------------------------------------- the package's metrics
+from vibrissa.model import metrics as MET  # noqa: E402
+
+
+def _paper(mode, adaptor, t_end=30.0):
+    return Scenario.paper(mode, adaptor, t_end=t_end)
+
+
+@pytest.mark.parametrize("mode, adaptor", [("passive", "monotone"), ("exploratory", "decay"),
+                                           ("foveal", "dual")])
+def test_c_metrics_agree_with_the_sampled_reference(mode, adaptor):
+    """The observer's metrics (Radau quadrature, node samples) equal the reference's
+    (trapezoid on a dense grid, event times) to the grid's resolution."""
+    from vibrissa import simulate
+
+    sc = _paper(mode, adaptor)
+    got = simulate(sc, metrics=True).metrics
+    # the reference samples the accepted step points (dense where the solution moves
+    # fast) and a 4 kHz grid
+    steps = simulate(sc).t
+    tr = simulate(sc, t_eval=np.unique(np.concatenate([steps, np.linspace(0.0, sc.t_end, 120001)])),
+                  metrics=True)
+    assert tr.metrics == got  # sampling the output does not change the run
+    ref = M.run_metrics(tr, sc)
+    assert set(got) == set(MET.NAMES)
+    assert got["k_final"] == tr.k[-1]
+    assert got["exits"] == ref["exits"] == len(tr.exits)
+    assert got["fraction_outside"] == pytest.approx(ref["fraction_outside"], abs=1e-12)
+    for name in ("k_max", "e_max", "u_max"):
+        assert got[name] == pytest.approx(ref[name], rel=2e-3), name
+    for name in ("e_rms", "effort"):
+        assert got[name] == pytest.approx(ref[name], rel=1e-4), name
+    for q in ("phi", "u", "k", "e"):
+        assert got[f"gust_{q}"] == pytest.approx(ref[f"gust_{q}"], rel=1e-2), q
+    before = M.gust_detectability(tr.t, tr.k, gust_time=sc.gust_time, gust_width=sc.gust_width,
+                                  t_end=min(M.gust_window(sc.gust_time, sc.gust_width)[1], sc.t_end))
+    assert got["gust_k_before"] == pytest.approx(before, rel=2e-2, abs=1e-9)
+    assert got["accepted"] == tr.stats["accepted"] and got["events"] == tr.stats["events"]
+
+
+def test_metrics_are_the_same_numbers_from_simulate_simulate_many_and_sweep():
+    """One implementation: the same scenario gives bitwise the same metrics wherever it
+    is computed (simulate, simulate_many as the reproduction calls it, sweep)."""
+    from vibrissa import simulate, simulate_many, sweep
+    from vibrissa.reproduce import case_metrics
+
+    base = _paper("exploratory", "decay")
+    gammas = [20.0, 50.0]
+    ds = sweep(base, gamma=gammas, workers=2)
+    many = simulate_many([base.replace(gamma=g) for g in gammas], t_eval=np.linspace(0, base.t_end, 301),
+                         metrics=True, workers=2)
+    for g, tr_many in zip(gammas, many):
+        one = simulate(base.replace(gamma=g), metrics=True).metrics
+        assert case_metrics(tr_many, base) == one
+        for name in MET.NAMES:
+            stored = ds[name].sel(gamma=g).item()
+            assert (stored == one[name]) or (math.isnan(stored) and math.isnan(one[name])), name
+
+
+def test_failed_run_has_nan_physical_metrics_and_its_counters():
+    from vibrissa import SimulationError, simulate_many
+
+    res = simulate_many([_paper("passive", "monotone", t_end=10.0)], max_steps=50, metrics=True)[0]
+    assert isinstance(res, SimulationError)
+    m = res.trajectory.metrics
+    assert all(math.isnan(m[x.name]) for x in MET.METRICS if x.physical)
+    assert m["accepted"] == res.trajectory.stats["accepted"] > 0
+
+
+def test_metric_table_is_consistent():
+    assert len(set(MET.NAMES)) == len(MET.NAMES)
+    with pytest.raises(ValueError, match="signal must be one of"):
+        MET.check(MET.Metric("bad", "max", "1", "x", "x", signal="nonexistent"))
+    with pytest.raises(ValueError, match="kind must be one of"):
+        MET.check(MET.Metric("bad", "median", "1", "x", "x", signal="e"))

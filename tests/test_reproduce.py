@@ -136,7 +136,7 @@ def test_saved_scenario_reruns_the_same_trajectory(quick_run):
     assert sc == case.scenario
     grid = R.sample_times([c.scenario for c in R.cases(quick=True)])   # the grid reproduce used
     a = sim.simulate(case.scenario, t_eval=grid)
-    b = sim.simulate(sc, t_eval=grid)
+    b = sim.simulate(sc, t_eval=grid, metrics=True)
     for name in ("t", "phi", "dphi", "k", "e", "u", "entries", "exits", "decay_starts"):
         np.testing.assert_array_equal(getattr(a, name), getattr(b, name), err_msg=name)
     # ... and gives exactly the numbers of the summary, which came from the batch run

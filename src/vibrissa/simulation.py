@@ -12,6 +12,8 @@ from typing import Any, Sequence
 
 import numpy as np
 
+from vibrissa.model import automaton as _A
+from vibrissa.model import metrics as _MET
 from vibrissa.model import parameters as P
 from vibrissa.trajectory import SimulationError, Trajectory
 
@@ -64,6 +66,13 @@ def _check_options(rtol, atol, hysteresis, max_steps, k_max, max_events) -> dict
             "k_max": k_max, "max_events": int(max_events)}
 
 
+def _check_transient(transient) -> float:
+    transient = _real("transient", transient)
+    if not (math.isfinite(transient) and transient >= 0.0):
+        raise ValueError(f"transient must be finite and >= 0 s, got {transient!r}")
+    return transient
+
+
 def _check_t_eval(t_eval, t_end: float) -> np.ndarray | None:
     if t_eval is None:
         return None
@@ -97,19 +106,37 @@ def _scenario_arrays(scenario) -> tuple[np.ndarray, int, np.ndarray, float]:
     return p, code, x0, t_end
 
 
+def _metrics_of(rec: dict) -> dict[str, float] | None:
+    """The run metrics of one record (observer metrics and counters), or None."""
+    if "metrics" not in rec:
+        return None
+    observed = np.frombuffer(rec["metrics"], dtype=float)
+    values = dict(zip((m.name for m in _MET.OBSERVED), observed.tolist()))
+    out = {}
+    for m in _MET.METRICS:
+        v = values[m.name] if m.kind != "counter" else rec["stats"][m.counter]
+        out[m.name] = int(v) if m.kind in ("counter", "event_count") else v
+    if rec["status"] != 0:
+        out.update({m.name: math.nan for m in _MET.METRICS if m.physical})
+    return out
+
+
 def _wrap(scenario, rec: dict, t_eval: np.ndarray | None, options: dict) -> Trajectory:
     t = np.frombuffer(rec["t"], dtype=float).copy() if rec["t"] is not None else t_eval.copy()
     x = np.frombuffer(rec["x"], dtype=float).reshape(-1, P.NX)
-    y = np.frombuffer(rec["y"], dtype=float).reshape(-1, 2)
+    y = np.frombuffer(rec["y"], dtype=float).reshape(-1, len(_A.OUTPUTS))
     if x.shape[0] != t.shape[0]:  # no rows recorded (allocation failure)
         x = np.full((t.shape[0], P.NX), np.nan)
-        y = np.full((t.shape[0], 2), np.nan)
-    times = {name: np.frombuffer(rec[name], dtype=float).copy()
-             for name in ("entries", "exits", "decay_starts", "exponent_switches")}
+        y = np.full((t.shape[0], len(_A.OUTPUTS)), np.nan)
+    times = {ev.record: np.frombuffer(rec[ev.record], dtype=float).copy() for ev in _A.EVENTS}
+    columns = {s.name: x[:, i].copy() for i, s in enumerate(_A.STATE)}
+    columns.update({s.name: y[:, i].copy() for i, s in enumerate(_A.OUTPUTS)})
+    modes = tuple(P.MODES[i] for i in np.frombuffer(rec["mode_seq"], dtype=np.intc))
     return Trajectory(
-        t=t, phi=x[:, 0].copy(), dphi=x[:, 1].copy(), k=x[:, 2].copy(),
-        e=y[:, 0].copy(), u=y[:, 1].copy(), status=rec["status_name"], stats=dict(rec["stats"]),
-        scenario=scenario, options=dict(options), message=rec["message"], **times)
+        t=t, **columns, status=rec["status_name"], stats=dict(rec["stats"]),
+        scenario=scenario, options=dict(options), message=rec["message"], **times,
+        mode_times=np.frombuffer(rec["mode_t"], dtype=float).copy(), modes=modes,
+        metrics=_metrics_of(rec))
 
 
 def _failure(traj: Trajectory, rec: dict) -> SimulationError:
@@ -121,7 +148,8 @@ def _failure(traj: Trajectory, rec: dict) -> SimulationError:
 def simulate_many(scenarios: Sequence[Any], t_eval=None, rtol: float = 1e-6, atol: float = 1e-9, *,
                   hysteresis: float | None = None, max_steps: int = DEFAULT_MAX_STEPS,
                   k_max: float = DEFAULT_K_MAX, max_events: int = DEFAULT_MAX_EVENTS,
-                  workers: int | None = None) -> list[Trajectory | SimulationError]:
+                  workers: int | None = None, metrics: bool = False,
+                  transient: float = _MET.T_TRANSIENT) -> list[Trajectory | SimulationError]:
     """Simulate many scenarios in one call into the extension, on ``workers`` threads.
 
     Options as for :func:`simulate`; ``t_eval`` is shared and must lie inside every
@@ -149,7 +177,8 @@ def simulate_many(scenarios: Sequence[Any], t_eval=None, rtol: float = 1e-6, ato
     tev = _check_t_eval(t_eval, float(t_end.min()) if n else math.inf)
     records = core.simulate_batch(params, codes, x0, t_end, tev, options["rtol"], options["atol"],
                                   options["hysteresis"], options["max_steps"], options["k_max"],
-                                  options["max_events"], int(workers))
+                                  options["max_events"], int(workers),
+                                  transient=_check_transient(transient) if metrics else None)
     out: list[Trajectory | SimulationError] = []
     for sc, rec in zip(scenarios, records):
         traj = _wrap(sc, rec, tev, options)
@@ -159,7 +188,8 @@ def simulate_many(scenarios: Sequence[Any], t_eval=None, rtol: float = 1e-6, ato
 
 def simulate(scenario, t_eval=None, rtol: float = 1e-6, atol: float = 1e-9, *,
              hysteresis: float | None = DEFAULT_HYSTERESIS, max_steps: int = DEFAULT_MAX_STEPS,
-             k_max: float = DEFAULT_K_MAX, max_events: int = DEFAULT_MAX_EVENTS) -> Trajectory:
+             k_max: float = DEFAULT_K_MAX, max_events: int = DEFAULT_MAX_EVENTS,
+             metrics: bool = False, transient: float = _MET.T_TRANSIENT) -> Trajectory:
     """Integrate one :class:`vibrissa.Scenario` on [0, t_end].
 
     Parameters
@@ -185,6 +215,10 @@ def simulate(scenario, t_eval=None, rtol: float = 1e-6, atol: float = 1e-9, *,
         numerically induced exit/entry pairs. See docs/hybrid.md.
     max_steps, k_max, max_events
         Limits: step attempts, |k| (N m/rad), number of events.
+    metrics
+        Also compute the run metrics of ``docs/metrics.md`` during the integration
+        (``Trajectory.metrics``; the same code and numbers as :func:`vibrissa.sweep`);
+        ``transient`` (s) starts their after-transient window.
 
     Returns
     -------
@@ -206,7 +240,8 @@ def simulate(scenario, t_eval=None, rtol: float = 1e-6, atol: float = 1e-9, *,
     rec = core.simulate_batch(p[None, :], np.array([code], dtype=np.int32), x0[None, :],
                               np.array([t_end]), tev, options["rtol"], options["atol"],
                               options["hysteresis"], options["max_steps"], options["k_max"],
-                              options["max_events"], 1)[0]
+                              options["max_events"], 1,
+                              transient=_check_transient(transient) if metrics else None)[0]
     traj = _wrap(scenario, rec, tev, options)
     if rec["status"] != 0:
         raise _failure(traj, rec)

@@ -51,6 +51,13 @@ class Trajectory:
     direction). ``status`` is ``'ok'`` for a finished run; ``stats`` counts accepted and
     rejected steps, right-hand sides (nfev), Jacobians (njev), LU decompositions (nlu),
     events and more; ``options`` are the integrator options used.
+
+    The automaton's mode sequence: ``modes[i]`` (a mode name of
+    :data:`vibrissa.model.automaton.MODES`) holds from ``mode_times[i]`` on
+    (``mode_times[0] = 0``); :meth:`intervals` turns it into time intervals.
+    ``metrics`` holds the run metrics of ``docs/metrics.md`` when the simulation was
+    asked for them (``metrics=True``), computed during the integration by the same code
+    as the sweeps'.
     """
 
     t: np.ndarray
@@ -68,6 +75,9 @@ class Trajectory:
     scenario: Any
     options: dict[str, Any] = field(default_factory=dict)
     message: str = "ok"
+    mode_times: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    modes: tuple[str, ...] = ()
+    metrics: dict[str, float] | None = None
 
     @property
     def state(self) -> np.ndarray:
@@ -81,8 +91,44 @@ class Trajectory:
     def __len__(self) -> int:
         return int(self.t.shape[0])
 
+    def intervals(self, inside: bool | None = None, modes: Any = None,
+                  t_end: float | None = None) -> list[tuple[float, float]]:
+        """Time intervals [a, b] (s) of [0, t_end] spent in the selected modes.
+
+        Select by ``inside`` (True: modes that count as inside the tube, False: outside,
+        as :data:`vibrissa.model.automaton.MODES` declares) or by ``modes`` (names).
+        ``t_end`` defaults to the end of the run. Adjacent intervals are merged.
+
+        >>> tr = Trajectory.__new__(Trajectory)
+        >>> object.__setattr__(tr, "mode_times", np.array([0.0, 0.5, 2.0, 3.0]))
+        >>> object.__setattr__(tr, "modes", ("grow_sq", "hold", "grow_sq", "hold"))
+        >>> tr.intervals(inside=False, t_end=4.0)
+        [(0.0, 0.5), (2.0, 3.0)]
+        """
+        from vibrissa.model import automaton as A
+
+        if (inside is None) == (modes is None):
+            raise ValueError("select the modes by exactly one of inside= or modes=")
+        if modes is not None:
+            wanted = {modes} if isinstance(modes, str) else set(modes)
+            for m in wanted:
+                A.mode(m)  # ValueError for an unknown name
+        else:
+            wanted = {m.name for m in A.MODES if m.inside == bool(inside)}
+        end = float(self.t[-1]) if t_end is None else float(t_end)
+        starts = [float(x) for x in self.mode_times] + [end]
+        out: list[tuple[float, float]] = []
+        for name, a, b in zip(self.modes, starts[:-1], starts[1:]):
+            if name not in wanted or not b > a:
+                continue
+            if out and out[-1][1] == a:
+                out[-1] = (out[-1][0], b)
+            else:
+                out.append((a, b))
+        return out
+
     ARRAYS = ("t", "phi", "dphi", "k", "e", "u", "entries", "exits", "decay_starts",
-              "exponent_switches")
+              "exponent_switches", "mode_times")
 
     def save(self, path) -> None:
         """Write the arrays, the scenario (JSON), stats and options to an ``.npz`` file."""
@@ -91,7 +137,9 @@ class Trajectory:
         np.savez_compressed(
             path, **{name: getattr(self, name) for name in self.ARRAYS},
             scenario=np.array(self.scenario.to_json()), status=np.array(self.status),
-            stats=np.array(json.dumps(self.stats)), options=np.array(json.dumps(self.options)))
+            stats=np.array(json.dumps(self.stats)), options=np.array(json.dumps(self.options)),
+            modes=np.array(json.dumps(list(self.modes))),
+            metrics=np.array(json.dumps(self.metrics)))
 
     @classmethod
     def load(cls, path) -> "Trajectory":
@@ -101,6 +149,12 @@ class Trajectory:
         from vibrissa.scenario import Scenario
 
         with np.load(path, allow_pickle=False) as f:
-            return cls(**{name: f[name] for name in cls.ARRAYS}, status=str(f["status"]),
-                       stats=json.loads(str(f["stats"])), scenario=Scenario.from_json(str(f["scenario"])),
-                       options=json.loads(str(f["options"])))
+            optional = {}
+            if "modes" in f:  # files written before the mode sequence was recorded lack it
+                optional["modes"] = tuple(json.loads(str(f["modes"])))
+            if "metrics" in f:
+                optional["metrics"] = json.loads(str(f["metrics"]))
+            arrays = {name: f[name] for name in cls.ARRAYS if name in f}
+            return cls(**arrays, status=str(f["status"]), stats=json.loads(str(f["stats"])),
+                       scenario=Scenario.from_json(str(f["scenario"])),
+                       options=json.loads(str(f["options"])), **optional)

@@ -11,7 +11,7 @@ import inspect
 import math
 import time
 from dataclasses import dataclass, field
-from typing import Any, Callable, Sequence
+from typing import Any, Callable, Mapping, Sequence
 
 import numpy as np
 
@@ -68,10 +68,13 @@ def case_metrics(traj: Any, scenario: Scenario) -> dict[str, Any]:
     """The run metrics of one case (``docs/metrics.md``): k, time outside the tube,
     max|e|, max|M_u|, effort, exits, the gust detectabilities D, ...
 
-    The one place the reproduction computes them: every row of the summary and every
-    claim reads these numbers.
+    They are the C observer's, computed during the integration (``metrics=True``), by
+    the same code as the sweeps': every row of the summary and every claim reads these
+    numbers.
     """
-    return M.run_metrics(traj, scenario)
+    if getattr(traj, "metrics", None) is None:
+        raise ValueError("the trajectory carries no metrics: simulate it with metrics=True")
+    return dict(traj.metrics)
 
 
 def run_cases(selected: Sequence[Case], *, simulator: Callable | None = None,
@@ -93,7 +96,7 @@ def run_cases(selected: Sequence[Case], *, simulator: Callable | None = None,
         sim = _simulation()
         progress(f"simulating {n} cases in one batch ({t_eval.size} output samples each)")
         t0 = time.perf_counter()
-        batch = sim.simulate_many([c.scenario for c in selected], t_eval=t_eval)
+        batch = sim.simulate_many([c.scenario for c in selected], t_eval=t_eval, metrics=True)
         wall = time.perf_counter() - t0
         for case, res in zip(selected, batch):
             if isinstance(res, Exception):
@@ -102,7 +105,7 @@ def run_cases(selected: Sequence[Case], *, simulator: Callable | None = None,
     else:
         for case in selected:
             t0 = time.perf_counter()
-            trajs.append(simulator(case.scenario, t_eval=t_eval))
+            trajs.append(simulator(case.scenario, t_eval=t_eval, metrics=True))
             seconds.append(time.perf_counter() - t0)
     results = []
     for i, (case, traj, sec) in enumerate(zip(selected, trajs, seconds), 1):
@@ -119,13 +122,14 @@ def run_cases(selected: Sequence[Case], *, simulator: Callable | None = None,
 
 # ----------------------------------------------------------------------------- per-case numbers
 def decay_intervals(traj: Any, t_end: float) -> list[tuple[float, float]]:
-    """The decay phases (s): [decay start, the next exit (or t_end)] for every decay start."""
-    exits = np.sort(np.asarray(traj.exits, dtype=float))
-    out = []
-    for ds in np.sort(np.asarray(traj.decay_starts, dtype=float)):
-        later = exits[exits > ds]
-        out.append((float(ds), float(later[0]) if later.size else float(t_end)))
-    return out
+    """The decay phases (s): the intervals the automaton spends in the mode 'decay'
+    (from a decay start to the next exit, or t_end)."""
+    return traj.intervals(modes="decay", t_end=t_end)
+
+
+def _overlap(spans: Sequence[tuple[float, float]], lo: float, hi: float) -> float:
+    """Total length (s) of the parts of ``spans`` inside [lo, hi]."""
+    return float(sum(max(0.0, min(b, hi) - max(a, lo)) for a, b in spans))
 
 
 def k_tolerance(traj: Any) -> float:
@@ -150,6 +154,7 @@ class _Samples:
     entries: np.ndarray
     exits: np.ndarray
     decay_starts: np.ndarray
+    outside: list
     t_end: float
     gust_lo: float
     gust_hi: float
@@ -162,6 +167,7 @@ class _Samples:
                    entries=np.sort(np.asarray(traj.entries, dtype=float)),
                    exits=np.sort(np.asarray(traj.exits, dtype=float)),
                    decay_starts=np.sort(np.asarray(traj.decay_starts, dtype=float)),
+                   outside=traj.intervals(inside=False, t_end=float(sc.t_end)),
                    t_end=float(sc.t_end), gust_lo=g_lo, gust_hi=g_hi)
 
     @property
@@ -217,9 +223,9 @@ def _tube_time_numbers(s: _Samples) -> dict[str, Any]:
     """Time outside the tube after T_tr, split into the gust window G (s) and the rest
     (as the fraction inside), max|e| (rad) in G and outside it, the excursions outside G."""
     T_tr, t_end, g_lo, g_hi = M.T_TRANSIENT, s.t_end, s.gust_lo, s.gust_hi
-    spans = M.outside_intervals(s.entries, s.exits, t_end)
-    in_g = M.time_outside(spans, max(g_lo, T_tr), min(g_hi, t_end))
-    total = M.time_outside(spans, T_tr, t_end)
+    spans = s.outside
+    in_g = _overlap(spans, max(g_lo, T_tr), min(g_hi, t_end))
+    total = _overlap(spans, T_tr, t_end)
     rest_len = (t_end - T_tr) - max(0.0, min(g_hi, t_end) - max(g_lo, T_tr))
     late, gust = s.after_transient, s.in_gust
     rest = [(a, b) for a, b in spans if a >= T_tr and (b < g_lo or a > g_hi)]
@@ -251,23 +257,22 @@ def _decay_numbers(s: _Samples, traj: Any, k_tol: float) -> dict[str, Any]:
     stray = [j for j in falling
              if not any(a - slack <= t[j] and t[j + 1] <= b + slack for a, b in phases)]
     first_decay = float(ds[0]) if ds.size else math.inf
+    excursions = [b - a for a, b in s.outside
+                  if a >= first_decay and b < s.t_end and np.any(exits == a)]
     return {
         "dwell_before_decay": np.asarray(dwell),
         "k_falls": int(falling.size),
         "k_falls_outside_decay": int(len(stray)),
         "exits_while_decaying": int(sum(1 for xt in exits if any(a < xt <= b for a, b in phases))),
-        "excursions_after_decay": M.excursions(entries, exits, s.t_end, after=first_decay),
+        "excursions_after_decay": np.asarray(excursions, dtype=float),
     }
 
 
-def _before_gust_numbers(s: _Samples, traj: Any, sc: Scenario) -> dict[str, Any]:
+def _before_gust_numbers(metrics: Mapping[str, Any]) -> dict[str, Any]:
     """D of k and M_u against the windows before the gust only (the later windows hold
     the aftermath of the gust itself, e.g. the decay of k that the gust's growth of k
-    started)."""
-    return {f"D_{q}_before": M.gust_detectability(s.t, getattr(traj, q), gust_time=sc.gust_time,
-                                                   gust_width=sc.gust_width, t_transient=M.T_TRANSIENT,
-                                                   t_end=min(s.gust_hi, s.t_end))
-            for q in ("k", "u")}
+    started): the metrics gust_k_before and gust_u_before."""
+    return {f"D_{q}_before": metrics[f"gust_{q}_before"] for q in ("k", "u")}
 
 
 def _noise_numbers(s: _Samples, traj: Any, sc: Scenario) -> dict[str, Any]:
@@ -297,6 +302,6 @@ def case_extras(res: CaseResult) -> dict[str, Any]:
     x.update(_event_numbers(s))
     x.update(_tube_time_numbers(s))
     x.update(_decay_numbers(s, traj, k_tol))
-    x.update(_before_gust_numbers(s, traj, sc))
+    x.update(_before_gust_numbers(res.metrics))
     x.update(_noise_numbers(s, traj, sc))
     return x
