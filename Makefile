@@ -3,7 +3,7 @@
 #   make run              set up .venv, install, reproduce the paper into $(OUT)/
 #   make test             set up .venv, install, run the default test suite
 #   make test-slow        the slow checks (full horizons, convergence studies)
-#   make generate         regenerate generated/ from model/ + codegen/
+#   make generate         regenerate generated/ (and the tables in docs/) from model/ + codegen/
 #   make check-generated  fail if generated/ differs from what model/ + codegen/ produce
 #   make bench            run the benchmarks
 
@@ -52,14 +52,14 @@ endef
 
 generate: $(VENV)/.deps
 	$(stage)
-	PYTHONPATH=$(STAGE) $(PY) -m vibrissa.codegen generate generated
+	PYTHONPATH=$(STAGE) $(PY) -m vibrissa.codegen generate generated --docs docs
 	rm -rf build/lib* build/temp* *.egg-info
 	$(PY) -m pip install --quiet --no-deps --no-build-isolation --force-reinstall .
 	touch $(VENV)/.installed
 
 check-generated: $(VENV)/.deps
 	$(stage)
-	PYTHONPATH=$(STAGE) $(PY) -m vibrissa.codegen check generated
+	PYTHONPATH=$(STAGE) $(PY) -m vibrissa.codegen check generated --docs docs
 
 bench: $(VENV)/.installed
 	$(PY) benchmarks/bench_simulate.py
