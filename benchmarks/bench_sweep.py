@@ -113,13 +113,15 @@ def time_cvodes(points, options: dict) -> tuple[float, int, list[str], np.ndarra
 
 
 def main(argv=None) -> int:
+    from vibrissa.options import SolverOptions, default_workers
+
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--n", type=int, default=10, help="values per axis (default 10: 1000 points)")
     ap.add_argument("--t-end", type=float, default=40.0)
     ap.add_argument("--sample", type=int, default=5, help="points for the Python integrators (default 5)")
     ap.add_argument("--repeat", type=int, default=1, help="sweep timings: best of REPEAT (default 1)")
-    ap.add_argument("--hysteresis", type=float, default=None,
-                    help="exit hysteresis (rad) of the timed sweeps (default: the backend's)")
+    ap.add_argument("--hysteresis", type=float, default=SolverOptions().hysteresis,
+                    help=f"exit hysteresis (rad) of the timed sweeps (default {SolverOptions().hysteresis:g})")
     ap.add_argument("--ref-hysteresis", type=float, default=1e-3,
                     help="exit hysteresis (rad) of the Radau-reference comparison (default 1e-3)")
     ap.add_argument("--workers", default="1,2", help="worker counts to time (default 1,2)")
@@ -128,7 +130,6 @@ def main(argv=None) -> int:
     ap.add_argument("--json", metavar="FILE", help="also write the results as JSON")
     args = ap.parse_args(argv)
 
-    from vibrissa import sweep_backend
     from vibrissa.scenario import Scenario
     from vibrissa.sweeps import grid_scenarios, sweep_points
 
@@ -136,7 +137,7 @@ def main(argv=None) -> int:
     base = Scenario.paper("foveal", adaptor="dual", t_end=args.t_end)
     axes = grid_axes(args.n)
     n_points = args.n ** 3
-    rows, results = [], {"machine": platform.platform(), "cores": sweep_backend.default_workers(),
+    rows, results = [], {"machine": platform.platform(), "cores": default_workers(),
                          "points": n_points, "t_end": args.t_end, "options": options, "runs": []}
 
     def add(name, adaptor, n, seconds, cpu, failed=0, note=""):
@@ -151,7 +152,7 @@ def main(argv=None) -> int:
     results["load_average_at_start"] = os.getloadavg()
 
     sweep_options = dict(options, hysteresis=args.hysteresis)
-    hyst_text = "backend default" if args.hysteresis is None else f"{args.hysteresis:g} rad"
+    hyst_text = f"{args.hysteresis:g} rad"
     rates = {}
     for w in [int(x) for x in args.workers.split(",")]:
         seconds, cpu, ds = time_sweep(base, axes, w, args.repeat, sweep_options)

@@ -9,7 +9,7 @@ import pytest
 from vibrissa import _core
 from vibrissa.model import parameters as P
 from vibrissa.scenario import Scenario
-from vibrissa.simulation import DEFAULT_HYSTERESIS, simulate, simulate_many
+from vibrissa.simulation import simulate, simulate_many
 from vibrissa.trajectory import SimulationError, Trajectory
 
 

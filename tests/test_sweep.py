@@ -15,11 +15,12 @@ import numpy as np
 import pytest
 
 import vibrissa
-from vibrissa import sweep_backend
 from vibrissa.noise import Noise
+from vibrissa.options import SolverOptions
 from vibrissa.scenario import PAPER_MODES, Scenario
-from vibrissa.sweep_backend import METRICS
+from vibrissa.sweeps import backend
 from vibrissa.sweeps import grid_scenarios, sweep, sweep_points
+from vibrissa.sweeps.backend import METRICS
 
 M = len(METRICS)
 
@@ -31,15 +32,14 @@ def fake_metrics(s: Scenario) -> np.ndarray:
 
 
 class Spy:
-    """Stand-in for sweep_backend.evaluate that records its calls."""
+    """Stand-in for vibrissa.sweeps.backend.evaluate that records its calls."""
 
     def __init__(self, fail=lambda s: None):
         self.calls = []
         self.fail = fail
 
-    def __call__(self, scenarios, *, rtol, atol, hysteresis, transient, workers):
-        self.calls.append(dict(n=len(scenarios), rtol=rtol, atol=atol, hysteresis=hysteresis,
-                               transient=transient, workers=workers))
+    def __call__(self, scenarios, *, options, transient, workers):
+        self.calls.append(dict(n=len(scenarios), options=options, transient=transient, workers=workers))
         metrics = np.array([fake_metrics(s) for s in scenarios]).reshape(len(scenarios), M)
         status = np.zeros(len(scenarios), dtype=np.int64)
         messages = [""] * len(scenarios)
@@ -48,13 +48,13 @@ class Spy:
             if why:
                 status[i], messages[i] = 7, why
                 metrics[i] = np.nan
-        return sweep_backend.BatchResult(metrics, status, messages)
+        return backend.BatchResult(metrics, status, messages)
 
 
 @pytest.fixture
 def spy(monkeypatch):
     s = Spy()
-    monkeypatch.setattr(sweep_backend, "evaluate", s)
+    monkeypatch.setattr(backend, "evaluate", s)
     return s
 
 
@@ -77,8 +77,8 @@ def test_grid_shape_coords_order_and_cell_values(spy):
     assert ds["sigma"].values.tolist() == sigmas
     assert json.loads(ds.attrs["axes"]) == ["t_d", "gamma", "sigma"]
     assert Scenario.from_json(ds.attrs["base"]) == BASE
-    assert json.loads(ds.attrs["solver"]) == {"rtol": 1e-6, "atol": 1e-9, "hysteresis": None,
-                                              "transient": 5.0}
+    assert json.loads(ds.attrs["solver"]) == SolverOptions().to_dict()
+    assert ds.attrs["transient"] == 5.0 and ds.attrs["hysteresis"] == SolverOptions().hysteresis
     assert set(METRICS) | {"status", "message"} == set(ds.data_vars)
     for td, g, sg in itertools.product(tds, gammas, sigmas):
         want = fake_metrics(BASE.replace(t_d=td, gamma=g, sigma=sg))
@@ -113,8 +113,14 @@ def test_grid_scenarios_flat_order_is_row_major():
 
 
 def test_options_reach_the_backend(spy):
+    want = SolverOptions(rtol=1e-8, atol=1e-11, hysteresis=1e-4)
     sweep(BASE, gamma=[1.0, 2.0], rtol=1e-8, atol=1e-11, hysteresis=1e-4, transient=2.0, workers=2)
-    assert spy.calls == [dict(n=2, rtol=1e-8, atol=1e-11, hysteresis=1e-4, transient=2.0, workers=2)]
+    assert spy.calls == [dict(n=2, options=want, transient=2.0, workers=2)]
+    # the same as an options object, or an object with overrides on top
+    sweep(BASE, gamma=[1.0, 2.0], options=want, transient=2.0, workers=2)
+    sweep_points([BASE, BASE.replace(gamma=2.0)], options=SolverOptions(rtol=1e-8), atol=1e-11,
+                 hysteresis=1e-4, transient=2.0, workers=2)
+    assert spy.calls[1:] == [dict(n=2, options=want, transient=2.0, workers=2)] * 2
 
 
 def test_sweep_points_dimension_and_varying_fields(spy):
@@ -166,7 +172,8 @@ def test_invalid_grid_point_names_the_point(spy):
     (dict(noise=dict(bound=0.1, band=(1, 5))), r"noise needs 'count'"),
     (dict(noise=dict(bound=0.1, band=(1, 5), count=2, seed=3)), r"noise has no option 'seed'"),
     (dict(noise=dict(bound=0.1, band=(5, 1), count=2)), r"band must satisfy"),
-    (dict(rtol=0.0), r"rtol must be finite and > 0"),
+    (dict(rtol=0.0), r"rtol must be in \[2.22e-15, 1\)"),
+    (dict(transient=-1.0), r"transient must be finite and >= 0"),
     (dict(hysteresis=-1.0), r"hysteresis must be finite and >= 0"),
     (dict(workers=0), r"workers must be a positive integer"),
     (dict(chunk=2.5), r"chunk must be a positive integer"),
@@ -185,7 +192,7 @@ def test_invalid_options_are_refused_before_any_work(spy, kwargs, match, tmp_pat
 
 def test_failing_point_is_recorded_and_the_sweep_goes_on(monkeypatch):
     spy = Spy(fail=lambda s: "step size underflow at t = 1.5" if (s.gamma, s.sigma) == (20.0, 0.5) else None)
-    monkeypatch.setattr(sweep_backend, "evaluate", spy)
+    monkeypatch.setattr(backend, "evaluate", spy)
     ds = sweep(BASE, gamma=[10.0, 20.0, 30.0], sigma=[0.1, 0.5], chunk=2)
     assert ds.status.sel(gamma=20.0, sigma=0.5).item() == 7
     assert ds.message.sel(gamma=20.0, sigma=0.5).item() == "step size underflow at t = 1.5"
@@ -197,8 +204,8 @@ def test_failing_point_is_recorded_and_the_sweep_goes_on(monkeypatch):
 
 def test_wrongly_shaped_backend_result_is_an_error(monkeypatch):
     def short(scenarios, **kw):
-        return sweep_backend.BatchResult(np.zeros((len(scenarios) - 1, M)), np.zeros(len(scenarios) - 1), [""])
-    monkeypatch.setattr(sweep_backend, "evaluate", short)
+        return backend.BatchResult(np.zeros((len(scenarios) - 1, M)), np.zeros(len(scenarios) - 1), [""])
+    monkeypatch.setattr(backend, "evaluate", short)
     with pytest.raises(RuntimeError, match="sweep backend returned"):
         sweep(BASE, gamma=[1.0, 2.0])
 
@@ -281,7 +288,7 @@ def test_points_stopped_by_a_run_limit_are_recorded_and_the_others_finish():
 
 
 def test_run_limits_are_validated_and_passed_on(spy):
-    with pytest.raises(ValueError, match="max_steps must be a positive integer"):
+    with pytest.raises(ValueError, match=r"max_steps must be a positive integer <= 2\*\*62"):
         sweep(BASE, gamma=[1.0], max_steps=0)
     with pytest.raises(ValueError, match="k_max must be > 0"):
         sweep(BASE, gamma=[1.0], k_max=-1.0)

@@ -12,8 +12,8 @@ import xarray as xr
 
 from vibrissa.cli import build_parser, main
 from vibrissa.scenario import PAPER_MODES, Scenario
-from vibrissa.sweep_cli import ProgressBar, parse_spec, sweep_request
-from vibrissa.sweep_plot import pareto_mask
+from vibrissa.sweeps.cli import ProgressBar, parse_spec, sweep_request
+from vibrissa.sweeps.plot import pareto_mask
 
 
 # ----------------------------------------------------------------------------- specs
@@ -145,10 +145,10 @@ def test_sweep_and_plot_end_to_end(tmp_path, capsys):
     assert main(argv) == 2 and "--resume or --overwrite" in capsys.readouterr().err
     assert main(argv + ["--resume"]) == 0
 
-    from vibrissa import sweep_backend
     from vibrissa.sweeps import sweep
+    from vibrissa.sweeps.backend import METRICS
     direct = sweep(base, gamma=[20.0, 80.0], sigma=[0.1, 0.5], transient=0.5)
-    for m in sweep_backend.METRICS:
+    for m in METRICS:
         assert np.array_equal(direct[m].values, stored[m].values, equal_nan=True), m
 
     plots = tmp_path / "plots"
@@ -168,8 +168,8 @@ def test_sweep_and_plot_end_to_end(tmp_path, capsys):
 
 def test_plot_sweep_reductions_and_fixing(tmp_path, monkeypatch):
     """Heatmap planes against hand-computed reductions (stand-in data, no integration)."""
-    from vibrissa.sweep_plot import plot_sweep, select_plane
-    from vibrissa.sweeps import METRIC_INFO
+    from vibrissa.sweeps.backend import METRIC_INFO
+    from vibrissa.sweeps.plot import plot_sweep, select_plane
 
     rng = np.random.default_rng(0)
     dims = ("gamma", "sigma", "t_d")
@@ -209,8 +209,8 @@ def test_plot_sweep_reductions_and_fixing(tmp_path, monkeypatch):
 
 def test_tradeoff_without_detectability_ranks_error_and_gain(tmp_path):
     """gust_k is NaN when no comparison window fits: the optimum is over the other two."""
-    from vibrissa.sweep_plot import tradeoff
-    from vibrissa.sweeps import METRIC_INFO
+    from vibrissa.sweeps.backend import METRIC_INFO
+    from vibrissa.sweeps.plot import tradeoff
 
     rng = np.random.default_rng(2)
     n = 30
@@ -227,7 +227,7 @@ def test_tradeoff_without_detectability_ranks_error_and_gain(tmp_path):
 
 def test_cli_reports_points_stopped_by_a_run_limit(tmp_path, capsys):
     out = tmp_path / "cap.nc"
-    assert main(["sweep", "--mode", "passive", "--k0", "0,5", "--k-cap", "1", "--t-end", "1",
+    assert main(["sweep", "--mode", "passive", "--k0", "0,5", "--k-max", "1", "--t-end", "1",
                  "--transient", "0.2", "--quiet", "--out", str(out)]) == 0
     cap = capsys.readouterr()
     assert "k0(2) = 2 points, 1 failed" in cap.out

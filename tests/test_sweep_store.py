@@ -15,10 +15,11 @@ import numpy as np
 import pytest
 import xarray as xr
 
-from vibrissa import sweep_backend, sweep_store
 from vibrissa.scenario import Scenario
-from vibrissa.sweep_backend import METRICS
 from vibrissa.sweeps import SweepExistsError, sweep
+from vibrissa.sweeps import backend as sweeps_backend
+from vibrissa.sweeps import store
+from vibrissa.sweeps.backend import METRICS
 
 M = len(METRICS)
 BASE = Scenario.paper("foveal", adaptor="dual", t_end=3.0)
@@ -31,7 +32,7 @@ def fake_row(s: Scenario) -> np.ndarray:
 
 
 class Backend:
-    """Deterministic stand-in for sweep_backend.evaluate; ``on_call(i)`` runs at call i."""
+    """Deterministic stand-in for vibrissa.sweeps.backend.evaluate; ``on_call(i)`` runs at call i."""
 
     def __init__(self, on_call=None, fail_point=None):
         self.calls = 0
@@ -50,13 +51,13 @@ class Backend:
         for i, s in enumerate(scenarios):
             if self.fail_point and self.fail_point(s):
                 status[i], messages[i], metrics[i] = 3, f"failed at gamma={s.gamma}", np.nan
-        return sweep_backend.BatchResult(metrics, status, messages)
+        return sweeps_backend.BatchResult(metrics, status, messages)
 
 
 @pytest.fixture
 def backend(monkeypatch):
     b = Backend()
-    monkeypatch.setattr(sweep_backend, "evaluate", b)
+    monkeypatch.setattr(sweeps_backend, "evaluate", b)
     return b
 
 
@@ -70,7 +71,7 @@ def same(a: xr.Dataset, b: xr.Dataset) -> None:
 
 
 def parts(out: Path) -> list[str]:
-    d = sweep_store.parts_dir(out)
+    d = store.parts_dir(out)
     return sorted(p.name for p in d.glob("part-*.npz")) if d.exists() else []
 
 
@@ -79,7 +80,7 @@ def parts(out: Path) -> list[str]:
 def test_output_is_readable_by_xarray_with_the_grid_dimensions(backend, tmp_path, suffix):
     out = tmp_path / f"s{suffix}"
     ds = sweep(BASE, out=out, chunk=5, **AXES)
-    assert out.exists() and not sweep_store.parts_dir(out).exists()
+    assert out.exists() and not store.parts_dir(out).exists()
     opened = xr.open_zarr(out) if suffix == ".zarr" else xr.open_dataset(out, engine="h5netcdf")
     with opened:
         assert opened.e_rms.dims == ("gamma", "sigma")
@@ -87,7 +88,7 @@ def test_output_is_readable_by_xarray_with_the_grid_dimensions(backend, tmp_path
         same(opened.load(), ds)
         assert Scenario.from_json(opened.attrs["base"]) == BASE
         assert json.loads(opened.attrs["axes"]) == ["gamma", "sigma"]
-    same(sweep_store.open_dataset(out), sweep(BASE, **AXES))
+    same(store.open_dataset(out), sweep(BASE, **AXES))
 
 
 def test_existing_output_is_refused_unless_resume_or_overwrite(backend, tmp_path):
@@ -102,7 +103,7 @@ def test_existing_output_is_refused_unless_resume_or_overwrite(backend, tmp_path
     with pytest.raises(ValueError, match=r"refusing to resume .*axes"):
         sweep(BASE, out=out, resume=True, gamma=[10.0], sigma=[0.1])
     replaced = sweep(BASE, out=out, overwrite=True, gamma=[10.0], sigma=[0.1])
-    assert sweep_store.open_dataset(out).sizes == replaced.sizes == {"gamma": 1, "sigma": 1}
+    assert store.open_dataset(out).sizes == replaced.sizes == {"gamma": 1, "sigma": 1}
 
 
 def _crash_on(n):
@@ -126,13 +127,14 @@ def test_resume_after_a_crash_computes_only_the_missing_points(backend, tmp_path
     resumed = sweep(BASE, out=out, chunk=3, resume=True, progress=lambda d, t: seen.append(d), **AXES)
     assert backend.points == 4 and seen == [8, 11, 12]  # chunk size may change on resume
     same(resumed, sweep(BASE, **AXES))
-    same(sweep_store.open_dataset(out), resumed)
-    assert not sweep_store.parts_dir(out).exists()
+    same(store.open_dataset(out), resumed)
+    assert not store.parts_dir(out).exists()
 
 
 @pytest.mark.parametrize("change,what", [
     (dict(rtol=1e-8), r"options.rtol \(stored 1e-06, requested 1e-08\)"),
-    (dict(transient=1.0), r"options.transient"),
+    (dict(transient=1.0), r"transient \(stored 5.0, requested 1.0\)"),
+    (dict(max_steps=1000), r"options.max_steps \(stored 10000000, requested 1000\)"),
     (dict(base=BASE.replace(kappa=2.0)), r"base.kappa \(stored 1.0, requested 2.0\)"),
     (dict(axes=dict(gamma=[10.0, 20.0, 30.0, 41.0], sigma=AXES["sigma"])), r"axes"),
 ])
@@ -181,18 +183,18 @@ def test_kill_between_final_write_and_cleanup_is_completed_by_resume(backend, tm
 
     def killed(self):
         raise SystemExit("killed")
-    monkeypatch.setattr(sweep_store.PartsStore, "remove", killed)
+    monkeypatch.setattr(store.PartsStore, "remove", killed)
     with pytest.raises(SystemExit):
         sweep(BASE, out=out, chunk=5, **AXES)
     assert out.exists() and len(parts(out)) == 3
     monkeypatch.undo()
-    monkeypatch.setattr(sweep_backend, "evaluate", backend)
+    monkeypatch.setattr(sweeps_backend, "evaluate", backend)
     backend.points = 0
     with pytest.raises(SweepExistsError):
         sweep(BASE, out=out, **AXES)
     same(sweep(BASE, out=out, resume=True, **AXES), sweep(BASE, **AXES))
     assert backend.points == 12  # only the in-memory comparison sweep computed anything
-    assert not sweep_store.parts_dir(out).exists()
+    assert not store.parts_dir(out).exists()
 
 
 def test_leftover_temporaries_are_ignored_and_unreadable_parts_named(backend, tmp_path):
@@ -200,7 +202,7 @@ def test_leftover_temporaries_are_ignored_and_unreadable_parts_named(backend, tm
     backend.on_call = _crash_on(2)
     with pytest.raises(RuntimeError):
         sweep(BASE, out=out, chunk=6, **AXES)
-    pdir = sweep_store.parts_dir(out)
+    pdir = store.parts_dir(out)
     (pdir / "part-0000000006-0000000012.npz.tmpab12").write_bytes(b"half a file")
     backend.on_call = None
     same(sweep(BASE, out=out, resume=True, **AXES), sweep(BASE, **AXES))
@@ -219,7 +221,7 @@ def test_a_second_process_on_the_same_sweep_is_refused(backend, tmp_path):
     backend.on_call = _crash_on(2)
     with pytest.raises(RuntimeError):
         sweep(BASE, out=out, chunk=6, **AXES)
-    holder = sweep_store.PartsStore(out)
+    holder = store.PartsStore(out)
     holder.acquire()  # a separate open file description conflicts like another process
     try:
         backend.on_call = None
@@ -232,8 +234,8 @@ def test_a_second_process_on_the_same_sweep_is_refused(backend, tmp_path):
 
 def test_failed_points_survive_storage(tmp_path, monkeypatch):
     b = Backend(fail_point=lambda s: s.gamma == 20.0)
-    monkeypatch.setattr(sweep_backend, "evaluate", b)
-    ds = sweep_store.open_dataset(sweep(BASE, out=tmp_path / "s.nc", **AXES) and tmp_path / "s.nc")
+    monkeypatch.setattr(sweeps_backend, "evaluate", b)
+    ds = store.open_dataset(sweep(BASE, out=tmp_path / "s.nc", **AXES) and tmp_path / "s.nc")
     assert (ds.status.sel(gamma=20.0).values == 3).all()
     assert ds.message.sel(gamma=20.0, sigma=0.5).item() == "failed at gamma=20.0"
     assert (ds.status.sel(gamma=30.0).values == 0).all()
@@ -276,4 +278,4 @@ def test_sweep_killed_with_sigkill_resumes_to_the_uninterrupted_result(tmp_path)
     fresh = sweep(KILL_BASE, workers=1, chunk=18, transient=0.5, **KILL_AXES)
     assert (fresh.status.values == 0).all(), fresh.message.values
     same(resumed, fresh)
-    same(sweep_store.open_dataset(out), fresh)
+    same(store.open_dataset(out), fresh)

@@ -5,6 +5,7 @@ the compiled extension integrates the hybrid closed loop. The public API:
 
 - :class:`Scenario`, :class:`Noise`: describe a case (SI units, angles in rad);
 - :func:`simulate` -> :class:`Trajectory` (raises :class:`SimulationError`);
+- :class:`SolverOptions`: the integrator's tolerances and limits (or their names as keywords);
 - :func:`sweep`, :func:`sweep_points`: parameter sweeps.
 
 Attributes are imported on first use, so ``import vibrissa`` stays cheap.
@@ -25,6 +26,7 @@ _LAZY = {
     "SimulationError": "vibrissa.trajectory",
     "sweep": "vibrissa.sweeps",
     "sweep_points": "vibrissa.sweeps",
+    "SolverOptions": "vibrissa.options",
 }
 
 __all__ = sorted(_LAZY) + ["__version__"]

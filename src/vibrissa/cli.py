@@ -8,6 +8,7 @@ from pathlib import Path
 from typing import Sequence
 
 from vibrissa.model.parameters import ADAPTORS
+from vibrissa.options import add_solver_arguments
 from vibrissa.scenario import PAPER_MODES, Scenario
 
 
@@ -35,12 +36,14 @@ def cmd_analyze(args: argparse.Namespace) -> int:
 def cmd_simulate(args: argparse.Namespace) -> int:
     import numpy as np
 
-    from vibrissa.trajectory import SimulationError
+    from vibrissa.options import solver_options_from_args
     from vibrissa.simulation import simulate
+    from vibrissa.trajectory import SimulationError
 
     scenario = _scenario_from_args(args)
+    options = solver_options_from_args(args)
     try:
-        traj = simulate(scenario, rtol=args.rtol, atol=args.atol)
+        traj = simulate(scenario, options=options)
     except SimulationError as exc:
         print(f"simulation failed: {exc}", file=sys.stderr)
         return 2
@@ -64,13 +67,13 @@ def cmd_reproduce(args: argparse.Namespace) -> int:
 
 
 def cmd_sweep(args: argparse.Namespace) -> int:
-    from vibrissa.sweep_cli import run_sweep_command
+    from vibrissa.sweeps.cli import run_sweep_command
 
     return run_sweep_command(args)
 
 
 def cmd_plot_sweep(args: argparse.Namespace) -> int:
-    from vibrissa.sweep_cli import run_plot_sweep_command
+    from vibrissa.sweeps.cli import run_plot_sweep_command
 
     return run_plot_sweep_command(args)
 
@@ -86,9 +89,8 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("simulate", help="simulate one scenario")
     _add_case_arguments(p)
-    p.add_argument("--rtol", type=float, default=1e-6)
-    p.add_argument("--atol", type=float, default=1e-9)
     p.add_argument("--out", metavar="FILE.npz", help="save the trajectory")
+    add_solver_arguments(p)
     p.set_defaults(func=cmd_simulate)
 
     p = sub.add_parser("reproduce", help="reproduce the paper's figures and summary")
@@ -97,7 +99,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=cmd_reproduce)
 
     try:
-        from vibrissa.sweep_cli import add_sweep_parsers
+        from vibrissa.sweeps.cli import add_sweep_parsers
     except ImportError:
         pass
     else:

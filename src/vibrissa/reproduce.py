@@ -383,7 +383,7 @@ def _draw_all(jobs: list[tuple], out: Path, progress: Callable[[str], None]) -> 
     from concurrent.futures import ProcessPoolExecutor
     from multiprocessing import get_context
 
-    from vibrissa.sweep_backend import default_workers
+    from vibrissa.options import default_workers
 
     written: list[Path] = []
     workers = min(default_workers(), len(jobs))

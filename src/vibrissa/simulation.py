@@ -2,17 +2,20 @@
 
 The extension integrates the hybrid automaton of ``docs/hybrid.md`` with a Radau IIA
 method of order 5 (csrc/radau5.c) and locates every switching event on the step's
-dense output (csrc/hybrid.c). This module validates options, packs scenarios into the
-extension's arrays and wraps its results as :class:`~vibrissa.trajectory.Trajectory`.
+dense output (csrc/hybrid.c). This module packs scenarios into the extension's arrays,
+passes it the values of a :class:`~vibrissa.options.SolverOptions` and wraps its results
+as :class:`~vibrissa.trajectory.Trajectory`.
 """
 from __future__ import annotations
 
 import math
+import numbers
 from typing import Any, Sequence
 
 import numpy as np
 
 from vibrissa.model import parameters as P
+from vibrissa.options import SolverOptions, check_workers, resolve_options, takes_solver_options
 from vibrissa.trajectory import SimulationError, Trajectory
 
 try:
@@ -20,15 +23,6 @@ try:
 except ImportError as exc:  # pragma: no cover - only without a built extension
     _core = None
     _CORE_ERROR = exc
-
-#: Exit hysteresis (rad) used when none is given; see :func:`simulate`.
-DEFAULT_HYSTERESIS: float = 1e-10
-#: Step attempts allowed per run.
-DEFAULT_MAX_STEPS: int = 10_000_000
-#: Events (entries, exits, decay starts, exponent switches) allowed per run.
-DEFAULT_MAX_EVENTS: int = 1_000_000
-#: A run stops when |k| exceeds this (N m/rad).
-DEFAULT_K_MAX: float = 1e12
 
 
 def _need_core():
@@ -38,30 +32,11 @@ def _need_core():
     return _core
 
 
-def _real(name: str, value: Any) -> float:
-    if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
-        raise ValueError(f"{name} must be a real number, got {value!r}")
-    return float(value)
-
-
-def _check_options(rtol, atol, hysteresis, max_steps, k_max, max_events) -> dict[str, Any]:
-    rtol = _real("rtol", rtol)
-    if not (10 * np.finfo(float).eps <= rtol < 1.0):
-        raise ValueError(f"rtol must lie in [{10 * np.finfo(float).eps:.3g}, 1), got {rtol!r}")
-    atol = _real("atol", atol)
-    if not (math.isfinite(atol) and atol > 0.0):
-        raise ValueError(f"atol must be finite and > 0, got {atol!r}")
-    hysteresis = DEFAULT_HYSTERESIS if hysteresis is None else _real("hysteresis", hysteresis)
-    if not (math.isfinite(hysteresis) and hysteresis >= 0.0):
-        raise ValueError(f"hysteresis must be finite and >= 0 (rad), got {hysteresis!r}")
-    k_max = _real("k_max", k_max)
-    if not k_max > 0.0:
-        raise ValueError(f"k_max must be > 0 (may be inf), got {k_max!r}")
-    for name, value in (("max_steps", max_steps), ("max_events", max_events)):
-        if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < 1:
-            raise ValueError(f"{name} must be a positive integer, got {value!r}")
-    return {"rtol": rtol, "atol": atol, "hysteresis": hysteresis, "max_steps": int(max_steps),
-            "k_max": k_max, "max_events": int(max_events)}
+def core_options(options: SolverOptions) -> tuple[float, float, float, int, float, int]:
+    """The options in the order ``_core.simulate_batch`` takes them after ``t_eval``:
+    rtol, atol, hysteresis, max_steps, k_max, max_events."""
+    return (options.rtol, options.atol, options.hysteresis, options.max_steps, options.k_max,
+            options.max_events)
 
 
 def _check_t_eval(t_eval, t_end: float) -> np.ndarray | None:
@@ -97,7 +72,7 @@ def _scenario_arrays(scenario) -> tuple[np.ndarray, int, np.ndarray, float]:
     return p, code, x0, t_end
 
 
-def _wrap(scenario, rec: dict, t_eval: np.ndarray | None, options: dict) -> Trajectory:
+def _wrap(scenario, rec: dict, t_eval: np.ndarray | None, options: SolverOptions) -> Trajectory:
     t = np.frombuffer(rec["t"], dtype=float).copy() if rec["t"] is not None else t_eval.copy()
     x = np.frombuffer(rec["x"], dtype=float).reshape(-1, P.NX)
     y = np.frombuffer(rec["y"], dtype=float).reshape(-1, 2)
@@ -109,7 +84,7 @@ def _wrap(scenario, rec: dict, t_eval: np.ndarray | None, options: dict) -> Traj
     return Trajectory(
         t=t, phi=x[:, 0].copy(), dphi=x[:, 1].copy(), k=x[:, 2].copy(),
         e=y[:, 0].copy(), u=y[:, 1].copy(), status=rec["status_name"], stats=dict(rec["stats"]),
-        scenario=scenario, options=dict(options), message=rec["message"], **times)
+        scenario=scenario, options=options.to_dict(), message=rec["message"], **times)
 
 
 def _failure(traj: Trajectory, rec: dict) -> SimulationError:
@@ -118,27 +93,24 @@ def _failure(traj: Trajectory, rec: dict) -> SimulationError:
                            reason=rec["status_name"], trajectory=traj)
 
 
-def simulate_many(scenarios: Sequence[Any], t_eval=None, rtol: float = 1e-6, atol: float = 1e-9, *,
-                  hysteresis: float | None = None, max_steps: int = DEFAULT_MAX_STEPS,
-                  k_max: float = DEFAULT_K_MAX, max_events: int = DEFAULT_MAX_EVENTS,
-                  workers: int | None = None) -> list[Trajectory | SimulationError]:
+@takes_solver_options
+def simulate_many(scenarios: Sequence[Any], t_eval=None, options: SolverOptions | None = None, *,
+                  workers: int | None = None,
+                  **option_overrides: Any) -> list[Trajectory | SimulationError]:
     """Simulate many scenarios in one call into the extension, on ``workers`` threads.
 
-    Options as for :func:`simulate`; ``t_eval`` is shared and must lie inside every
-    scenario's horizon (``t_eval=[]`` keeps no trajectory, only events and stats).
+    Options as for :func:`simulate` (a :class:`~vibrissa.options.SolverOptions` and/or its
+    fields as keywords); ``workers`` (default: all available cores) does not change any
+    result. ``t_eval`` is shared and must lie inside every scenario's horizon
+    (``t_eval=[]`` keeps no trajectory, only events and stats).
     Returns, in order, a :class:`Trajectory` for each finished point and a
     :class:`SimulationError` (not raised; its ``trajectory`` holds the partial result)
-    for each point that stopped early. Results do not depend on ``workers``.
+    for each point that stopped early.
     """
+    options = resolve_options(options, option_overrides, "simulate_many")
+    workers = check_workers(workers)
     core = _need_core()
-    options = _check_options(rtol, atol, hysteresis, max_steps, k_max, max_events)
     scenarios = list(scenarios)
-    if workers is None:
-        from vibrissa.sweep_backend import default_workers
-
-        workers = default_workers()
-    if isinstance(workers, bool) or not isinstance(workers, (int, np.integer)) or workers < 1:
-        raise ValueError(f"workers must be a positive integer or None, got {workers!r}")
     n = len(scenarios)
     params = np.zeros((n, P.NP))
     codes = np.zeros(n, dtype=np.int32)
@@ -147,9 +119,7 @@ def simulate_many(scenarios: Sequence[Any], t_eval=None, rtol: float = 1e-6, ato
     for i, sc in enumerate(scenarios):
         params[i], codes[i], x0[i], t_end[i] = _scenario_arrays(sc)
     tev = _check_t_eval(t_eval, float(t_end.min()) if n else math.inf)
-    records = core.simulate_batch(params, codes, x0, t_end, tev, options["rtol"], options["atol"],
-                                  options["hysteresis"], options["max_steps"], options["k_max"],
-                                  options["max_events"], int(workers))
+    records = core.simulate_batch(params, codes, x0, t_end, tev, *core_options(options), workers)
     out: list[Trajectory | SimulationError] = []
     for sc, rec in zip(scenarios, records):
         traj = _wrap(sc, rec, tev, options)
@@ -157,9 +127,33 @@ def simulate_many(scenarios: Sequence[Any], t_eval=None, rtol: float = 1e-6, ato
     return out
 
 
-def simulate(scenario, t_eval=None, rtol: float = 1e-6, atol: float = 1e-9, *,
-             hysteresis: float | None = DEFAULT_HYSTERESIS, max_steps: int = DEFAULT_MAX_STEPS,
-             k_max: float = DEFAULT_K_MAX, max_events: int = DEFAULT_MAX_EVENTS) -> Trajectory:
+def _positional_tolerances(options: Any, tolerances: tuple, overrides: dict[str, Any]
+                           ) -> tuple[SolverOptions | None, dict[str, Any]]:
+    """``simulate(sc, t_eval, rtol, atol)``: numbers in the places of ``options`` and after it
+    are rtol and atol (the signature before SolverOptions existed)."""
+    if options is None or isinstance(options, SolverOptions):
+        if tolerances:
+            raise TypeError("simulate() takes positional tolerances only as (scenario, t_eval, rtol"
+                            "[, atol]); pass them as keywords together with options=")
+        return options, overrides
+    if not isinstance(options, (numbers.Real, np.ndarray, np.generic)):
+        raise TypeError(f"simulate() options must be a vibrissa.SolverOptions or None, "
+                        f"got {type(options).__name__}")
+    positional = (options, *tolerances)
+    if len(positional) > 2:
+        raise TypeError(f"simulate() takes at most 2 positional tolerances (rtol, atol) after "
+                        f"t_eval, got {len(positional)}")
+    merged = dict(overrides)
+    for name, value in zip(("rtol", "atol"), positional):
+        if name in merged:
+            raise TypeError(f"simulate() got multiple values for {name!r}")
+        merged[name] = value
+    return None, merged
+
+
+@takes_solver_options
+def simulate(scenario, t_eval=None, options: SolverOptions | None = None, *tolerances: float,
+             **option_overrides: Any) -> Trajectory:
     """Integrate one :class:`vibrissa.Scenario` on [0, t_end].
 
     Parameters
@@ -169,6 +163,12 @@ def simulate(scenario, t_eval=None, rtol: float = 1e-6, atol: float = 1e-9, *,
         step was cut). Otherwise sorted times in [0, t_end] (s), filled from the dense
         output (the collocation polynomial of the step containing each time; in a step
         cut at an event, that of the cut step). The stepping does not depend on t_eval.
+    options
+        A :class:`vibrissa.SolverOptions` (default ``SolverOptions()``). For compatibility,
+        ``simulate(scenario, t_eval, rtol, atol)`` with numbers in these places still works.
+    **option_overrides
+        Fields of :class:`~vibrissa.options.SolverOptions` as keywords, applied on top of
+        ``options``; any other keyword is a TypeError. They are:
     rtol, atol
         Tolerances of the Radau IIA error control (mixed norm, atol for every state
         component in its own unit). The global error comes out near rtol.
@@ -184,11 +184,12 @@ def simulate(scenario, t_eval=None, rtol: float = 1e-6, atol: float = 1e-9, *,
         (tests/test_hysteresis.py). h = 0 is the paper's adaptor exactly but produces
         numerically induced exit/entry pairs. See docs/hybrid.md.
     max_steps, k_max, max_events
-        Limits: step attempts, |k| (N m/rad), number of events.
+        Limits: step attempts, |k| (N m/rad, may be inf), number of events.
 
     Returns
     -------
     Trajectory
+        Its ``options`` are ``SolverOptions.to_dict()`` of the options used.
 
     Raises
     ------
@@ -198,15 +199,16 @@ def simulate(scenario, t_eval=None, rtol: float = 1e-6, atol: float = 1e-9, *,
         partial ``trajectory``.
     ValueError
         An invalid option (named in the message).
+    TypeError
+        An unknown keyword (named in the message).
     """
+    options, option_overrides = _positional_tolerances(options, tolerances, option_overrides)
+    options = resolve_options(options, option_overrides, "simulate")
     p, code, x0, t_end = _scenario_arrays(scenario)
-    options = _check_options(rtol, atol, hysteresis, max_steps, k_max, max_events)
     tev = _check_t_eval(t_eval, t_end)
     core = _need_core()
     rec = core.simulate_batch(p[None, :], np.array([code], dtype=np.int32), x0[None, :],
-                              np.array([t_end]), tev, options["rtol"], options["atol"],
-                              options["hysteresis"], options["max_steps"], options["k_max"],
-                              options["max_events"], 1)[0]
+                              np.array([t_end]), tev, *core_options(options), 1)[0]
     traj = _wrap(scenario, rec, tev, options)
     if rec["status"] != 0:
         raise _failure(traj, rec)

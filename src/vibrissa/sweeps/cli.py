@@ -21,6 +21,7 @@ from pathlib import Path
 from typing import Any, Callable, Sequence, TextIO
 
 from vibrissa.model.parameters import ADAPTORS, UNITS
+from vibrissa.options import T_TRANSIENT, add_solver_arguments, solver_options_from_args
 from vibrissa.scenario import PAPER_MODES, Scenario, scenario_fields
 
 #: Scenario fields that take no --field option: noise is given by --noise-* options.
@@ -152,15 +153,10 @@ def add_sweep_parsers(subparsers: Any, cmd_sweep: Callable[[argparse.Namespace],
     p.add_argument("--workers", type=int, metavar="N", help="C threads (default: all available cores)")
     p.add_argument("--chunk", type=int, metavar="N",
                    help="points per batch and per saved part (default: about 8 s of work)")
-    p.add_argument("--rtol", type=float, default=1e-6)
-    p.add_argument("--atol", type=float, default=1e-9)
-    p.add_argument("--hysteresis", type=float, help="tube-exit hysteresis (rad; default: the backend's)")
-    p.add_argument("--transient", type=float, default=5.0, help="transient T_tr of the metrics (s)")
-    p.add_argument("--max-steps", type=int, help="step attempts allowed per point (default: the backend's)")
-    p.add_argument("--max-events", type=int, help="switching events allowed per point")
-    p.add_argument("--k-cap", type=float, metavar="K",
-                   help="stop a point when |k| exceeds K (N*m/rad; default: the backend's)")
+    p.add_argument("--transient", type=float, default=T_TRANSIENT, metavar="SECONDS",
+                   help=f"transient T_tr of the metrics (s; default {T_TRANSIENT:g})")
     p.add_argument("--quiet", action="store_true", help="no progress output")
+    add_solver_arguments(p)
     p.epilog = ("All Scenario fields are accepted as options: "
                 + ", ".join(f"--{_dashed(n)}" for n in scenario_fields() if n not in _NO_OPTION))
     p.set_defaults(func=cmd_sweep)
@@ -277,17 +273,16 @@ def run_sweep_command(args: argparse.Namespace) -> int:
     """``vibrissa sweep``: run (or resume) a sweep and write it to ``--out``."""
     import numpy as np
 
-    from vibrissa.sweep_store import parts_dir
-    from vibrissa.sweeps import SweepExistsError, sweep
+    from vibrissa.sweeps.api import SweepExistsError, sweep
+    from vibrissa.sweeps.store import parts_dir
 
     base, axes, noise = sweep_request(args)
     progress = None if args.quiet else ProgressBar()
     t0 = time.perf_counter()
     try:
         ds = sweep(base, workers=args.workers, chunk=args.chunk, out=args.out, resume=args.resume,
-                   overwrite=args.overwrite, progress=progress, rtol=args.rtol, atol=args.atol,
-                   hysteresis=args.hysteresis, transient=args.transient, noise=noise,
-                   max_steps=args.max_steps, k_max=args.k_cap, max_events=args.max_events, **axes)
+                   overwrite=args.overwrite, progress=progress, options=solver_options_from_args(args),
+                   transient=args.transient, noise=noise, **axes)
     except SweepExistsError as exc:
         print(f"vibrissa sweep: error: {exc} (use --resume or --overwrite)", file=sys.stderr)
         return 2
@@ -331,7 +326,7 @@ def _parse_fix(items: Sequence[str]) -> dict[str, Any]:
 
 def run_plot_sweep_command(args: argparse.Namespace) -> int:
     """``vibrissa plot-sweep``: heatmaps and the trade-off plot of a stored sweep."""
-    from vibrissa.sweep_plot import plot_sweep
+    from vibrissa.sweeps.plot import plot_sweep
 
     path = Path(args.path)
     out = Path(args.out) if args.out else path.with_name(path.stem + "-plots")

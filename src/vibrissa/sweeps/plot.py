@@ -21,7 +21,7 @@ MAXIMIZE = ("gust_phi", "gust_u", "gust_k")
 
 def load(path: str | Path) -> Any:
     """A finished sweep file (.zarr or .nc) as an in-memory Dataset."""
-    from vibrissa.sweep_store import open_dataset
+    from vibrissa.sweeps.store import open_dataset
 
     return open_dataset(Path(path))
 

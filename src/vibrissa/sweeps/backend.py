@@ -3,17 +3,21 @@
 The sweeps never store trajectories: the extension integrates each point and
 accumulates the metrics of docs/metrics.md during the integration, on C threads with
 the GIL released. Results are bitwise identical for any worker count and batch split.
+
+:data:`METRICS` and :data:`METRIC_INFO` (the metric columns, their units and
+descriptions) are declared here and only here.
 """
 from __future__ import annotations
 
-import math
-import os
 from dataclasses import dataclass
-from typing import Sequence
+from typing import Any, Sequence
 
 import numpy as np
 
+from vibrissa import simulation as sim
 from vibrissa.model import parameters as P
+from vibrissa.options import (T_TRANSIENT, SolverOptions, check_transient, check_workers,
+                              resolve_options, takes_solver_options)
 from vibrissa.scenario import Scenario
 
 #: Metric columns, in the order the extension returns them (docs/metrics.md).
@@ -22,6 +26,27 @@ METRICS: tuple[str, ...] = (
     "gust_phi", "gust_u", "gust_k",
     "accepted", "rejected", "nfev", "njev", "nlu", "events",
 )
+
+#: (units, description) of each metric column, written as variable attributes.
+METRIC_INFO: dict[str, tuple[str, str]] = {
+    "k_final": ("N m/rad", "gain k at t_end"),
+    "k_max": ("N m/rad", "max of k over [0, t_end]"),
+    "fraction_outside": ("1", "fraction of [T_tr, t_end] spent outside the tube"),
+    "e_max": ("rad", "max |e| over [T_tr, t_end]"),
+    "e_rms": ("rad", "rms of e over [T_tr, t_end]"),
+    "effort": ("N^2 m^2 s", "integral of M_u^2 over [0, t_end]"),
+    "u_max": ("N m", "max |M_u| over [0, t_end]"),
+    "exits": ("1", "number of tube exits"),
+    "gust_phi": ("1", "gust detectability of phi"),
+    "gust_u": ("1", "gust detectability of M_u"),
+    "gust_k": ("1", "gust detectability of k"),
+    "accepted": ("1", "accepted integrator steps"),
+    "rejected": ("1", "rejected integrator steps"),
+    "nfev": ("1", "right-hand side evaluations"),
+    "njev": ("1", "Jacobian evaluations"),
+    "nlu": ("1", "LU decompositions"),
+    "events": ("1", "switching events located"),
+}
 
 #: Status codes of a point (0 = finished).
 STATUS_OK = 0
@@ -36,42 +61,26 @@ class BatchResult:
     messages: list[str]
 
 
-def default_workers() -> int:
-    """The machine's cores available to this process."""
-    try:
-        return max(1, len(os.sched_getaffinity(0)))
-    except AttributeError:  # pragma: no cover - non-Linux
-        return max(1, os.cpu_count() or 1)
-
-
 #: Metrics that describe the solution; NaN for a point that did not finish.
 PHYSICAL = METRICS[:METRICS.index("accepted")]
 
 
-def evaluate(scenarios: Sequence[Scenario], *, rtol: float = 1e-6, atol: float = 1e-9,
-             hysteresis: float | None = None, transient: float = 5.0,
-             workers: int | None = None, max_steps: int | None = None,
-             k_max: float | None = None, max_events: int | None = None) -> BatchResult:
+@takes_solver_options
+def evaluate(scenarios: Sequence[Scenario], options: SolverOptions | None = None, *,
+             transient: float = T_TRANSIENT, workers: int | None = None,
+             **option_overrides: Any) -> BatchResult:
     """Integrate ``scenarios`` and return their metrics; one extension call.
 
-    Options as for :func:`vibrissa.simulate`; ``transient`` (s) starts the
-    after-transient metrics. A point that stops early gets its status code (the
-    extension's ``STATUS_NAMES``) and message; its physical metrics are NaN, its
-    solver counters are kept.
+    Options as for :func:`vibrissa.simulate` (a SolverOptions and/or its fields as
+    keywords); ``transient`` (s) starts the after-transient metrics; ``workers`` threads
+    (default: all available cores). A point that stops early gets its status code (the
+    extension's ``STATUS_NAMES``) and message; its physical metrics are NaN, its solver
+    counters are kept.
     """
-    from vibrissa import simulation as sim
-
+    options = resolve_options(options, option_overrides, "evaluate")
+    transient = check_transient(transient)
+    workers = check_workers(workers)
     core = sim._need_core()
-    options = sim._check_options(rtol, atol, hysteresis,
-                                 sim.DEFAULT_MAX_STEPS if max_steps is None else max_steps,
-                                 sim.DEFAULT_K_MAX if k_max is None else k_max,
-                                 sim.DEFAULT_MAX_EVENTS if max_events is None else max_events)
-    transient = sim._real("transient", transient)
-    if not (math.isfinite(transient) and transient >= 0.0):
-        raise ValueError(f"transient must be finite and >= 0 s, got {transient!r}")
-    workers = default_workers() if workers is None else workers
-    if isinstance(workers, bool) or not isinstance(workers, (int, np.integer)) or workers < 1:
-        raise ValueError(f"workers must be a positive integer or None, got {workers!r}")
     n = len(scenarios)
     if core.MET_COUNT != len(METRICS):  # pragma: no cover - build mismatch
         raise RuntimeError(f"the extension computes {core.MET_COUNT} metrics, expected {len(METRICS)}")
@@ -86,10 +95,8 @@ def evaluate(scenarios: Sequence[Scenario], *, rtol: float = 1e-6, atol: float =
     messages = [""] * n
     if n == 0:
         return BatchResult(metrics, status, messages)
-    records = core.simulate_batch(params, codes, x0, t_end, np.empty(0), options["rtol"],
-                                  options["atol"], options["hysteresis"], options["max_steps"],
-                                  options["k_max"], options["max_events"], int(workers),
-                                  transient=transient)
+    records = core.simulate_batch(params, codes, x0, t_end, np.empty(0), *sim.core_options(options),
+                                  workers, transient=transient)
     n_phys = len(PHYSICAL)
     for i, rec in enumerate(records):
         metrics[i] = np.frombuffer(rec["metrics"], dtype=float)

@@ -35,7 +35,9 @@ from typing import Any, Iterator
 import numpy as np
 
 #: Identifies the layout of the parts folder; a different value is refused on resume.
-FORMAT = "vibrissa-sweep-parts/1"
+#: 2: the manifest's ``options`` are ``SolverOptions.to_dict()`` (every solver option,
+#: concrete values) and ``transient`` is a manifest entry of its own.
+FORMAT = "vibrissa-sweep-parts/2"
 
 _PART = re.compile(r"^part-(\d{10})-(\d{10})\.npz$")
 

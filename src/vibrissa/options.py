@@ -1,0 +1,296 @@
+"""Options of a run: the integrator's tolerances and limits, worker threads, the transient.
+
+:class:`SolverOptions` is the one place where the integrator's options are declared:
+their names, defaults, units, rules and help texts. :func:`vibrissa.simulate`,
+:func:`vibrissa.simulate_many`, :func:`vibrissa.sweep`, :func:`vibrissa.sweep_points` take
+either a ``SolverOptions`` or the same names as keywords (``rtol=1e-8``), and the command
+line generates its flags (``--rtol``, ``--max-steps``, ...) and their help from the fields.
+
+A ``SolverOptions`` always holds concrete, validated values (Python ``float`` / ``int``);
+the C core receives exactly these numbers.
+
+Besides the solver options this module validates the worker count (:func:`check_workers`,
+:func:`default_workers`) and the transient T_tr of the sweep metrics
+(:func:`check_transient`), which is not a solver option: it changes what is measured,
+not how the closed loop is integrated.
+"""
+from __future__ import annotations
+
+import dataclasses
+import inspect
+import math
+import numbers
+import os
+import sys
+from dataclasses import dataclass, field, fields
+from typing import Any, Callable, Mapping, TypeVar
+
+import numpy as np
+
+from vibrissa.metrics import T_TRANSIENT
+
+__all__ = ["SolverOptions", "option_names", "resolve_options", "split_option_overrides",
+           "takes_solver_options", "add_solver_arguments", "solver_options_from_args",
+           "default_workers", "check_workers", "check_count", "check_transient", "T_TRANSIENT",
+           "MAX_COUNT", "MAX_WORKERS"]
+
+#: Largest value of an integer limit (``max_steps``, ``max_events``): the C core holds
+#: them in a 64-bit ``long long``; 2**62 leaves room for its counters to pass the limit.
+MAX_COUNT = 2**62
+#: Largest worker count: the C core takes the thread count as a C ``int``.
+MAX_WORKERS = 2**31 - 1
+#: Smallest rtol: 10 machine epsilons (the error estimate means nothing below).
+RTOL_MIN = 10 * float(np.finfo(float).eps)
+
+_COUNT_TEXT = {MAX_COUNT: "2**62", MAX_WORKERS: "2**31 - 1"}
+
+
+# ----------------------------------------------------------------------------- value checks
+def _show(value: Any) -> str:
+    """``repr`` of a rejected value, short, and safe for huge ints (whose str conversion
+    Python refuses beyond 4300 digits)."""
+    if isinstance(value, int) and not isinstance(value, bool) and abs(value) > 10**30:
+        digits = int(abs(value).bit_length() * math.log10(2)) + 1
+        return f"{'-' if value < 0 else ''}an integer of about {digits} digits"
+    text = repr(value)
+    if len(text) > 80:
+        text = text[:77] + "..."
+    if isinstance(value, (bool, np.bool_, str, bytes)) or not isinstance(value, numbers.Number):
+        text += f" ({type(value).__name__})"
+    return text
+
+
+def _unwrap(value: Any) -> Any:
+    """A 0-d numpy array as its scalar; anything else unchanged."""
+    if isinstance(value, np.ndarray) and value.ndim == 0:
+        return value[()]
+    return value
+
+
+def _as_real(name: str, value: Any, rule: str) -> float:
+    """``value`` as a float; ``rule`` (e.g. "finite and > 0") is named when it is refused."""
+    value = _unwrap(value)
+    if isinstance(value, (bool, np.bool_)) or not isinstance(value, numbers.Real):
+        raise ValueError(f"{name} must be a real number, {rule}, got {_show(value)}")
+    try:
+        return float(value)
+    except OverflowError:
+        raise ValueError(f"{name} must be a real number, {rule}, got {_show(value)}, "
+                         f"too large for a float (largest {sys.float_info.max:.4g})") from None
+
+
+def check_count(name: str, value: Any, limit: int = MAX_COUNT) -> int:
+    """``value`` as a Python int in [1, limit]; bools, floats, strings are refused.
+
+    Accepts Python ints of any size (refusing those over ``limit`` by a ValueError naming
+    ``name`` and the limit), numpy integers and 0-d integer arrays.
+    """
+    rule = f"a positive integer <= {_COUNT_TEXT.get(limit, limit)}"
+    value = _unwrap(value)
+    if isinstance(value, (bool, np.bool_)) or not isinstance(value, numbers.Integral):
+        raise ValueError(f"{name} must be {rule}, got {_show(value)}")
+    value = int(value)
+    if value < 1:
+        raise ValueError(f"{name} must be {rule}, got {_show(value)}")
+    if value > limit:
+        raise ValueError(f"{name} must be {rule}, got {_show(value)} (too large)")
+    return value
+
+
+def default_workers() -> int:
+    """The machine's cores available to this process."""
+    try:
+        return max(1, len(os.sched_getaffinity(0)))
+    except AttributeError:  # pragma: no cover - non-Linux
+        return max(1, os.cpu_count() or 1)
+
+
+def check_workers(value: Any) -> int:
+    """Worker threads: a positive integer, or None for :func:`default_workers`."""
+    if value is None:
+        return default_workers()
+    try:
+        return check_count("workers", value, MAX_WORKERS)
+    except ValueError as exc:
+        raise ValueError(f"{exc} (None: all available cores)") from None
+
+
+def check_transient(value: Any) -> float:
+    """The transient T_tr (s) of the sweep metrics: finite and >= 0 (default
+    :data:`vibrissa.metrics.T_TRANSIENT`). Metrics "after the transient" are over
+    [T_tr, t_end] (docs/metrics.md)."""
+    rule = "finite and >= 0 (s)"
+    x = _as_real("transient", value, rule)
+    if not (math.isfinite(x) and x >= 0.0):
+        raise ValueError(f"transient must be {rule}, got {x!r}")
+    return x
+
+
+# ----------------------------------------------------------------------------- the options
+def _real(default: float, unit: str, text: str, rule: str, ok: Callable[[float], bool]) -> Any:
+    return field(default=default, metadata={"kind": "real", "unit": unit, "help": text,
+                                            "rule": rule, "ok": ok})
+
+
+def _count(default: int, unit: str, text: str) -> Any:
+    return field(default=default, metadata={"kind": "count", "unit": unit, "help": text,
+                                            "rule": f"a positive integer <= {_COUNT_TEXT[MAX_COUNT]}"})
+
+
+@dataclass(frozen=True)
+class SolverOptions:
+    """Tolerances and limits of one closed-loop integration (csrc/radau5.c, csrc/hybrid.c).
+
+    Every field is validated on construction (also by :meth:`replace` and
+    :meth:`from_dict`); an invalid value raises a ValueError naming the field and the rule.
+    Numbers may be Python or numpy scalars or 0-d arrays; they are stored as ``float`` or
+    ``int``. The fields' ``metadata`` holds ``unit``, ``help`` and ``rule``, from which the
+    command line's flags are generated.
+
+    Examples
+    --------
+    >>> SolverOptions(rtol=1e-8).replace(hysteresis=0.0).to_dict()["hysteresis"]
+    0.0
+    >>> SolverOptions.from_dict(SolverOptions().to_dict()) == SolverOptions()
+    True
+    """
+
+    rtol: float = _real(
+        1e-6, "1", "relative tolerance of the Radau IIA error control; the global error comes out near rtol",
+        f"in [{RTOL_MIN:.3g}, 1)", lambda x: RTOL_MIN <= x < 1.0)
+    atol: float = _real(
+        1e-9, "rad, rad/s, N m/rad", "absolute tolerance, for each state (phi, dphi, k) in its own unit",
+        "finite and > 0", lambda x: math.isfinite(x) and x > 0.0)
+    # Measured (benchmarks/hysteresis.py, docs/hybrid.md); csrc/hybrid.h holds the same
+    # number as HYB_DEFAULT_HYSTERESIS for the C core's own callers.
+    hysteresis: float = _real(
+        1e-10, "rad", "tube-exit hysteresis h: an exit counts once |e| - lam reaches h",
+        "finite and >= 0", lambda x: math.isfinite(x) and x >= 0.0)
+    max_steps: int = _count(10_000_000, "steps", "step attempts allowed per run")
+    k_max: float = _real(
+        1e12, "N m/rad", "a run stops when |k| exceeds this; inf for no limit",
+        "> 0 (inf allowed)", lambda x: x > 0.0)
+    max_events: int = _count(1_000_000, "events", "switching events (entries, exits, decay starts, "
+                                                  "exponent switches) allowed per run")
+
+    def __post_init__(self) -> None:
+        for f in fields(self):
+            object.__setattr__(self, f.name, _check_field(f, getattr(self, f.name)))
+
+    def replace(self, **changes: Any) -> "SolverOptions":
+        """A copy with some fields changed (validated again); unknown names: TypeError."""
+        _refuse_unknown(changes, "SolverOptions.replace()", TypeError)
+        return dataclasses.replace(self, **changes) if changes else self
+
+    def to_dict(self) -> dict[str, Any]:
+        """Every field as a plain (JSON-ready) mapping, in declaration order."""
+        return {f.name: getattr(self, f.name) for f in fields(self)}
+
+    @classmethod
+    def from_dict(cls, data: Mapping[str, Any]) -> "SolverOptions":
+        """Inverse of :meth:`to_dict`; absent keys take the defaults, unknown keys are
+        refused (ValueError naming them)."""
+        if not isinstance(data, Mapping):
+            raise ValueError(f"SolverOptions.from_dict needs a mapping, got {_show(data)}")
+        _refuse_unknown(data, "SolverOptions", ValueError)
+        return cls(**data)
+
+
+def _check_field(f: dataclasses.Field, value: Any) -> float | int:
+    meta = f.metadata
+    if meta["kind"] == "count":
+        return check_count(f.name, value)
+    x = _as_real(f.name, value, meta["rule"])
+    if not meta["ok"](x):
+        raise ValueError(f"{f.name} must be {meta['rule']}, got {x!r}")
+    return x
+
+
+def option_names() -> tuple[str, ...]:
+    """The names of the solver options (the :class:`SolverOptions` fields), in order."""
+    return tuple(f.name for f in fields(SolverOptions))
+
+
+def _refuse_unknown(names: Mapping[str, Any], where: str, exc: type[Exception]) -> None:
+    unknown = [k for k in names if k not in option_names()]
+    if unknown:
+        listed = ", ".join(repr(k) for k in unknown)
+        raise exc(f"{where} got unknown option{'s' if len(unknown) > 1 else ''} {listed} "
+                  f"(solver options: {', '.join(option_names())})")
+
+
+# ----------------------------------------------------------------------------- the API's keywords
+def resolve_options(options: SolverOptions | None, overrides: Mapping[str, Any],
+                    caller: str) -> SolverOptions:
+    """The options of a call ``caller(..., options=options, **overrides)``.
+
+    ``options`` (default ``SolverOptions()``) with the keyword ``overrides`` applied;
+    a keyword that is not a solver option raises TypeError naming it, an invalid value
+    ValueError naming the field.
+    """
+    if options is not None and not isinstance(options, SolverOptions):
+        hint = " (SolverOptions.from_dict makes one from a dict)" if isinstance(options, Mapping) else ""
+        raise TypeError(f"{caller}() options must be a vibrissa.SolverOptions or None, "
+                        f"got {type(options).__name__}{hint}")
+    _refuse_unknown(overrides, f"{caller}()", TypeError)
+    if options is None:
+        return SolverOptions(**overrides)
+    return options.replace(**overrides)
+
+
+def split_option_overrides(kwargs: Mapping[str, Any]) -> tuple[dict[str, Any], dict[str, Any]]:
+    """``kwargs`` split into (solver options, the rest), by name."""
+    names = option_names()
+    return ({k: v for k, v in kwargs.items() if k in names},
+            {k: v for k, v in kwargs.items() if k not in names})
+
+
+F = TypeVar("F", bound=Callable[..., Any])
+
+
+def takes_solver_options(func: F) -> F:
+    """Declare the solver options as keyword-only parameters of ``func`` in its signature.
+
+    ``func`` takes them through a ``**`` parameter; its signature (``help()``,
+    ``inspect.signature``) then lists each :class:`SolverOptions` field with the field's
+    default, which applies unless ``options`` or the keyword sets it. A ``**`` parameter
+    named ``option_overrides`` is replaced by the fields; another (``**axes``) stays after them.
+    """
+    sig = inspect.signature(func)
+    params = list(sig.parameters.values())
+    if not params or params[-1].kind is not inspect.Parameter.VAR_KEYWORD:
+        raise TypeError(f"{func.__qualname__} needs a ** parameter to take the solver options")
+    declared = [inspect.Parameter(f.name, inspect.Parameter.KEYWORD_ONLY, default=f.default,
+                                  annotation=f.type) for f in fields(SolverOptions)]
+    rest = [] if params[-1].name == "option_overrides" else [params[-1]]
+    func.__signature__ = sig.replace(parameters=params[:-1] + declared + rest)  # type: ignore[attr-defined]
+    return func
+
+
+# ----------------------------------------------------------------------------- command line
+def _flag(name: str) -> str:
+    return "--" + name.replace("_", "-")
+
+
+def option_help(name: str) -> str:
+    """Help text of one solver option: what it is, its unit and its default."""
+    f = next(f for f in fields(SolverOptions) if f.name == name)
+    unit = "dimensionless" if f.metadata["unit"] == "1" else f.metadata["unit"]
+    default = f"{f.default:_}" if f.metadata["kind"] == "count" else f"{f.default:g}"
+    return f"{f.metadata['help']} ({unit}; default {default})"
+
+
+def add_solver_arguments(parser: Any) -> None:
+    """Add ``--rtol``, ``--atol``, ``--hysteresis``, ``--max-steps``, ``--k-max``,
+    ``--max-events`` (one per :class:`SolverOptions` field) to an argparse parser; the
+    parsed values (defaults included) go to :func:`solver_options_from_args`."""
+    group = parser.add_argument_group("solver options")
+    for f in fields(SolverOptions):
+        group.add_argument(_flag(f.name), dest=f.name, default=f.default, metavar=f.name.upper(),
+                           type=int if f.metadata["kind"] == "count" else float,
+                           help=option_help(f.name))
+
+
+def solver_options_from_args(args: Any) -> SolverOptions:
+    """The :class:`SolverOptions` of a command line parsed with :func:`add_solver_arguments`."""
+    return SolverOptions(**{name: getattr(args, name) for name in option_names()})

@@ -1,0 +1,422 @@
+"""Parameter sweeps: many closed-loop runs reduced to the metrics of ``docs/metrics.md``.
+
+:func:`sweep` evaluates a full grid over Scenario fields (plus the paper ``mode`` and a
+``noise_seed`` axis, :mod:`vibrissa.sweeps.grid`) and returns an :class:`xarray.Dataset`
+with one dimension per swept field; :func:`sweep_points` does the same for an arbitrary
+list of scenarios along a ``point`` dimension. The points are integrated by
+:func:`vibrissa.sweeps.backend.evaluate`, which runs a chunk of points on C threads and
+keeps no trajectories.
+
+Determinism: the points are evaluated in flat (C, row-major) grid order, chunk by chunk;
+every result is put back at its point's index. The backend's results do not depend on the
+worker count or on how a batch is split, so the Dataset is bitwise the same for every
+``workers`` and ``chunk``, and a resumed sweep equals an uninterrupted one.
+
+Persistence: with ``out=`` every finished chunk is stored at once (see
+:mod:`vibrissa.sweeps.store`), so an interruption loses at most the chunk being computed
+(nothing at all on Ctrl-C, see :func:`sweep`); ``resume=True`` computes only what is missing.
+"""
+from __future__ import annotations
+
+import hashlib
+import json
+import signal
+import sys
+import threading
+import time
+from pathlib import Path
+from typing import Any, Callable, Mapping, Sequence
+
+import numpy as np
+
+from vibrissa.options import (T_TRANSIENT, SolverOptions, check_count, check_transient,
+                              check_workers, resolve_options, split_option_overrides,
+                              takes_solver_options)
+from vibrissa.scenario import Scenario, scenario_fields
+from vibrissa.sweeps import backend, store
+from vibrissa.sweeps.grid import as_scenario, axis_units, build_grid, check_axes
+
+__all__ = ["sweep", "sweep_points", "SweepExistsError"]
+
+ProgressCallback = Callable[[int, int], None]
+
+
+class SweepExistsError(FileExistsError):
+    """The sweep output (or an interrupted sweep's parts) exists and may not be replaced."""
+
+
+# ----------------------------------------------------------------------------- running
+class _DeferredInterrupt:
+    """While active, a first SIGINT is remembered (``pending``) instead of raised, so that the
+    chunk being computed is still saved; the sweep raises KeyboardInterrupt after saving it.
+    A second SIGINT raises at once. Only installed in the main thread and over Python's
+    default handler (an application's own SIGINT handler is left alone)."""
+
+    def __init__(self, enabled: bool):
+        self.enabled = enabled
+        self.pending = False
+        self._old: Any = None
+
+    def __enter__(self) -> "_DeferredInterrupt":
+        if (self.enabled and threading.current_thread() is threading.main_thread()
+                and signal.getsignal(signal.SIGINT) is signal.default_int_handler):
+            self._old = signal.signal(signal.SIGINT, self._handler)
+        return self
+
+    def _handler(self, signum: int, frame: Any) -> None:
+        if self.pending:
+            signal.signal(signal.SIGINT, self._old)
+            raise KeyboardInterrupt
+        self.pending = True
+        print("vibrissa sweep: interrupt received; saving the current chunk "
+              "(press Ctrl-C again to stop at once)", file=sys.stderr, flush=True)
+
+    def __exit__(self, *exc: Any) -> None:
+        if self._old is not None:
+            signal.signal(signal.SIGINT, self._old)
+            self._old = None
+
+
+def _evaluate_chunk(scenarios: Sequence[Scenario], options: SolverOptions, transient: float,
+                    workers: int) -> backend.BatchResult:
+    res = backend.evaluate(scenarios, options=options, transient=transient, workers=workers)
+    n, m = len(scenarios), len(backend.METRICS)
+    metrics = np.asarray(res.metrics, dtype=np.float64)
+    status = np.asarray(res.status)
+    messages = [str(x) for x in res.messages]
+    if metrics.shape != (n, m) or status.shape != (n,) or len(messages) != n:
+        raise RuntimeError(f"sweep backend returned metrics {metrics.shape}, status {status.shape}, "
+                           f"{len(messages)} messages for {n} points and {m} metrics")
+    return backend.BatchResult(metrics=metrics, status=status.astype(np.int64), messages=messages)
+
+
+class _ChunkSizer:
+    """Points per backend call: the given ``chunk``, or (``None``) a size adapted to the
+    measured throughput so that a chunk takes about ``target`` seconds: long enough to keep
+    every worker busy and the per-call overhead small, short enough for frequent progress
+    reports and a quick save on Ctrl-C. The size never changes any result."""
+
+    def __init__(self, chunk: int | None, workers: int, target: float = 8.0):
+        self.fixed = chunk
+        self.current = 4 * workers
+        self.lo, self.hi = 2 * workers, 4096
+        self.target = target
+        self._t0 = 0.0
+
+    def size(self) -> int:
+        return self.fixed or self.current
+
+    def start(self) -> None:
+        self._t0 = time.perf_counter()
+
+    def finished(self, n: int) -> None:
+        elapsed = time.perf_counter() - self._t0
+        if self.fixed is None and elapsed > 0:
+            want = n / elapsed * self.target
+            # at most double per step, so one fast chunk cannot create a huge next one
+            self.current = int(min(max(want, self.lo), 2 * self.current, self.hi))
+
+
+def _identity(manifest: dict[str, Any]) -> dict[str, Any]:
+    """The manifest entries that determine the results (the chunk size does not)."""
+    return {k: v for k, v in manifest.items() if k != "chunk"}
+
+
+def _run(scenarios: list[Scenario], manifest: dict[str, Any], build: Callable[..., Any], *,
+         out: str | Path | None, resume: bool, overwrite: bool, workers: int | None,
+         chunk: int | None, progress: ProgressCallback | None, options: SolverOptions,
+         transient: float) -> Any:
+    n = len(scenarios)
+    n_metrics = len(backend.METRICS)
+    workers = check_workers(workers)
+    chunk = None if chunk is None else check_count("chunk", chunk)
+    manifest = json.loads(json.dumps({**manifest, "chunk": chunk or "auto"}))  # JSON-normal form
+    report = progress or (lambda done, total: None)
+    sizer = _ChunkSizer(chunk, workers)
+
+    def chunks(ranges: list[tuple[int, int]]):
+        for a, b in ranges:
+            start = a
+            while start < b:
+                stop = min(start + sizer.size(), b)
+                sizer.start()
+                yield start, stop
+                sizer.finished(stop - start)
+                start = stop
+
+    if out is None:
+        metrics = np.empty((n, n_metrics))
+        status = np.empty(n, dtype=np.int64)
+        messages = [""] * n
+        done = 0
+        report(done, n)
+        for a, b in chunks([(0, n)]):
+            res = _evaluate_chunk(scenarios[a:b], options, transient, workers)
+            metrics[a:b], status[a:b], messages[a:b] = res.metrics, res.status, res.messages
+            done += b - a
+            report(done, n)
+        return build(metrics, status, messages, manifest)
+
+    out = Path(out)
+    store.output_format(out)
+    parts = store.PartsStore(out)
+    if not isinstance(resume, bool) or not isinstance(overwrite, bool):
+        raise ValueError("resume and overwrite must be True or False")
+    if resume and overwrite:
+        raise ValueError("resume=True and overwrite=True exclude each other")
+
+    if parts.exists() and not overwrite:
+        if not resume:
+            raise SweepExistsError(
+                f"an interrupted sweep is stored in {str(parts.dir)!r}; pass resume=True to complete "
+                "it or overwrite=True to discard it")
+        parts.acquire()
+        try:
+            diff = store.describe_differences(_identity(parts.manifest()), _identity(manifest))
+            if diff:
+                raise ValueError(f"refusing to resume {str(out)!r}: the stored sweep differs in "
+                                 + "; ".join(diff))
+            parts.clean_temporaries()
+        except BaseException:
+            parts.release()
+            raise
+    elif out.exists() and not overwrite:
+        if not resume:
+            raise SweepExistsError(f"sweep output {str(out)!r} exists; pass resume=True to reuse "
+                                   "it or overwrite=True to replace it")
+        ds = store.open_dataset(out)
+        try:
+            stored = json.loads(ds.attrs["sweep_manifest"])
+        except (KeyError, ValueError):
+            raise ValueError(f"{str(out)!r} is not a vibrissa sweep (no sweep_manifest attribute)") from None
+        diff = store.describe_differences(_identity(stored), _identity(manifest))
+        if diff:
+            raise ValueError(f"refusing to resume {str(out)!r}: the stored sweep differs in "
+                             + "; ".join(diff))
+        report(n, n)
+        return ds  # complete already
+    else:
+        parts.create(manifest)
+
+    try:
+        todo = parts.missing(n)
+        done = n - sum(b - a for a, b in todo)
+        report(done, n)
+        with _DeferredInterrupt(enabled=True) as guard:
+            for a, b in chunks(todo):
+                res = _evaluate_chunk(scenarios[a:b], options, transient, workers)
+                parts.write_part(a, b, res.metrics, res.status, res.messages)
+                done += b - a
+                report(done, n)
+                if guard.pending:
+                    raise KeyboardInterrupt(
+                        f"sweep interrupted; {done} of {n} points are saved in {str(parts.dir)!r}; "
+                        "call again with resume=True to complete it")
+        metrics, status, messages = parts.assemble(n, n_metrics)
+        ds = build(metrics, status, messages, manifest)
+        store.write_dataset(ds, out)
+        parts.remove()
+    finally:
+        parts.release()
+    return ds
+
+
+def _metric_vars(dims: tuple[str, ...], shape: tuple[int, ...], metrics: np.ndarray,
+                 status: np.ndarray, messages: list[str]) -> dict[str, Any]:
+    import xarray as xr
+
+    out = {}
+    for j, name in enumerate(backend.METRICS):
+        units, desc = backend.METRIC_INFO.get(name, ("", name))
+        out[name] = xr.Variable(dims, metrics[:, j].reshape(shape), {"units": units, "long_name": desc})
+    out["status"] = xr.Variable(dims, status.astype(np.int64).reshape(shape),
+                                {"long_name": f"point status ({backend.STATUS_OK} = finished)"})
+    out["message"] = xr.Variable(dims, np.array(messages, dtype=object).reshape(shape),
+                                 {"long_name": "failure message ('' when finished)"})
+    return out
+
+
+def _common_attrs(manifest: dict[str, Any], options: SolverOptions, transient: float) -> dict[str, Any]:
+    return {
+        "rtol": options.rtol, "atol": options.atol, "hysteresis": options.hysteresis,
+        "transient": transient,
+        "solver": json.dumps(options.to_dict()),
+        "metrics": json.dumps(list(backend.METRICS)),
+        "sweep_manifest": json.dumps(_identity(manifest), sort_keys=True),
+    }
+
+
+# ----------------------------------------------------------------------------- public API
+@takes_solver_options
+def sweep(base: Scenario, *, workers: int | None = None, chunk: int | None = None,
+          out: str | Path | None = None, resume: bool = False, overwrite: bool = False,
+          progress: ProgressCallback | None = None, options: SolverOptions | None = None,
+          transient: float = T_TRANSIENT, noise: Mapping[str, Any] | None = None,
+          **axes_and_options: Any) -> "xarray.Dataset":
+    """Evaluate the full grid of ``axes`` around ``base`` and return the metrics.
+
+    Parameters
+    ----------
+    base
+        The scenario every grid point starts from.
+    **axes_and_options
+        The solver options by name (``rtol``, ``atol``, ``hysteresis``, ``max_steps``,
+        ``k_max``, ``max_events``: fields of :class:`vibrissa.SolverOptions`, applied on
+        top of ``options``) and the axes: ``field=[values]`` for any Scenario field (e.g.
+        ``gamma``, ``sigma``, ``t_d``, ``lam``, ``dual_switch``, ``kappa``, ``adaptor``),
+        ``mode=[...]`` with values among ``passive``, ``exploratory``, ``foveal`` (sets
+        ``ref_amp`` and ``ref_freq`` from :data:`vibrissa.scenario.PAPER_MODES`), and
+        ``noise_seed=[...]`` (integers >= 0). The Dataset has one dimension per axis, in
+        the order given, with the values (in the order given) as coordinates.
+    options
+        A :class:`vibrissa.SolverOptions` for every point (default ``SolverOptions()``);
+        see :func:`vibrissa.simulate`. A point that reaches a limit (``max_steps``,
+        ``k_max``, ``max_events``) stops with a failure status.
+    transient
+        The transient T_tr (s, finite >= 0) of the metrics (docs/metrics.md).
+    noise
+        ``dict(bound=rad, band=(omega_lo, omega_hi), count=n)``: the arguments of
+        :meth:`vibrissa.Noise.smooth` besides the seed; required with a ``noise_seed`` axis.
+    workers
+        C threads per chunk (default :func:`vibrissa.options.default_workers`, all
+        available cores).
+    chunk
+        Points per backend call and per stored part (default: adapted to the measured
+        throughput, about 8 s of work per chunk, at least ``2 * workers`` points).
+        Neither ``workers`` nor ``chunk`` changes any result.
+    out
+        ``*.zarr`` or ``*.nc``: store each finished chunk at once (in ``out + '.parts'``)
+        and write the assembled Dataset there when the sweep is complete.
+    resume
+        Complete an interrupted sweep stored at ``out``, computing only the missing points
+        (the stored sweep must have the same base, axes, noise, solver options and
+        transient; a different chunk size or worker count is fine). A complete ``out`` of
+        the same sweep is returned without any computation; with nothing stored the sweep
+        starts afresh.
+    overwrite
+        Discard an existing ``out`` (and its parts) instead of refusing.
+    progress
+        Called as ``progress(points_done, points_total)`` at the start and after every chunk.
+
+    Returns
+    -------
+    xarray.Dataset
+        One float64 variable per metric (:data:`vibrissa.sweeps.backend.METRICS`), ``status``
+        (int, 0 = finished) and ``message`` (str, '' when finished), over the grid. Attributes:
+        ``base`` (scenario JSON), ``axes`` (JSON list of the dimension names), ``noise``,
+        ``solver`` (JSON of ``SolverOptions.to_dict()``), ``rtol``, ``atol``, ``hysteresis``,
+        ``transient``, ``sweep_manifest``.
+
+    Raises
+    ------
+    ValueError
+        Before any point is integrated: an unknown field, an empty or non-list axis, a
+        repeated value, a value (or a grid point) that fails Scenario validation, invalid
+        options; also a resume whose stored sweep differs (naming what differs).
+    TypeError
+        ``options`` is not a SolverOptions.
+    SweepExistsError
+        ``out`` (or its parts) exists and neither ``resume`` nor ``overwrite`` is set.
+    KeyboardInterrupt
+        On Ctrl-C with ``out``: the chunk being computed is finished and saved first (a second
+        Ctrl-C stops at once, losing that chunk only). Without ``out`` nothing is kept.
+
+    Notes
+    -----
+    A point whose integration fails gets its status and message; the sweep goes on.
+
+    Examples
+    --------
+    >>> ds = sweep(Scenario.paper("foveal", adaptor="dual"), gamma=[10, 50], sigma=[0.1, 0.2])
+    ... # doctest: +SKIP
+    >>> ds.e_rms.sel(gamma=50.0, sigma=0.2)  # doctest: +SKIP
+    """
+    import xarray as xr
+
+    overrides, axes = split_option_overrides(axes_and_options)
+    options = resolve_options(options, overrides, "sweep")
+    transient = check_transient(transient)
+    base = as_scenario(base, "sweep base")
+    order, changes, noise_opts = check_axes(base, axes, noise)
+    scenarios = build_grid(base, order, changes)
+    dims = tuple(name for name, _ in order)
+    shape = tuple(len(c) for _, c in order)
+    manifest = {
+        "format": store.FORMAT, "kind": "grid", "base": base.to_dict(),
+        "axes": [[name, coords] for name, coords in order], "noise": noise_opts,
+        "options": options.to_dict(), "transient": transient, "metrics": list(backend.METRICS),
+        "n_points": len(scenarios),
+    }
+
+    def build(metrics, status, messages, manifest):
+        coords = {}
+        for name, values in order:
+            attrs = {"units": axis_units(name)} if axis_units(name) else {}
+            if name == "mode":
+                attrs = {"long_name": "paper mode (sets ref_amp, ref_freq)"}
+            elif name == "noise_seed":
+                attrs = {"long_name": "seed of Noise.smooth (see the noise attribute)"}
+            coords[name] = xr.Variable((name,), np.array(values, dtype=object if isinstance(values[0], str)
+                                                         else None), attrs)
+        attrs = {"base": base.to_json(), "axes": json.dumps(list(dims)),
+                 "noise": json.dumps(noise_opts), **_common_attrs(manifest, options, transient)}
+        return xr.Dataset(_metric_vars(dims, shape, metrics, status, messages), coords=coords, attrs=attrs)
+
+    return _run(scenarios, manifest, build, out=out, resume=resume, overwrite=overwrite,
+                workers=workers, chunk=chunk, progress=progress, options=options, transient=transient)
+
+
+@takes_solver_options
+def sweep_points(scenarios: Sequence[Scenario], *, workers: int | None = None,
+                 chunk: int | None = None, out: str | Path | None = None, resume: bool = False,
+                 overwrite: bool = False, progress: ProgressCallback | None = None,
+                 options: SolverOptions | None = None, transient: float = T_TRANSIENT,
+                 **option_overrides: Any) -> "xarray.Dataset":
+    """Evaluate an arbitrary list of scenarios; the Dataset has a ``point`` dimension.
+
+    Parameters are those of :func:`sweep` (without axes; a keyword that is not a solver
+    option is a TypeError). The fields that differ between the scenarios become
+    coordinates along ``point`` (``noise`` as a JSON string); the attribute ``base`` is the
+    first scenario's JSON, so every point can be rebuilt as
+    ``Scenario.from_json(ds.base).replace(**fields at that point)``. ``resume`` checks the
+    SHA-256 of the scenarios' JSON.
+
+    Returns
+    -------
+    xarray.Dataset
+        The metric variables, ``status`` and ``message`` over ``point``.
+    """
+    import xarray as xr
+
+    options = resolve_options(options, option_overrides, "sweep_points")
+    transient = check_transient(transient)
+    if isinstance(scenarios, (Scenario, str, bytes, Mapping)) or not isinstance(scenarios, Sequence):
+        raise ValueError("sweep_points needs a list of Scenario objects")
+    scenarios = [as_scenario(s, f"scenarios[{i}]") for i, s in enumerate(scenarios)]
+    if not scenarios:
+        raise ValueError("sweep_points needs at least one scenario")
+    dicts = [s.to_dict() for s in scenarios]
+    digest = hashlib.sha256(json.dumps(dicts, sort_keys=True).encode()).hexdigest()
+    manifest = {
+        "format": store.FORMAT, "kind": "points", "scenarios_sha256": digest,
+        "options": options.to_dict(), "transient": transient, "metrics": list(backend.METRICS),
+        "n_points": len(scenarios),
+    }
+    varying = [f for f in scenario_fields() if any(d[f] != dicts[0][f] for d in dicts)]
+
+    def build(metrics, status, messages, manifest):
+        n = len(scenarios)
+        coords: dict[str, Any] = {"point": np.arange(n)}
+        for f in varying:
+            if f == "noise":
+                vals = np.array([json.dumps(d["noise"]) for d in dicts], dtype=object)
+            else:
+                vals = np.array([d[f] for d in dicts], dtype=object if f == "adaptor" else None)
+            coords[f] = xr.Variable(("point",), vals, {"units": axis_units(f)} if axis_units(f) else {})
+        attrs = {"base": scenarios[0].to_json(), "axes": json.dumps(["point"]),
+                 "varying": json.dumps(varying), **_common_attrs(manifest, options, transient)}
+        return xr.Dataset(_metric_vars(("point",), (n,), metrics, status, messages),
+                          coords=coords, attrs=attrs)
+
+    return _run(scenarios, manifest, build, out=out, resume=resume, overwrite=overwrite,
+                workers=workers, chunk=chunk, progress=progress, options=options, transient=transient)

@@ -1,0 +1,172 @@
+"""The grid of a sweep: axes over Scenario fields (plus ``mode`` and ``noise_seed``),
+their validation, and the scenarios of every grid point in flat (row-major) order.
+
+Everything here runs before any point is integrated, so that a bad axis, value or grid
+point is refused with a ValueError naming it before any work is done.
+"""
+from __future__ import annotations
+
+import itertools
+from typing import Any, Mapping
+
+import numpy as np
+
+from vibrissa.model.parameters import UNITS
+from vibrissa.noise import Noise
+from vibrissa.scenario import PAPER_MODES, Scenario, scenario_fields
+
+__all__ = ["SPECIAL_AXES", "grid_scenarios", "check_axes", "build_grid", "as_scenario", "axis_units"]
+
+#: Axes that are not Scenario fields: the paper mode (sets ref_amp and ref_freq from
+#: ``PAPER_MODES``) and the seed of ``Noise.smooth`` (with the ``noise=`` keyword).
+SPECIAL_AXES = ("mode", "noise_seed")
+
+_EXTRA_UNITS = {"phi0": "rad", "dphi0": "rad/s", "k0": "N m/rad", "t_end": "s"}
+
+
+def axis_units(name: str) -> str:
+    """Units of a Scenario field ('' when it has none, or for ``mode``/``noise_seed``)."""
+    return UNITS.get(name, _EXTRA_UNITS.get(name, ""))
+
+
+def as_scenario(obj: Any, what: str) -> Scenario:
+    if isinstance(obj, Scenario):
+        return obj
+    if isinstance(obj, Mapping):
+        try:
+            return Scenario.from_dict(obj)
+        except (TypeError, ValueError) as exc:
+            raise ValueError(f"{what}: {exc}") from None
+    raise ValueError(f"{what} must be a Scenario (or a mapping of its fields), got {type(obj).__name__}")
+
+
+def _axis_list(name: str, values: Any) -> list[Any]:
+    if isinstance(values, np.ndarray):
+        if values.ndim != 1:
+            raise ValueError(f"sweep axis {name!r} must be a 1-D list of values, got an array "
+                             f"of shape {values.shape}")
+        values = values.tolist()
+    elif isinstance(values, range):
+        values = list(values)
+    elif isinstance(values, (list, tuple)):
+        values = [v.item() if isinstance(v, np.generic) else v for v in values]
+    else:
+        raise ValueError(f"sweep axis {name!r} must be a list of values, got {values!r}")
+    if not values:
+        raise ValueError(f"sweep axis {name!r} is empty")
+    return list(values)
+
+
+def _noise_options(noise: Mapping[str, Any] | None) -> dict[str, Any] | None:
+    if noise is None:
+        return None
+    if not isinstance(noise, Mapping):
+        raise ValueError(f"noise must be dict(bound=..., band=(lo, hi), count=...), got {noise!r}")
+    keys = {"bound", "band", "count"}
+    unknown = sorted(set(noise) - keys)
+    if unknown:
+        raise ValueError(f"noise has no option {unknown[0]!r} (expected bound, band, count)")
+    absent = sorted(keys - set(noise))
+    if absent:
+        raise ValueError(f"noise needs {absent[0]!r} (noise=dict(bound=..., band=(lo, hi), count=...))")
+    try:
+        band = [float(v) for v in noise["band"]]
+    except (TypeError, ValueError):
+        raise ValueError(f"noise band must be (omega_lo, omega_hi) rad/s, got {noise['band']!r}") from None
+    if len(band) != 2:
+        raise ValueError(f"noise band must be (omega_lo, omega_hi) rad/s, got {noise['band']!r}")
+    opts = {"bound": noise["bound"], "band": band, "count": noise["count"]}
+    if isinstance(opts["bound"], bool) or not isinstance(opts["bound"], (int, float, np.integer, np.floating)):
+        raise ValueError(f"noise bound must be a real number (rad), got {opts['bound']!r}")
+    opts["bound"] = float(opts["bound"])
+    if isinstance(opts["count"], np.integer):
+        opts["count"] = int(opts["count"])
+    Noise.smooth(opts["bound"], tuple(band), opts["count"], seed=0)  # validates, names the rule
+    return opts
+
+
+def _axis_changes(base: Scenario, name: str, values: list[Any],
+                  noise: dict[str, Any] | None) -> tuple[list[Any], list[dict[str, Any]]]:
+    """Normalised coordinate values of one axis and the Scenario changes of each value."""
+    coords: list[Any] = []
+    changes: list[dict[str, Any]] = []
+    for v in values:
+        if name == "mode":
+            if not isinstance(v, str) or v not in PAPER_MODES:
+                raise ValueError(f"sweep axis 'mode': value {v!r} is not one of {', '.join(PAPER_MODES)}")
+            ref_amp, ref_freq = PAPER_MODES[v]
+            change = {"ref_amp": ref_amp, "ref_freq": ref_freq}
+        elif name == "noise_seed":
+            if isinstance(v, bool) or not isinstance(v, int) or v < 0:
+                raise ValueError(f"sweep axis 'noise_seed': value {v!r} must be an integer >= 0")
+            assert noise is not None
+            change = {"noise": Noise.smooth(noise["bound"], tuple(noise["band"]), noise["count"], seed=v)}
+        else:
+            change = {name: v}
+        try:
+            s = base.replace(**change)
+        except (TypeError, ValueError) as exc:
+            raise ValueError(f"sweep axis {name!r}: value {v!r} is invalid: {exc}") from None
+        if name not in SPECIAL_AXES:
+            v = getattr(s, name)  # numbers as float, as the Scenario stores them
+        if v in coords:
+            raise ValueError(f"sweep axis {name!r} repeats the value {v!r}")
+        coords.append(v)
+        changes.append(change)
+    return coords, changes
+
+
+def check_axes(base: Scenario, axes: Mapping[str, Any], noise: Mapping[str, Any] | None
+                ) -> tuple[list[tuple[str, list[Any]]], list[list[dict[str, Any]]], dict | None]:
+    known = set(scenario_fields())
+    for name in axes:
+        if name not in known and name not in SPECIAL_AXES:
+            raise ValueError(f"sweep axis {name!r} is not a Scenario field "
+                             f"(fields: {', '.join(sorted(known - {'noise'}))}; also mode, noise_seed)")
+    if "mode" in axes:
+        for clash in ("ref_amp", "ref_freq"):
+            if clash in axes:
+                raise ValueError(f"sweep axes 'mode' and {clash!r} both set {clash}; sweep only one")
+    opts = _noise_options(noise)
+    if "noise_seed" in axes and opts is None:
+        raise ValueError("sweep axis 'noise_seed' needs noise=dict(bound=..., band=(lo, hi), count=...)")
+    if opts is not None and "noise_seed" not in axes:
+        raise ValueError("noise= gives the noise of a 'noise_seed' axis; add noise_seed=[...] "
+                         "(or set the base scenario's noise for a fixed noise)")
+    order, changes = [], []
+    for name, values in axes.items():
+        coords, ch = _axis_changes(base, name, _axis_list(name, values), opts)
+        order.append((name, coords))
+        changes.append(ch)
+    return order, changes, opts
+
+
+def _describe_point(order: list[tuple[str, list[Any]]], index: tuple[int, ...]) -> str:
+    return ", ".join(f"{name}={coords[i]!r}" for (name, coords), i in zip(order, index))
+
+
+def grid_scenarios(base: Scenario, *, noise: Mapping[str, Any] | None = None,
+                   **axes: Any) -> list[Scenario]:
+    """The scenarios of the grid :func:`sweep` evaluates, in flat (row-major) order.
+
+    Every scenario is constructed (and so validated) here; a value that fails is refused
+    with a ValueError naming the axis and the value, or the grid point.
+    """
+    base = as_scenario(base, "sweep base")
+    order, changes, _ = check_axes(base, axes, noise)
+    return build_grid(base, order, changes)
+
+
+def build_grid(base: Scenario, order: list[tuple[str, list[Any]]],
+                changes: list[list[dict[str, Any]]]) -> list[Scenario]:
+    scenarios = []
+    for index in itertools.product(*(range(len(c)) for _, c in order)):
+        merged: dict[str, Any] = {}
+        for axis, i in enumerate(index):
+            merged.update(changes[axis][i])
+        try:
+            scenarios.append(base.replace(**merged) if merged else base)
+        except (TypeError, ValueError) as exc:
+            raise ValueError(f"sweep point {_describe_point(order, index)} is invalid: {exc}") from None
+    return scenarios
+
