@@ -131,14 +131,11 @@ def _positional_tolerances(options: Any, tolerances: tuple, overrides: dict[str,
                            ) -> tuple[SolverOptions | None, dict[str, Any]]:
     """``simulate(sc, t_eval, rtol, atol)``: numbers in the places of ``options`` and after it
     are rtol and atol (the signature before SolverOptions existed)."""
-    if options is None or isinstance(options, SolverOptions):
+    if not isinstance(options, (numbers.Real, np.ndarray, np.generic)):
         if tolerances:
             raise TypeError("simulate() takes positional tolerances only as (scenario, t_eval, rtol"
                             "[, atol]); pass them as keywords together with options=")
-        return options, overrides
-    if not isinstance(options, (numbers.Real, np.ndarray, np.generic)):
-        raise TypeError(f"simulate() options must be a vibrissa.SolverOptions or None, "
-                        f"got {type(options).__name__}")
+        return options, overrides  # a SolverOptions, None, or refused by resolve_options
     positional = (options, *tolerances)
     if len(positional) > 2:
         raise TypeError(f"simulate() takes at most 2 positional tolerances (rtol, atol) after "
