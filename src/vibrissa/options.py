@@ -30,7 +30,7 @@ import numpy as np
 from vibrissa.metrics import T_TRANSIENT
 
 __all__ = ["SolverOptions", "option_names", "resolve_options", "split_option_overrides",
-           "takes_solver_options", "add_solver_arguments", "solver_options_from_args",
+           "takes_solver_options", "add_solver_arguments", "solver_options_from_args", "option_help",
            "default_workers", "check_workers", "check_count", "check_transient", "T_TRANSIENT",
            "MAX_COUNT", "MAX_WORKERS"]
 
@@ -39,7 +39,7 @@ __all__ = ["SolverOptions", "option_names", "resolve_options", "split_option_ove
 MAX_COUNT = 2**62
 #: Largest worker count: the C core takes the thread count as a C ``int``.
 MAX_WORKERS = 2**31 - 1
-#: Smallest rtol: 10 machine epsilons (the error estimate means nothing below).
+#: Smallest rtol: 10 machine epsilons (the bound the C core checks as well).
 RTOL_MIN = 10 * float(np.finfo(float).eps)
 
 _COUNT_TEXT = {MAX_COUNT: "2**62", MAX_WORKERS: "2**31 - 1"}

@@ -171,7 +171,7 @@ def simulate(scenario, t_eval=None, options: SolverOptions | None = None, *toler
         component in its own unit). The global error comes out near rtol.
     hysteresis
         Exit hysteresis h >= 0 (rad): inside the tube, an exit is recognised once
-        |e| - lam reaches h. Default 1e-10 rad, chosen by measurement
+        |e| - lam reaches h. The default, 1e-10 rad, was chosen by measurement
         (``python benchmarks/hysteresis.py``; passive dual, 40 s, rtol 1e-6): the
         square-root law keeps the error in a quasi-steady sliding state just outside
         the tube. With h above that offset every exit overshoots back in and the loop
