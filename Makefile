@@ -21,8 +21,11 @@ $(VENV)/.deps: requirements.lock
 	$(PY) -m pip install --quiet -r requirements.lock
 	touch $@
 
-# Non-editable install: the extension is compiled from generated/ + csrc/.
+# Non-editable install: the extension is compiled from generated/ + csrc/. The Python
+# copies in build/lib.* are removed first, so that a renamed or deleted module does not
+# linger in the wheel (the compiled extension there is kept: it is rebuilt when stale).
 $(VENV)/.installed: $(VENV)/.deps $(SOURCES)
+	find build -path 'build/lib.*' -name '*.py' -delete 2>/dev/null || true
 	$(PY) -m pip install --quiet --no-deps --no-build-isolation --force-reinstall .
 	touch $@
 
