@@ -73,7 +73,7 @@ def draw_all(jobs: Sequence[FigureJob], out: Path, progress: Callable[[str], Non
     from concurrent.futures import ProcessPoolExecutor
     from multiprocessing import get_context
 
-    from vibrissa.sweep_backend import default_workers
+    from vibrissa.options import default_workers
 
     jobs = list(jobs)
     written: list[Path] = []

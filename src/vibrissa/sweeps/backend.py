@@ -1,0 +1,84 @@
+"""Evaluate many scenarios to metrics in one call into the compiled extension.
+
+The sweeps never store trajectories: the extension integrates each point and
+accumulates the metrics of docs/metrics.md during the integration, on C threads with
+the GIL released. Results are bitwise identical for any worker count and batch split.
+
+:data:`METRICS` and :data:`METRIC_INFO` (the metric columns, their units and
+descriptions) come from the declaration in :mod:`vibrissa.model.metrics`.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any, Sequence
+
+import numpy as np
+
+from vibrissa import simulation as sim
+from vibrissa.model import metrics as _MET
+from vibrissa.model import parameters as P
+from vibrissa.options import (T_TRANSIENT, SolverOptions, check_transient, check_workers,
+                              resolve_options, takes_solver_options)
+from vibrissa.scenario import Scenario
+
+#: Metric columns (docs/metrics.md): the declaration of :mod:`vibrissa.model.metrics`.
+METRICS: tuple[str, ...] = _MET.NAMES
+
+#: (units, description) of each metric column, written as variable attributes.
+METRIC_INFO: dict[str, tuple[str, str]] = {m.name: (m.units, m.long_name) for m in _MET.METRICS}
+
+#: Status codes of a point (0 = finished).
+STATUS_OK = 0
+
+
+@dataclass(frozen=True)
+class BatchResult:
+    """Metrics (N x len(METRICS)), status codes (N,) and messages ('' when ok)."""
+
+    metrics: np.ndarray
+    status: np.ndarray
+    messages: list[str]
+
+
+#: Metrics that describe the solution; NaN for a point that did not finish.
+PHYSICAL = tuple(m.name for m in _MET.METRICS if m.physical)
+
+
+@takes_solver_options
+def evaluate(scenarios: Sequence[Scenario], options: SolverOptions | None = None, *,
+             transient: float = T_TRANSIENT, workers: int | None = None,
+             **option_overrides: Any) -> BatchResult:
+    """Integrate ``scenarios`` and return their metrics; one extension call.
+
+    Options as for :func:`vibrissa.simulate` (a SolverOptions and/or its fields as
+    keywords); ``transient`` (s) starts the after-transient metrics; ``workers`` threads
+    (default: all available cores). A point that stops early gets its status code (the
+    extension's ``STATUS_NAMES``) and message; its physical metrics are NaN, its solver
+    counters are kept.
+    """
+    options = resolve_options(options, option_overrides, "evaluate")
+    transient = check_transient(transient)
+    workers = check_workers(workers)
+    core = sim._need_core()
+    n = len(scenarios)
+    if core.MET_COUNT != len(_MET.OBSERVED):  # pragma: no cover - build mismatch
+        raise RuntimeError(f"the extension computes {core.MET_COUNT} metrics, expected {len(_MET.OBSERVED)}")
+    params = np.zeros((n, P.NP))
+    codes = np.zeros(n, dtype=np.int32)
+    x0 = np.zeros((n, P.NX))
+    t_end = np.zeros(n)
+    for i, sc in enumerate(scenarios):
+        params[i], codes[i], x0[i], t_end[i] = sim._scenario_arrays(sc)
+    metrics = np.full((n, len(METRICS)), np.nan)
+    status = np.zeros(n, dtype=np.int32)
+    messages = [""] * n
+    if n == 0:
+        return BatchResult(metrics, status, messages)
+    records = core.simulate_batch(params, codes, x0, t_end, np.empty(0), *sim.core_options(options),
+                                  workers, transient=transient)
+    for i, rec in enumerate(records):
+        metrics[i] = list(sim.metrics_of(rec).values())
+        status[i] = rec["status"]
+        if rec["status"] != STATUS_OK:
+            messages[i] = f"{rec['status_name']}: {rec['message']}"
+    return BatchResult(metrics, status, messages)
