@@ -72,7 +72,9 @@ def test_what_reaches_the_core_is_todays_numbers():
     met = _core.simulate_batch(p, code, x0, t_end, np.empty(0), 1e-8, 1e-9, 1e-10, 10_000_000,
                                1e12, 1_000_000, 1, transient=0.5)[0]
     res = backend.evaluate([SHORT], rtol=1e-8, transient=0.5, workers=1)
-    assert np.frombuffer(met["metrics"], dtype=float).tobytes() == res.metrics[0].tobytes()
+    from vibrissa.model import metrics as MET
+    observed = [i for i, m in enumerate(MET.METRICS) if m.kind != "counter"]
+    assert np.frombuffer(met["metrics"], dtype=float).tobytes() == res.metrics[0, observed].tobytes()
 
 
 # ----------------------------------------------------------------------------- validation
