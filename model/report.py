@@ -101,8 +101,28 @@ def analysis_report(scenario: Any) -> dict[str, Any]:
                      if nf.f1_depends_on_ydot else "relative degree 2 and spectrum(G) in C+"),
         units=torque_balance_units(),
         open_loop=open_loop,
+        sliding=_sliding(scenario),
         notes=list(nf.notes),
     )
+
+
+def _sliding(scenario: Any) -> dict[str, Any] | None:
+    """The equivalent gain rate on the tube boundary (model/sliding.py) for a full
+    scenario: its definition and its values at t = 0 with k = k0 on both sides, and the
+    fraction of [0, t_end] (k = k0, 2000 samples) where sliding is possible."""
+    if not hasattr(scenario, "to_vector"):
+        return None
+    from .sliding import equivalent_gain_rate
+
+    t = np.linspace(0.0, float(scenario.t_end), 2000)
+    k0 = float(scenario.k0)
+    at0 = {side: float(equivalent_gain_rate(scenario, 0.0, k0, sg)) for side, sg in (("+lam", 1.0), ("-lam", -1.0))}
+    frac = {side: float(np.mean(equivalent_gain_rate(scenario, t, k0, sg) > 0))
+            for side, sg in (("+lam", 1.0), ("-lam", -1.0))}
+    return dict(
+        definition="kdot_eq = sigma e''|(kdot = 0, e = sigma lam, e' = 0) / (kappa G lam); the motion "
+                   "can slide along |e| = lam while kdot_eq > 0",
+        unit="N m/(rad s)", k=k0, at_t0=at0, fraction_possible=frac)
 
 
 def format_report(report: dict[str, Any]) -> str:
@@ -154,6 +174,14 @@ def format_report(report: dict[str, Any]) -> str:
     eig = ", ".join(f"{re:.6g}{im:+.6g}j" for re, im in ol["eigenvalues"])
     out.append(f"Open loop at the upright rest: eigenvalues {eig}; "
                f"{'unstable' if ol['upright_unstable'] else 'stable'}")
+    sl = report.get("sliding")
+    if sl:
+        out.append("")
+        out.append(f"Sliding on the tube boundary: {sl['definition']}")
+        out.append(f"    at t = 0, k = {sl['k']:g}: kdot_eq = " + ", ".join(
+            f"{v:.6g} {sl['unit']} on {side}" for side, v in sl["at_t0"].items()))
+        out.append("    fraction of [0, t_end] where sliding is possible (k held): " + ", ".join(
+            f"{v:.3f} on {side}" for side, v in sl["fraction_possible"].items()))
     for note in report.get("notes", []):
         out.append(f"Note: {note}")
     return "\n".join(out)

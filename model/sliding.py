@@ -1,0 +1,89 @@
+"""Sliding on the tube boundary: the equivalent gain rate of the lambda-tracker.
+
+For a plant of class (2) with one output (m = 1) under the tracker (7),
+u = -(k e + kappa (kdot e + k e')), the control is affine in kdot with coefficient
+-kappa e, and the output's second derivative is affine in u with the high-frequency
+gain G, so
+
+    e'' = e''|_{kdot = 0} - kappa G e kdot.
+
+A motion that stays on the tube boundary |e| = lam (e = sigma lam, sigma = sign e,
+e' = 0) therefore needs the gain rate
+
+    kdot_eq = sigma e''|_{kdot = 0, e = sigma lam, e' = 0} / (kappa G lam),
+
+and exists while kdot_eq > 0: the plant, with k held, pushes e outwards. The
+two-exponent law kdot = gamma sqrt(|e| - lam) then holds the error at the offset
+s* ~ (kdot_eq / gamma)^2 just outside the tube.
+
+Everything here is derived with CasADi from the closed loop's own expressions (the
+plant's acceleration of :mod:`vibrissa.model.plant`, the controller of
+:mod:`vibrissa.model.controller`, the signals of :mod:`vibrissa.model.signals`, whose
+second derivatives y_ref'' and n'' enter e''); nothing is typed in.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+from functools import lru_cache
+
+import casadi as ca
+import numpy as np
+
+from . import controller, signals
+from . import parameters as P
+from .plant import rod_acceleration
+
+
+@dataclass(frozen=True)
+class SlidingAnalysis:
+    """The equivalent gain rate on the tube boundary as CasADi Functions.
+
+    ``kdot_eq(t, k, p, sigma)`` -> kdot_eq (N m/(rad s)); ``e_dd0(t, k, p, sigma)`` -> the
+    output's acceleration with kdot = 0 on the boundary (rad/s^2); ``G(t, k, p, sigma)``
+    -> the high-frequency gain there (1/(kg m^2)). ``p`` is the parameter vector of
+    :mod:`vibrissa.model.parameters`, ``sigma`` = +1 or -1 the side of the tube.
+    """
+
+    kdot_eq: ca.Function
+    e_dd0: ca.Function
+    G: ca.Function
+
+
+@lru_cache(maxsize=1)
+def analysis() -> SlidingAnalysis:
+    """Derive k̇_eq for the closed loop (cached)."""
+    t, k, sigma, u = ca.SX.sym("t"), ca.SX.sym("k"), ca.SX.sym("sigma"), ca.SX.sym("u")
+    p = ca.SX.sym("p", P.NP)
+    par = {name: p[i] for i, name in enumerate(P.SCALAR_NAMES)}
+    amp = p[P.NOISE_AMP:P.NOISE_AMP + P.NOISE_MAX]
+    omega = p[P.NOISE_OMEGA:P.NOISE_OMEGA + P.NOISE_MAX]
+    phase = p[P.NOISE_PHASE:P.NOISE_PHASE + P.NOISE_MAX]
+    y_ref, dy_ref = signals.reference(t, par)
+    n, dn = signals.noise(t, amp, omega, phase)
+    ddy_ref, ddn = ca.jacobian(dy_ref, t), ca.jacobian(dn, t)
+    # on the boundary: e = sigma lam, e' = 0
+    e, de = sigma * par["lam"], 0
+    phi, dphi = y_ref - n + e, dy_ref - dn + de
+    acc = rod_acceleration(phi, dphi, signals.excitation(t, par), u, par)
+    G = ca.jacobian(acc, u)
+    u0 = controller.control(e, de, k, 0, par)          # the control with kdot = 0
+    e_dd0 = ca.substitute(acc, u, u0) - ddy_ref + ddn
+    kdot_eq = sigma * e_dd0 / (par["kappa"] * G * par["lam"])
+    args, names = [t, k, p, sigma], ["t", "k", "p", "sigma"]
+    return SlidingAnalysis(
+        kdot_eq=ca.Function("kdot_eq", args, [ca.substitute(kdot_eq, u, 0)], names, ["kdot_eq"]),
+        e_dd0=ca.Function("e_dd0", args, [ca.substitute(e_dd0, u, 0)], names, ["e_dd0"]),
+        G=ca.Function("G", args, [ca.substitute(G, u, 0)], names, ["G"]),
+    )
+
+
+def equivalent_gain_rate(scenario, t, k, sigma) -> np.ndarray:
+    """k̇_eq (N m/(rad s)) of ``scenario`` at times ``t`` (s) with gains ``k`` (N m/rad) on
+    the side ``sigma`` (+1/-1) of the tube; arrays broadcast. Sliding is possible where
+    it is > 0."""
+    f = analysis().kdot_eq
+    t, k, sigma = np.broadcast_arrays(np.asarray(t, float), np.asarray(k, float), np.asarray(sigma, float))
+    p = np.asarray(scenario.to_vector(), float)
+    out = f.map(t.size)(t.ravel()[None, :], k.ravel()[None, :], np.tile(p[:, None], (1, t.size)),
+                        sigma.ravel()[None, :])
+    return np.asarray(out, float).reshape(t.shape)
