@@ -403,13 +403,16 @@ nomem:
  * that already holds (right after an event, the state recomputed at the event can lie
  * across a nearby threshold; firing keeps the mode consistent with the state, and it
  * cannot loop because each new mode's conditions exclude the state that led to it), or
- * a timer already expired (its delay below the time resolution). */
+ * a timer already expired or due within the event time tolerance (a dwell t_d below it). */
 static int immediate_event(const run *R, int timer, double t_timer) {
     const hyb_mode_spec *m = spec(R);
     for (int k = 0; k < m->n_watch; ++k)
         if (holds(&m->watch[k].cond, cond_G(&m->watch[k].cond, R->g, R->cfg->hysteresis)))
             return m->watch[k].event;
-    if (timer >= 0 && R->s->t >= t_timer) return m->timer[timer].event;
+    /* due within the event time tolerance: a step that short may not even be representable
+     * by the method (t_d = 1e-300 s after t_E = 0) */
+    if (timer >= 0 && R->s->t >= t_timer - HYB_TTOL_REL * fmax(1.0, fabs(t_timer)))
+        return m->timer[timer].event;
     return 0;
 }
 
@@ -608,11 +611,18 @@ static void run_finish(run *R, int status) {
     }
 }
 
-/* Largest step: HYB_HMAX_FRACTION of the shortest time scale of the time signals. */
-static double signal_step_limit(const double *p) {
-    double T = INFINITY;
-    if (vib_time_scale(p, &T) != 0) return 0.0;
-    return isfinite(T) ? HYB_HMAX_FRACTION * T : 0.0;
+/* The step cap at t (0: none): HYB_HMAX_FRACTION of the shortest time scale of the time
+ * signals that act at t (generated vib_time_scale), never below twice the step floor at t;
+ * *t_next (> t, or inf) is where a shorter scale may start, which a step must not cross.
+ * Returns nonzero if the generated function fails. */
+static int signal_step_limit(const double *p, double t, double *h_max, double *t_next) {
+    double tau = INFINITY;
+    *h_max = 0.0;
+    *t_next = INFINITY;
+    if (vib_time_scale(t, p, &tau, t_next) != 0 || isnan(tau) || isnan(*t_next)) return 1;
+    if (!(*t_next > t)) *t_next = INFINITY;
+    if (isfinite(tau)) *h_max = fmax(HYB_HMAX_FRACTION * tau, fmax(32.0 * DBL_EPSILON * fabs(t), DBL_MIN));
+    return 0;
 }
 
 int hyb_run(const hyb_config *cfg, const double *p, int automaton, const double *x0, double t_end,
@@ -638,7 +648,11 @@ int hyb_run(const hyb_config *cfg, const double *p, int automaton, const double 
     for (int i = 0; i < VIB_NX; ++i) opt.atol[i] = cfg->atol;
     opt.max_steps = cfg->max_steps;
     opt.h_init = cfg->h_init;
-    opt.h_max = signal_step_limit(p);
+    double t_cap;
+    if (signal_step_limit(p, 0.0, &opt.h_max, &t_cap)) {
+        set_msg(res, "generated model function failed at t = %.17g", 0.0, 0);
+        return res->status = HYB_MODEL_ERROR;
+    }
 
     run R = {.cfg = cfg, .p = p, .A = &VIB_AUTOMATA[automaton], .t_end = t_end, .obs = obs,
              .obs_ctx = obs_ctx, .res = res};
@@ -648,10 +662,19 @@ int hyb_run(const hyb_config *cfg, const double *p, int automaton, const double 
         free(R.s);
         return status;
     }
+    /* the first step from the whole horizon, not from the first stop (a dwell timer at
+     * t_d = 1e-15 s would make it that small) */
+    if (!(R.s->h > 0.0)) R.s->h = r5_initial_step(R.s, t_end);
     while (R.s->t < t_end && status == HYB_OK) {
         double t_timer = INFINITY;
         const int timer = next_timer(&R, &t_timer);
-        const double t_stop = (timer >= 0 && t_timer < t_end) ? t_timer : t_end;
+        double t_stop = (timer >= 0 && t_timer < t_end) ? t_timer : t_end;
+        /* the signals' step cap where we stand; a step ends where a tighter one starts */
+        if (signal_step_limit(p, R.s->t, &R.s->opt.h_max, &t_cap)) { status = HYB_MODEL_ERROR; break; }
+        /* a tighter cap that starts within the event time tolerance applies now */
+        if (isfinite(t_cap) && t_cap - R.s->t <= HYB_TTOL_REL * fmax(1.0, fabs(R.s->t)) &&
+            signal_step_limit(p, t_cap, &R.s->opt.h_max, &t_cap)) { status = HYB_MODEL_ERROR; break; }
+        if (t_cap < t_stop) t_stop = t_cap;
         pass P = {.event = 0, .t = R.s->t, .t0 = R.s->t, .have_g_end = 0};
         memcpy(P.x0, R.s->y, sizeof P.x0);
         P.event = immediate_event(&R, timer, t_timer);

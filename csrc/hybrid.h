@@ -33,9 +33,11 @@
  *   run_finish       status and message
  *
  * Steps are at most HYB_HMAX_FRACTION of the shortest time scale of the time signals
- * (generated vib_time_scale): the switching functions depend on t through them, and
- * where the state barely moves its error would not keep a step from spanning whole
- * oscillations of g.
+ * that act at the step's start (generated vib_time_scale(t, p)): the switching functions
+ * depend on t through them, and where the state barely moves its error would not keep a
+ * step from spanning whole oscillations of g. A signal that acts only on an interval
+ * (the gust, within GUST_REACH widths of its centre) caps the steps only there: a step
+ * ends at the start of that interval, like at a stop time, instead of crossing it.
  *
  * Exit hysteresis h (hyb_config.hysteresis, rad): the offset of conditions marked
  * `hysteresis` (the tube exit). Its default and the measurements behind it are in

@@ -605,26 +605,30 @@ static PyObject *test_problem(PyObject *self, PyObject *args, PyObject *kw) {
     PyObject *d = NULL;
     int status;
     if (!s) { PyErr_NoMemory(); goto out; }
+    /* a failed start (e.g. f not finite at y0) is a status, with the start point as the
+     * trajectory in step mode (NaN rows for t_eval) */
     status = r5_init(s, n, test_f, test_jac, &c, &opt, 0.0, by.view.buf);
     if (n_eval >= 0) {
         cap = n_eval > 0 ? n_eval : 1;
         ys = malloc(sizeof(double) * n * cap);
         if (!ys) { PyErr_NoMemory(); goto out; }
         for (long k = 0; k < n * cap; ++k) ys[k] = NAN;
+    } else {
+        cap = 1024;
+        ts = malloc(sizeof(double) * cap);
+        ys = malloc(sizeof(double) * n * cap);
+        if (!ts || !ys) { PyErr_NoMemory(); goto out; }
+        ts[0] = 0.0;
+        memcpy(ys, by.view.buf, sizeof(double) * n);
+        rows = 1;
     }
     const double *te = n_eval >= 0 ? bt.view.buf : NULL;
     long next = 0;
     Py_BEGIN_ALLOW_THREADS
     if (status == R5_OK) {
-        if (n_eval < 0) {
-            cap = 1024;
-            ts = malloc(sizeof(double) * cap);
-            ys = malloc(sizeof(double) * n * cap);
-            if (ts && ys) { ts[0] = 0.0; memcpy(ys, s->y, sizeof(double) * n); rows = 1; }
-        } else {
+        if (n_eval >= 0)
             while (next < n_eval && te[next] <= 0.0) { memcpy(ys + n * next, s->y, sizeof(double) * n); next++; }
-        }
-        while (s->t < t_end && ys) {
+        while (s->t < t_end) {
             status = r5_step(s, t_end);
             if (status != R5_OK) break;
             if (n_eval < 0) {
@@ -648,7 +652,7 @@ static PyObject *test_problem(PyObject *self, PyObject *args, PyObject *kw) {
         }
     }
     Py_END_ALLOW_THREADS
-    if (status == -1 || (n_eval < 0 && (!ts || !ys))) { PyErr_NoMemory(); goto out; }
+    if (status == -1) { PyErr_NoMemory(); goto out; }
     if (n_eval >= 0) rows = n_eval;
     d = PyDict_New();
     if (!d) goto out;

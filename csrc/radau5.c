@@ -539,8 +539,10 @@ int r5_step(r5_solver *s, double t_stop) {
         double rem = t_stop - s->t;
         int clip = 0;
         if (h * 1.0001 >= rem) { h = rem; clip = 1; }
-        /* below this the time would no longer advance in floating point */
-        double hmin = 16.0 * DBL_EPSILON * fmax(fabs(s->t), fabs(t_stop));
+        /* below this the time would no longer advance in floating point: relative to the
+         * current time only, so that the floor does not depend on how far away t_stop
+         * is (a step that reaches t_stop is clipped to end exactly there, and is exempt) */
+        double hmin = 16.0 * DBL_EPSILON * fabs(s->t);
         if (!clip && h < hmin) return s->status = R5_STEP_TOO_SMALL;
         if (!(h > 0.0)) return s->status = R5_STEP_TOO_SMALL;
         s->st.steps++;

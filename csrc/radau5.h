@@ -37,7 +37,7 @@ typedef int (*r5_jac)(void *ctx, double t, const double *y, double *J);
 
 enum r5_status {
     R5_OK = 0,
-    R5_STEP_TOO_SMALL = 1, /* the step size fell below the floor */
+    R5_STEP_TOO_SMALL = 1, /* the step size fell below the floor 16 eps |t| (t: the current time) */
     R5_MAX_STEPS = 2,      /* step attempts exceeded max_steps */
     R5_NONFINITE = 3,      /* the accepted state is not finite */
     R5_BAD_INPUT = 4       /* invalid options or initial values */

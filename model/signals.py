@@ -30,23 +30,40 @@ def noise(t, amp, omega, phase):
     return ca.sum1(amp * ca.sin(arg)), ca.sum1(amp * omega * ca.cos(arg))
 
 
-def time_scale(par: Mapping, amp, omega):
-    """Shortest time scale (s) among the signals that are switched on: the reference
-    period 1/ref_freq, the excitation period 2 pi/F_omega, the gust width and the noise
-    periods 2 pi/|omega_i|; inf when none is on. The integrator bounds its steps by a
-    fraction of it, because the switching functions depend on t through these signals."""
+#: Half-width of the interval around gust_time where the gust acts, in gust widths:
+#: outside it exp(-((t - gust_time)/gust_width)^2) < exp(-36) = 2.3e-16, below one
+#: rounding unit of gust_amp.
+GUST_REACH = 6.0
+
+
+def time_scale(t, par: Mapping, amp, omega):
+    """(tau, t_next) at time t (s): the shortest time scale among the signals that act at
+    t, and the time after t from which a shorter one may act.
+
+    The periodic signals act everywhere they are switched on: the reference period
+    1/ref_freq, the excitation period 2 pi/F_omega and the noise periods 2 pi/|omega_i|.
+    The gust acts only on [gust_time - R w, gust_time + R w] (w = gust_width, R =
+    :data:`GUST_REACH`), with the scale w. tau is inf when no signal acts; t_next is the
+    start of the gust's interval while t lies before it, inf otherwise. The integrator
+    bounds its steps by a fraction of tau (the switching functions depend on t through
+    these signals) and ends a step at t_next rather than cross it, so that a short gust
+    limits the steps only where it acts, and a gust outside the horizon not at all."""
     def on(cond, scale):
         return ca.if_else(cond, scale, ca.inf)
 
+    gust_on = ca.logic_and(par["gust_amp"] != 0, par["gust_width"] > 0)
+    gust_lo = par["gust_time"] - GUST_REACH * par["gust_width"]
+    gust_hi = par["gust_time"] + GUST_REACH * par["gust_width"]
     scales = [
         on(ca.logic_and(par["ref_amp"] != 0, par["ref_freq"] > 0), 1 / par["ref_freq"]),
         on(ca.logic_and(par["F_amp"] != 0, par["F_omega"] > 0), 2 * ca.pi / par["F_omega"]),
-        on(ca.logic_and(par["gust_amp"] != 0, par["gust_width"] > 0), par["gust_width"]),
+        on(ca.logic_and(gust_on, ca.logic_and(t >= gust_lo, t <= gust_hi)), par["gust_width"]),
     ]
     for i in range(amp.shape[0]):
         w = ca.fabs(omega[i])
         scales.append(on(ca.logic_and(amp[i] != 0, w > 0), 2 * ca.pi / w))
-    out = scales[0]
+    tau = scales[0]
     for s in scales[1:]:
-        out = ca.fmin(out, s)
-    return out
+        tau = ca.fmin(tau, s)
+    t_next = on(ca.logic_and(gust_on, t < gust_lo), gust_lo)
+    return tau, t_next
