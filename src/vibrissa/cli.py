@@ -3,13 +3,26 @@ from __future__ import annotations
 
 import argparse
 import json
+import re
 import sys
 from pathlib import Path
-from typing import Sequence
+from typing import NoReturn, Sequence
 
 from vibrissa.model.parameters import ADAPTORS
-from vibrissa.options import add_solver_arguments
+from vibrissa.options import add_solver_arguments, check_cli_args
 from vibrissa.scenario import PAPER_MODES, Scenario
+
+
+class _Parser(argparse.ArgumentParser):
+    """argparse with every command-line error as one line on stderr (exit 2), naming the
+    flag, instead of the usage followed by the error."""
+
+    def error(self, message: str) -> NoReturn:
+        m = re.match(r"argument (\S+): (.*)", message, re.S)
+        if m and m.group(2).startswith(m.group(1).split("/")[0] + " "):
+            message = m.group(2)  # the value check already names the flag
+        message = " ".join(message.split())
+        self.exit(2, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
 
 
 def _scenario_from_args(args: argparse.Namespace) -> Scenario:
@@ -54,8 +67,7 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     }
     print(json.dumps(summary, indent=2))
     if args.out:
-        traj.save(args.out)
-        print(f"wrote {args.out}")
+        print(f"wrote {traj.save(args.out)}")
     return 0
 
 
@@ -79,7 +91,7 @@ def cmd_plot_sweep(args: argparse.Namespace) -> int:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="vibrissa", description=__doc__)
+    parser = _Parser(prog="vibrissa", description=__doc__)
     sub = parser.add_subparsers(dest="command", required=True)
 
     p = sub.add_parser("analyze", help="normal-form report of a scenario's plant")
@@ -108,11 +120,16 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
+    """Run the command line ``argv``; returns the exit status (0, or 2 for an invalid
+    argument or input, reported in one line on stderr; argparse's own errors exit 2
+    through SystemExit)."""
     args = build_parser().parse_args(argv)
     try:
+        check_cli_args(args)  # every flag's value, before anything runs
         return args.func(args)
-    except (ValueError, OSError) as exc:
-        print(f"vibrissa {args.command}: error: {exc}", file=sys.stderr)
+    except (ValueError, TypeError, OSError) as exc:
+        text = " ".join(str(exc).split()) or type(exc).__name__
+        print(f"vibrissa {args.command}: error: {text}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
         print("interrupted", file=sys.stderr)

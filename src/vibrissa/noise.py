@@ -8,11 +8,12 @@ in closed form. Eq. (8) asks ||n||_inf < lambda; the project checks the bound su
 from __future__ import annotations
 
 import math
-from typing import Iterable, Sequence
+from typing import Any, Iterable, Sequence
 
 import numpy as np
 
 from vibrissa.model.parameters import NOISE_MAX
+from vibrissa.options import _unwrap, as_real, show
 
 #: ((amplitude rad, omega rad/s, phase rad), ...)
 NoiseComponents = tuple[tuple[float, float, float], ...]
@@ -29,27 +30,45 @@ def check_noise(components: Iterable[Sequence[float]], lam: float, *,
         triple with omega >= 0; at most ``NOISE_MAX`` components; and, unless
         ``allow_over_bound``, sum |a_i| < lam (eq. (8)).
     """
+    if not _is_sequence(components):
+        raise ValueError(f"{field_name} must be a sequence of (amplitude rad, omega rad/s, phase rad) "
+                         f"triples, () for no noise, got {show(components)}")
+    if isinstance(components, np.ndarray) and components.size == 0:
+        components = ()
+    if len(components) > NOISE_MAX:
+        raise ValueError(f"{field_name} has {len(components)} components; at most {NOISE_MAX} are supported")
     out = []
     for i, comp in enumerate(components):
-        try:
-            amp, omega, phase = (float(v) for v in comp)
-        except (TypeError, ValueError):
-            raise ValueError(f"{field_name}[{i}] must be a triple (amplitude rad, omega rad/s, "
-                             f"phase rad), got {comp!r}") from None
+        triple = f"{field_name}[{i}] must be a triple (amplitude rad, omega rad/s, phase rad)"
+        if not _is_sequence(comp) or len(comp) != 3:
+            raise ValueError(f"{triple}, got {show(comp)}")
+        values = []
+        for what, v in zip(("amplitude", "omega", "phase"), comp):
+            try:
+                values.append(as_real(what, v))
+            except ValueError as exc:
+                raise ValueError(f"{triple} of real numbers: {exc}") from None
+        amp, omega, phase = values
         if not all(math.isfinite(v) for v in (amp, omega, phase)):
             raise ValueError(f"{field_name}[{i}] must be finite (class R needs bounded n, n', n''), "
                              f"got {comp!r}")
         if omega < 0:
             raise ValueError(f"{field_name}[{i}]: omega must be >= 0 rad/s, got {omega!r}")
         out.append((amp, omega, phase))
-    if len(out) > NOISE_MAX:
-        raise ValueError(f"{field_name} has {len(out)} components; at most {NOISE_MAX} are supported")
     bound = sum(abs(a) for a, _, _ in out)
     if not allow_over_bound and bound >= lam:
         raise ValueError(
             f"{field_name} violates bound (8): sum |a_i| = {bound:.6g} rad must be < lam = {lam:.6g} rad "
             "(set allow_noise_over_bound=True to simulate it anyway)")
     return tuple(out)
+
+
+def _is_sequence(value: Any) -> bool:
+    """A list, tuple or numpy array of at least one dimension (not a string, mapping, set,
+    generator or scalar: their order or length is not that of components)."""
+    if isinstance(value, np.ndarray):
+        return value.ndim >= 1
+    return isinstance(value, (list, tuple))
 
 
 class Noise:
@@ -69,14 +88,23 @@ class Noise:
         >>> round(sum(a for a, _, _ in comps), 12)
         0.05
         """
-        if not (isinstance(count, (int, np.integer)) and 1 <= count <= NOISE_MAX):
-            raise ValueError(f"count must be an integer in 1..{NOISE_MAX}, got {count!r}")
+        count = _unwrap(count)
+        if (isinstance(count, (bool, np.bool_)) or not isinstance(count, (int, np.integer))
+                or not 1 <= count <= NOISE_MAX):
+            raise ValueError(f"count must be an integer in 1..{NOISE_MAX}, got {show(count)}")
+        count = int(count)
+        bound = as_real("bound", bound, "finite and >= 0 rad")
         if not (math.isfinite(bound) and bound >= 0):
             raise ValueError(f"bound must be finite and >= 0 rad, got {bound!r}")
-        lo, hi = (float(v) for v in band)
+        if not _is_sequence(band) or len(band) != 2:
+            raise ValueError(f"band must be (omega_lo, omega_hi) rad/s, got {show(band)}")
+        lo, hi = (as_real("band", v, "0 <= omega_lo <= omega_hi (rad/s)") for v in band)
         if not (math.isfinite(lo) and math.isfinite(hi) and 0 <= lo <= hi):
             raise ValueError(f"band must satisfy 0 <= omega_lo <= omega_hi (rad/s), got {band!r}")
-        rng = np.random.default_rng(seed)
+        seed = _unwrap(seed)
+        if isinstance(seed, (bool, np.bool_)) or not isinstance(seed, (int, np.integer)) or seed < 0:
+            raise ValueError(f"seed must be an integer >= 0, got {show(seed)}")
+        rng = np.random.default_rng(int(seed))
         omega = rng.uniform(lo, hi, count)
         phase = rng.uniform(0.0, 2.0 * math.pi, count)
         weight = rng.uniform(0.1, 1.0, count)

@@ -13,6 +13,14 @@ Besides the solver options this module validates the worker count (:func:`check_
 :func:`default_workers`) and the transient T_tr of the sweep metrics
 (:func:`check_transient`), which is not a solver option: it changes what is measured,
 not how the closed loop is integrated.
+
+Its value checks (:func:`as_real`, :func:`check_count`, :func:`as_flag`,
+:func:`as_choice`) are the one conversion of user input for every kind of value: the
+Scenario fields and noise components (``vibrissa.scenario``, ``vibrissa.noise``), the
+options here, and the command line's flags (:func:`cli_type`). They accept Python
+numbers of any size, numpy scalars and 0-d arrays, refuse bools where numbers are wanted,
+strings where numbers are wanted and the reverse, and raise a ValueError naming the field
+and the rule.
 """
 from __future__ import annotations
 
@@ -23,7 +31,7 @@ import numbers
 import os
 import sys
 from dataclasses import dataclass, field, fields
-from typing import Any, Callable, Mapping, TypeVar
+from typing import Any, Callable, Mapping, Sequence, TypeVar
 
 import numpy as np
 
@@ -32,7 +40,8 @@ from vibrissa.metrics import T_TRANSIENT
 __all__ = ["SolverOptions", "option_names", "resolve_options", "split_option_overrides",
            "takes_solver_options", "add_solver_arguments", "solver_options_from_args", "option_help",
            "default_workers", "check_workers", "check_count", "check_transient", "T_TRANSIENT",
-           "MAX_COUNT", "MAX_WORKERS"]
+           "MAX_COUNT", "MAX_WORKERS", "as_real", "as_flag", "as_choice", "show", "check_real",
+           "cli_type", "check_cli_args", "CLI_CHECKS"]
 
 #: Largest value of an integer limit (``max_steps``, ``max_events``): the C core holds
 #: them in a 64-bit ``long long``; 2**62 leaves room for its counters to pass the limit.
@@ -55,7 +64,7 @@ def _show(value: Any) -> str:
     text = repr(value)
     if len(text) > 80:
         text = text[:77] + "..."
-    if isinstance(value, (bool, np.bool_, str, bytes)) or not isinstance(value, numbers.Number):
+    if isinstance(value, (bool, np.bool_, str, bytes)) or not isinstance(value, numbers.Real):
         text += f" ({type(value).__name__})"
     return text
 
@@ -73,10 +82,49 @@ def _as_real(name: str, value: Any, rule: str) -> float:
     if isinstance(value, (bool, np.bool_)) or not isinstance(value, numbers.Real):
         raise ValueError(f"{name} must be a real number, {rule}, got {_show(value)}")
     try:
-        return float(value)
-    except OverflowError:
+        x = float(value)
+    except (OverflowError, ValueError, TypeError):
+        x = None
+    if x is None or (math.isinf(x) and not isinstance(value, (float, np.floating))):
+        # an int (or Fraction, ...) beyond the float range: never silently inf
         raise ValueError(f"{name} must be a real number, {rule}, got {_show(value)}, "
                          f"too large for a float (largest {sys.float_info.max:.4g})") from None
+    return x
+
+
+def as_real(name: str, value: Any, rule: str = "finite") -> float:
+    """``value`` as a Python float, or a ValueError naming ``name`` and ``rule``.
+
+    Python ints of any size (those beyond the float range are refused, not rounded to
+    inf), floats, numpy integer and floating scalars and 0-d arrays are numbers; bools,
+    strings, complex numbers, None and arrays of more than one value are not. The range
+    (``rule``) is the caller's to check; it is named in the message.
+    """
+    return _as_real(name, value, rule)
+
+
+def as_flag(name: str, value: Any) -> bool:
+    """``value`` as a bool: True, False, numpy bools and 0-d bool arrays; numbers, strings
+    and None are refused (ValueError naming ``name``)."""
+    value = _unwrap(value)
+    if isinstance(value, (bool, np.bool_)):
+        return bool(value)
+    raise ValueError(f"{name} must be True or False, got {_show(value)}")
+
+
+def as_choice(name: str, value: Any, choices: Sequence[str]) -> str:
+    """``value`` as one of the strings ``choices`` (a numpy string scalar or 0-d string
+    array counts as a string); anything else is refused by a ValueError naming ``name``
+    and the choices."""
+    value = _unwrap(value)
+    if isinstance(value, str) and value in choices:
+        return str(value)
+    raise ValueError(f"{name} must be one of {', '.join(choices)}, got {_show(value)}")
+
+
+def show(value: Any) -> str:
+    """Short ``repr`` of a rejected value for a message (safe for huge ints)."""
+    return _show(value)
 
 
 def check_count(name: str, value: Any, limit: int = MAX_COUNT) -> int:
@@ -115,14 +163,24 @@ def check_workers(value: Any) -> int:
         raise ValueError(f"{exc} (None: all available cores)") from None
 
 
-def check_transient(value: Any) -> float:
+def check_real(name: str, value: Any, rule: str, ok: Callable[[float], bool]) -> float:
+    """``value`` as a float for which ``ok`` holds, or a ValueError naming ``name`` and
+    ``rule`` (e.g. ``check_real("bound", b, "finite and >= 0 (rad)", lambda x: x >= 0)``;
+    NaN and inf are refused unless ``ok`` accepts them)."""
+    x = _as_real(name, value, rule)
+    if not ok(x):
+        raise ValueError(f"{name} must be {rule}, got {x!r}")
+    return x
+
+
+def check_transient(value: Any, name: str = "transient") -> float:
     """The transient T_tr (s) of the sweep metrics: finite and >= 0 (default
     :data:`vibrissa.metrics.T_TRANSIENT`). Metrics "after the transient" are over
     [T_tr, t_end] (docs/metrics.md)."""
     rule = "finite and >= 0 (s)"
-    x = _as_real("transient", value, rule)
+    x = _as_real(name, value, rule)
     if not (math.isfinite(x) and x >= 0.0):
-        raise ValueError(f"transient must be {rule}, got {x!r}")
+        raise ValueError(f"{name} must be {rule}, got {x!r}")
     return x
 
 
@@ -196,13 +254,15 @@ class SolverOptions:
         return cls(**data)
 
 
-def _check_field(f: dataclasses.Field, value: Any) -> float | int:
+def _check_field(f: dataclasses.Field, value: Any, name: str | None = None) -> float | int:
+    """One field's value, validated; ``name`` (default the field's) starts the message."""
     meta = f.metadata
+    name = name or f.name
     if meta["kind"] == "count":
-        return check_count(f.name, value)
-    x = _as_real(f.name, value, meta["rule"])
+        return check_count(name, value)
+    x = _as_real(name, value, meta["rule"])
     if not meta["ok"](x):
-        raise ValueError(f"{f.name} must be {meta['rule']}, got {x!r}")
+        raise ValueError(f"{name} must be {meta['rule']}, got {x!r}")
     return x
 
 
@@ -280,6 +340,71 @@ def option_help(name: str) -> str:
     return f"{f.metadata['help']} ({unit}; default {default})"
 
 
+def _count_text(text: str) -> int | None:
+    """The integer a command-line text denotes (``12``, ``10_000``, ``1e6``), or None."""
+    import decimal
+
+    text = text.strip()
+    try:
+        return int(text)
+    except ValueError:  # not an integer literal (or over 4300 digits)
+        pass
+    try:
+        d = decimal.Decimal(text.replace("_", ""))
+    except decimal.InvalidOperation:
+        return None
+    if not d.is_finite() or d != d.to_integral_value():
+        return None
+    if d.adjusted() > 4000:  # beyond every limit; not worth building
+        return (1 if d > 0 else -1) * 10**4001
+    return int(d)
+
+
+def cli_type(flag: str, kind: type) -> Callable[[str], Any]:
+    """An argparse ``type=`` for the flag ``flag``: the text as ``kind`` (``int``: also
+    ``1e6``, any size; ``float``), refused as "FLAG must be an integer/a number". The range
+    is checked after parsing (:func:`check_cli_args`), by the flag's value check."""
+    import argparse
+
+    def parse(text: str) -> Any:
+        if kind is int:
+            value = _count_text(text)
+            if value is None:
+                raise argparse.ArgumentTypeError(f"{flag} must be an integer, got {text!r}")
+            return value
+        try:
+            return float(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"{flag} must be a number, got {text!r}") from None
+
+    parse.__name__ = kind.__name__
+    return parse
+
+
+#: Value checks of the command line's flags that are not solver options, by dest:
+#: (flag, check(flag, value)); None (the flag not given) means the default.
+CLI_CHECKS: dict[str, tuple[str, Callable[[str, Any], Any]]] = {
+    "workers": ("--workers", lambda flag, v: check_count(flag, v, MAX_WORKERS)),
+    "chunk": ("--chunk", check_count),
+    "transient": ("--transient", lambda flag, v: check_transient(v, flag)),
+    "noise_count": ("--noise-count", check_count),
+    "noise_bound": ("--noise-bound", lambda flag, v: check_real(
+        flag, v, "finite and >= 0 (rad)", lambda x: 0.0 <= x < math.inf)),
+}
+
+
+def check_cli_args(args: Any) -> None:
+    """Check the values of a parsed command line (an argparse Namespace) before anything
+    runs: the solver options and the flags of :data:`CLI_CHECKS` that it has. A ValueError
+    names the flag (``--max-steps``), not the Python keyword."""
+    if all(hasattr(args, name) for name in option_names()):
+        solver_options_from_args(args)
+    for dest, (flag, check) in CLI_CHECKS.items():
+        value = getattr(args, dest, None)
+        if value is not None:
+            check(flag, value)
+
+
 def add_solver_arguments(parser: Any) -> None:
     """Add ``--rtol``, ``--atol``, ``--hysteresis``, ``--max-steps``, ``--k-max``,
     ``--max-events`` (one per :class:`SolverOptions` field) to an argparse parser; the
@@ -287,10 +412,12 @@ def add_solver_arguments(parser: Any) -> None:
     group = parser.add_argument_group("solver options")
     for f in fields(SolverOptions):
         group.add_argument(_flag(f.name), dest=f.name, default=f.default, metavar=f.name.upper(),
-                           type=int if f.metadata["kind"] == "count" else float,
+                           type=cli_type(_flag(f.name), int if f.metadata["kind"] == "count" else float),
                            help=option_help(f.name))
 
 
 def solver_options_from_args(args: Any) -> SolverOptions:
-    """The :class:`SolverOptions` of a command line parsed with :func:`add_solver_arguments`."""
-    return SolverOptions(**{name: getattr(args, name) for name in option_names()})
+    """The :class:`SolverOptions` of a command line parsed with :func:`add_solver_arguments`;
+    an invalid value is a ValueError naming the flag (``--max-steps must be ...``)."""
+    values = {f.name: _check_field(f, getattr(args, f.name), _flag(f.name)) for f in fields(SolverOptions)}
+    return SolverOptions(**values)

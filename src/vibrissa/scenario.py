@@ -15,6 +15,7 @@ import numpy as np
 
 from vibrissa.model import parameters as P
 from vibrissa.noise import NoiseComponents, check_noise
+from vibrissa.options import as_choice, as_flag, as_real, show
 
 #: References of the paper's modes of operation, eqs. (4)-(6): (ref_amp rad, ref_freq Hz).
 PAPER_MODES: dict[str, tuple[float, float]] = {
@@ -27,6 +28,7 @@ PAPER_MODES: dict[str, tuple[float, float]] = {
 _POSITIVE = ("m", "L", "a", "lam", "gamma", "sigma", "t_d", "kappa", "t_end",
              "dual_switch", "gust_width")
 _NON_NEGATIVE = ("c", "d", "g", "ref_freq", "F_omega")
+_RULES = {**{n: "finite and > 0" for n in _POSITIVE}, **{n: "finite and >= 0" for n in _NON_NEGATIVE}}
 
 
 @dataclass(frozen=True)
@@ -95,13 +97,13 @@ class Scenario:
     allow_noise_over_bound: bool = False
 
     def __post_init__(self) -> None:
+        # every field converted to its type and range-checked here (the value checks of
+        # vibrissa.options): Python floats, a str adaptor, a bool, the noise as a tuple
         for f in fields(self):
             if f.name in ("adaptor", "noise", "allow_noise_over_bound"):
                 continue
-            value = getattr(self, f.name)
-            if isinstance(value, bool) or not isinstance(value, (int, float, np.floating, np.integer)):
-                raise ValueError(f"Scenario.{f.name} must be a real number, got {value!r}")
-            value = float(value)
+            rule = _RULES.get(f.name, "finite")
+            value = as_real(f"Scenario.{f.name}", getattr(self, f.name), rule)
             if not math.isfinite(value):
                 raise ValueError(f"Scenario.{f.name} must be finite, got {value!r}")
             object.__setattr__(self, f.name, value)
@@ -111,11 +113,9 @@ class Scenario:
         for name in _NON_NEGATIVE:
             if getattr(self, name) < 0.0:
                 raise ValueError(f"Scenario.{name} must be >= 0, got {getattr(self, name)!r}")
-        if self.adaptor not in P.ADAPTORS:
-            raise ValueError(
-                f"Scenario.adaptor must be one of {', '.join(P.ADAPTORS)}, got {self.adaptor!r}")
-        if not isinstance(self.allow_noise_over_bound, bool):
-            raise ValueError("Scenario.allow_noise_over_bound must be True or False")
+        object.__setattr__(self, "adaptor", as_choice("Scenario.adaptor", self.adaptor, P.ADAPTORS))
+        object.__setattr__(self, "allow_noise_over_bound",
+                           as_flag("Scenario.allow_noise_over_bound", self.allow_noise_over_bound))
         noise = check_noise(self.noise, self.lam, allow_over_bound=self.allow_noise_over_bound,
                             field_name="Scenario.noise")
         object.__setattr__(self, "noise", noise)
@@ -125,16 +125,12 @@ class Scenario:
     def paper(cls, mode: str, adaptor: str = "monotone", **changes: Any) -> "Scenario":
         """The paper's case for a mode of operation: ``passive`` (4), ``exploratory`` (5)
         or ``foveal`` (6), with the given adaptor and any further field changes."""
-        if mode not in PAPER_MODES:
-            raise ValueError(f"mode must be one of {', '.join(PAPER_MODES)}, got {mode!r}")
-        ref_amp, ref_freq = PAPER_MODES[mode]
+        ref_amp, ref_freq = PAPER_MODES[as_choice("mode", mode, tuple(PAPER_MODES))]
         return cls(**{"ref_amp": ref_amp, "ref_freq": ref_freq, "adaptor": adaptor, **changes})
 
     def replace(self, **changes: Any) -> "Scenario":
         """A copy with some fields changed (validated again)."""
-        unknown = sorted(set(changes) - {f.name for f in fields(self)})
-        if unknown:
-            raise ValueError(f"Scenario has no field {unknown[0]!r}")
+        _refuse_unknown(changes)
         return dataclasses.replace(self, **changes)
 
     # ------------------------------------------------------------------ properties
@@ -186,22 +182,35 @@ class Scenario:
 
     @classmethod
     def from_dict(cls, data: Mapping[str, Any]) -> "Scenario":
-        """Inverse of :meth:`to_dict`; unknown keys are refused by name."""
-        known = {f.name for f in fields(cls)}
-        unknown = sorted(set(data) - known)
-        if unknown:
-            raise ValueError(f"Scenario has no field {unknown[0]!r}")
-        data = dict(data)
-        if "noise" in data:
-            data["noise"] = tuple(tuple(c) for c in data["noise"])
+        """Inverse of :meth:`to_dict`; absent fields take the defaults, unknown keys are
+        refused by name, and anything but a mapping is refused (ValueError)."""
+        if not isinstance(data, Mapping):
+            raise ValueError(f"a Scenario must be given as a mapping of its field names to values "
+                             f"(a JSON object), got {show(data)}")
+        _refuse_unknown(data)
         return cls(**data)
 
     def to_json(self, **kwargs: Any) -> str:
         return json.dumps(self.to_dict(), **kwargs)
 
     @classmethod
-    def from_json(cls, text: str) -> "Scenario":
-        return cls.from_dict(json.loads(text))
+    def from_json(cls, text: str | bytes) -> "Scenario":
+        """Inverse of :meth:`to_json`: a JSON object of field names (ValueError for invalid
+        JSON or anything but an object)."""
+        if not isinstance(text, (str, bytes, bytearray)):
+            raise ValueError(f"Scenario.from_json needs JSON text (str or bytes), got {show(text)}")
+        try:
+            data = json.loads(text)
+        except ValueError as exc:  # JSONDecodeError, bad UTF-8, ints over 4300 digits
+            raise ValueError(f"a Scenario JSON must be valid JSON: {exc}") from None
+        return cls.from_dict(data)
+
+
+def _refuse_unknown(names: Mapping[Any, Any]) -> None:
+    known = {f.name for f in fields(Scenario)}
+    unknown = [k for k in names if k not in known]
+    if unknown:
+        raise ValueError(f"Scenario has no field {show(unknown[0])}")
 
 
 def scenario_fields() -> Iterable[str]:

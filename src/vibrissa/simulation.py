@@ -10,15 +10,16 @@ from __future__ import annotations
 
 import math
 import numbers
-from typing import Any, Sequence
+from typing import Any, Iterable, Mapping, Sequence
 
 import numpy as np
 
 from vibrissa.model import automaton as _A
 from vibrissa.model import metrics as _MET
 from vibrissa.model import parameters as P
-from vibrissa.options import (SolverOptions, check_transient, check_workers, resolve_options,
-                              takes_solver_options)
+from vibrissa.options import (SolverOptions, as_flag, as_real, check_transient, check_workers,
+                              resolve_options, show, takes_solver_options)
+from vibrissa.scenario import Scenario
 from vibrissa.trajectory import SimulationError, Trajectory
 
 try:
@@ -43,36 +44,68 @@ def core_options(options: SolverOptions) -> tuple[float, float, float, int, floa
 
 
 def _check_t_eval(t_eval, t_end: float) -> np.ndarray | None:
+    """``t_eval`` as a C-contiguous float64 array (or None), or a ValueError naming the rule.
+
+    It must be None or a 1-D sequence or array of real numbers (s): sorted, finite, inside
+    [0, t_end]. Refused: scalars, strings (also numeric ones) and bools, complex values
+    (even with a zero imaginary part), masked arrays (the masked times would be
+    integrated regardless), nested or ragged sequences, ints beyond the float range.
+    """
     if t_eval is None:
         return None
+    rule = "t_eval must be None or a 1-D sequence of real times (s)"
+    if isinstance(t_eval, np.ma.MaskedArray):
+        raise ValueError(f"{rule}, got a masked array (pass t_eval.compressed() for the unmasked times)")
+    if isinstance(t_eval, (str, bytes, bytearray, Mapping, set, frozenset)):
+        raise ValueError(f"{rule}, got {show(t_eval)}")
     try:
-        arr = np.array(t_eval, dtype=float)
-    except (TypeError, ValueError):
-        raise ValueError("t_eval must be None or a 1-D sequence of times (s)") from None
-    if arr.ndim != 1:
-        raise ValueError(f"t_eval must be 1-D, got shape {arr.shape}")
+        raw = np.asarray(t_eval)
+    except (TypeError, ValueError, OverflowError) as exc:  # ragged nesting
+        raise ValueError(f"{rule}: {exc}") from None
+    if raw.ndim != 1:
+        raise ValueError(f"t_eval must be 1-D, got shape {raw.shape}")
+    kind = raw.dtype.kind
+    if kind == "O":  # e.g. ints beyond int64: each element as a number, by the one rule
+        try:
+            arr = np.array([as_real(f"t_eval[{i}]", v) for i, v in enumerate(raw)], dtype=float)
+        except ValueError as exc:
+            raise ValueError(f"{rule}: {exc}") from None
+    elif kind in "iuf":
+        arr = raw.astype(float)
+    else:
+        what = {"b": "bools", "c": "complex numbers", "U": "strings", "S": "bytes"}.get(kind, str(raw.dtype))
+        raise ValueError(f"{rule}, got an array of {what}")
     if not np.all(np.isfinite(arr)):
         raise ValueError("t_eval must be finite")
-    if arr.size and (arr[0] < 0.0 or arr[-1] > t_end or np.any(np.diff(arr) < 0.0)):
-        if np.any(np.diff(arr) < 0.0):
-            raise ValueError("t_eval must be sorted (non-decreasing)")
+    if arr.size and np.any(np.diff(arr) < 0.0):
+        raise ValueError("t_eval must be sorted (non-decreasing)")
+    if arr.size and (arr[0] < 0.0 or arr[-1] > t_end):
         raise ValueError(f"t_eval must lie in [0, t_end] = [0, {t_end!r}] s, "
                          f"got [{arr.min()!r}, {arr.max()!r}]")
     return np.ascontiguousarray(arr)
 
 
 def _scenario_arrays(scenario) -> tuple[np.ndarray, int, np.ndarray, float]:
-    try:
-        p = np.ascontiguousarray(scenario.to_vector(), dtype=float)
-        code = int(scenario.adaptor_code)
-        x0 = np.array([scenario.phi0, scenario.dphi0, scenario.k0], dtype=float)
-        t_end = float(scenario.t_end)
-    except AttributeError as exc:
-        raise ValueError(f"scenario must be a vibrissa.Scenario, got {type(scenario).__name__} "
-                         f"({exc})") from None
-    if p.shape != (P.NP,):
-        raise ValueError(f"scenario.to_vector() must have length {P.NP}, got shape {p.shape}")
-    return p, code, x0, t_end
+    if not isinstance(scenario, Scenario):
+        hint = " (Scenario.from_dict makes one from a dict)" if isinstance(scenario, Mapping) else ""
+        raise ValueError(f"scenario must be a vibrissa.Scenario, got {type(scenario).__name__}{hint}")
+    p = np.ascontiguousarray(scenario.to_vector(), dtype=float)
+    x0 = np.array([scenario.phi0, scenario.dphi0, scenario.k0], dtype=float)
+    return p, scenario.adaptor_code, x0, float(scenario.t_end)
+
+
+def _scenario_list(scenarios: Any) -> list[Scenario]:
+    if isinstance(scenarios, Scenario):
+        raise TypeError("simulate_many() takes a sequence of scenarios, got one Scenario "
+                        "(pass [scenario], or use simulate())")
+    if isinstance(scenarios, (str, bytes, Mapping)) or not isinstance(scenarios, Iterable):
+        raise TypeError(f"simulate_many() scenarios must be a sequence of vibrissa.Scenario, "
+                        f"got {show(scenarios)}")
+    out = list(scenarios)
+    for i, sc in enumerate(out):
+        if not isinstance(sc, Scenario):
+            raise ValueError(f"scenarios[{i}] must be a vibrissa.Scenario, got {type(sc).__name__}")
+    return out
 
 
 def metrics_of(rec: dict) -> dict[str, float] | None:
@@ -132,8 +165,10 @@ def simulate_many(scenarios: Sequence[Any], t_eval=None, options: SolverOptions 
     """
     options = resolve_options(options, option_overrides, "simulate_many")
     workers = check_workers(workers)
+    metrics = as_flag("metrics", metrics)
+    transient = check_transient(transient)
+    scenarios = _scenario_list(scenarios)
     core = _need_core()
-    scenarios = list(scenarios)
     n = len(scenarios)
     params = np.zeros((n, P.NP))
     codes = np.zeros(n, dtype=np.int32)
@@ -143,7 +178,7 @@ def simulate_many(scenarios: Sequence[Any], t_eval=None, options: SolverOptions 
         params[i], codes[i], x0[i], t_end[i] = _scenario_arrays(sc)
     tev = _check_t_eval(t_eval, float(t_end.min()) if n else math.inf)
     records = core.simulate_batch(params, codes, x0, t_end, tev, *core_options(options), workers,
-                                  transient=check_transient(transient) if metrics else None)
+                                  transient=transient if metrics else None)
     out: list[Trajectory | SimulationError] = []
     for sc, rec in zip(scenarios, records):
         traj = _wrap(sc, rec, tev, options)
@@ -230,12 +265,14 @@ def simulate(scenario, t_eval=None, options: SolverOptions | None = None, *toler
     """
     options, option_overrides = _positional_tolerances(options, tolerances, option_overrides)
     options = resolve_options(options, option_overrides, "simulate")
+    metrics = as_flag("metrics", metrics)
+    transient = check_transient(transient)
     p, code, x0, t_end = _scenario_arrays(scenario)
     tev = _check_t_eval(t_eval, t_end)
     core = _need_core()
     rec = core.simulate_batch(p[None, :], np.array([code], dtype=np.int32), x0[None, :],
                               np.array([t_end]), tev, *core_options(options), 1,
-                              transient=check_transient(transient) if metrics else None)[0]
+                              transient=transient if metrics else None)[0]
     traj = _wrap(scenario, rec, tev, options)
     if rec["status"] != 0:
         raise _failure(traj, rec)

@@ -130,16 +130,25 @@ class Trajectory:
     ARRAYS = ("t", "phi", "dphi", "k", "e", "u", "entries", "exits", "decay_starts",
               "exponent_switches", "mode_times")
 
-    def save(self, path) -> None:
-        """Write the arrays, the scenario (JSON), stats and options to an ``.npz`` file."""
-        import json
+    def save(self, path) -> Any:
+        """Write the arrays, the scenario (JSON), stats and options to an ``.npz`` file.
 
+        Returns the path written: like :func:`numpy.savez`, ``.npz`` is appended to a
+        path that does not end in it (a file object is written to and returned)."""
+        import json
+        import os
+        from pathlib import Path
+
+        if not hasattr(path, "write"):
+            path = os.fsdecode(os.fspath(path))
+            path = Path(path if path.endswith(".npz") else path + ".npz")
         np.savez_compressed(
             path, **{name: getattr(self, name) for name in self.ARRAYS},
             scenario=np.array(self.scenario.to_json()), status=np.array(self.status),
             stats=np.array(json.dumps(self.stats)), options=np.array(json.dumps(self.options)),
             modes=np.array(json.dumps(list(self.modes))),
             metrics=np.array(json.dumps(self.metrics)))
+        return path
 
     @classmethod
     def load(cls, path) -> "Trajectory":

@@ -21,7 +21,7 @@ from pathlib import Path
 from typing import Any, Callable, Sequence, TextIO
 
 from vibrissa.model.parameters import ADAPTORS, UNITS
-from vibrissa.options import T_TRANSIENT, add_solver_arguments, solver_options_from_args
+from vibrissa.options import T_TRANSIENT, add_solver_arguments, check_count, solver_options_from_args
 from vibrissa.scenario import PAPER_MODES, Scenario, scenario_fields
 
 #: Scenario fields that take no --field option: noise is given by --noise-* options.
@@ -83,6 +83,7 @@ def parse_spec(text: str, kind: type = float, name: str = "value") -> tuple[list
             raise ValueError(f"--{_dashed(name)}: count {parts[2]!r} in {text!r} must be an integer") from None
         if count < 1:
             raise ValueError(f"--{_dashed(name)}: count in {text!r} must be >= 1")
+        count = check_count(f"--{_dashed(name)}: count in {text!r}", count, 10**7)
         values = np.linspace(float(start), float(stop), count).tolist()
         if kind is int:
             if any(v != round(v) for v in values):
