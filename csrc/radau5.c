@@ -524,6 +524,35 @@ int r5_reset(r5_solver *s) {
 #define NFAIL_SAFE 0.8
 #define NFAIL_RELAX 1.1
 
+/* The last piece of a step cut at t_stop can be so short (h < ~2e-308 s) that gam/h
+ * overflows and the stage system cannot be formed; over it y changes by h f0 to all
+ * digits, so it is taken as an explicit Euler step (linear dense output). */
+static int tiny_step(r5_solver *s, double t_stop, double h) {
+    const int n = s->n;
+    double y1[R5_NMAX], f1[R5_NMAX];
+    s->st.steps++;
+    for (int i = 0; i < n; ++i) y1[i] = s->y[i] + h * s->f0[i];
+    if (!all_finite(y1, n) || eval_f(s, t_stop, y1, f1)) return s->status = R5_NONFINITE;
+    s->t_prev = s->t;
+    s->h_dense = h;
+    memcpy(s->y_prev, s->y, sizeof(double) * n);
+    memcpy(s->f_prev, s->f0, sizeof(double) * n);
+    for (int i = 0; i < n; ++i) {
+        s->b[i] = y1[i] - s->y[i];
+        s->b[n + i] = 0.0;
+        s->b[2 * n + i] = 0.0;
+    }
+    s->t = t_stop;
+    s->t_step_end = t_stop;
+    memcpy(s->y, y1, sizeof(double) * n);
+    memcpy(s->f0, f1, sizeof(double) * n);
+    s->st.accepted++;
+    s->hit_stop = 1;
+    s->dense_ok = 0;
+    s->lu_ok = 0;
+    return R5_OK;
+}
+
 int r5_step(r5_solver *s, double t_stop) {
     if (s->status != R5_OK) return s->status;
     const int n = s->n;
@@ -545,6 +574,7 @@ int r5_step(r5_solver *s, double t_stop) {
         double hmin = 16.0 * DBL_EPSILON * fabs(s->t);
         if (!clip && h < hmin) return s->status = R5_STEP_TOO_SMALL;
         if (!(h > 0.0)) return s->status = R5_STEP_TOO_SMALL;
+        if (clip && !isfinite(s->gam / h)) return tiny_step(s, t_stop, h);
         s->st.steps++;
         if (!s->jac_ok) {
             s->st.njev++;

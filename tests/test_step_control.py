@@ -133,3 +133,13 @@ def test_test_problem_reports_a_non_finite_start_as_a_status():
                            1e-9, 10.0, 100)
     assert r["status"] == 4 and r["t"] is None
     assert np.isnan(np.frombuffer(r["y"])).all()
+
+
+@pytest.mark.parametrize("t_end", [5e-324, 1e-310, 1e-300, 1e-100])
+def test_tiny_horizons_end_exactly_there(t_end):
+    """A horizon so short that the stage system cannot be formed (gam/h overflows below
+    ~2e-308 s) is one explicit step; no step_too_small at t = 0."""
+    for adaptor in ("monotone", "dual"):
+        traj = simulate(Scenario.paper("foveal", adaptor, t_end=t_end))
+        assert traj.status == "ok" and traj.t[-1] == t_end
+        assert np.all(np.isfinite(traj.k))

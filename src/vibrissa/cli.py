@@ -58,7 +58,7 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     try:
         traj = simulate(scenario, options=options)
     except SimulationError as exc:
-        print(f"simulation failed: {exc}", file=sys.stderr)
+        print(f"vibrissa simulate: error: simulation failed ({exc.reason}): {exc}", file=sys.stderr)
         return 2
     summary = {
         "t_end": float(traj.t[-1]), "k_final": float(traj.k[-1]), "k_max": float(np.max(traj.k)),
