@@ -6,6 +6,7 @@
 #   make generate         regenerate generated/ (and the tables in docs/) from model/ + codegen/
 #   make check-generated  fail if generated/ differs from what model/ + codegen/ produce
 #   make bench            run the benchmarks
+#   make sanitize         the extension under ASan + UBSan, with the tests that exercise it
 
 PYTHON ?= python3
 VENV   ?= .venv
@@ -13,7 +14,7 @@ PY     := $(VENV)/bin/python
 OUT    ?= out
 SOURCES := $(shell find src model codegen csrc generated -type f -not -name '*.pyc' -not -name '*.so' 2>/dev/null) setup.py pyproject.toml
 
-.PHONY: run test test-slow generate check-generated bench install clean
+.PHONY: run test test-slow generate check-generated bench install clean sanitize
 
 $(VENV)/.deps: requirements.lock
 	$(PYTHON) -m venv $(VENV)
@@ -65,6 +66,39 @@ check-generated: $(VENV)/.deps
 
 bench: $(VENV)/.installed
 	$(PY) benchmarks/bench_simulate.py
+
+# AddressSanitizer + UndefinedBehaviorSanitizer (gcc): the extension is compiled with
+# -fsanitize=address,undefined -fno-omit-frame-pointer (UB is fatal: -fno-sanitize-recover)
+# into $(SAN)/ (not the venv's install, which stays as it is), the Python sources are
+# staged beside it as in `make generate`, and the tests that call into the extension run
+# against that stage (PYTHONPATH). The interpreter is not built with ASan, so the ASan
+# runtime is preloaded (LD_PRELOAD of gcc's libasan; libubsan comes in as the extension's
+# dependency), and libstdc++ with it: ASan intercepts C++ exceptions, and without the real
+# __cxa_throw at start-up a C++ module loaded later (matplotlib's ft2font) aborts in the
+# interceptor. Leak detection is off: the interpreter's own allocations, still held at
+# exit, would drown out the report. Any report stops the run with a non-zero status.
+SAN       := build/sanitize
+SAN_FLAGS := -fsanitize=address,undefined -fno-omit-frame-pointer -fno-sanitize-recover=undefined -g
+SAN_TESTS ?= tests/test_integrator.py tests/test_simulate.py tests/test_step_control.py \
+             tests/test_validation.py tests/test_properties.py tests/test_metrics.py \
+             tests/test_automaton.py tests/test_options.py tests/test_sweep.py tests/test_agreement.py \
+             tests/test_hysteresis.py tests/test_noise.py
+SAN_ENV   := ASAN_OPTIONS=detect_leaks=0:abort_on_error=0:halt_on_error=1:strict_string_checks=1:detect_stack_use_after_return=1 \
+             UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1 \
+             LD_PRELOAD="$$(gcc -print-file-name=libasan.so) $$(gcc -print-file-name=libstdc++.so)" \
+             PYTHONPATH=$(SAN)/stage
+
+sanitize: $(VENV)/.deps
+	rm -rf $(SAN) && mkdir -p $(SAN)/stage/vibrissa
+	CC=gcc CFLAGS="$(SAN_FLAGS)" LDFLAGS="$(SAN_FLAGS)" \
+	    $(PY) setup.py --quiet build_ext --build-lib $(SAN)/lib --build-temp $(SAN)/temp
+	ln -s $(CURDIR)/src/vibrissa/*.py $(SAN)/stage/vibrissa/
+	for d in $(CURDIR)/src/vibrissa/*/; do ln -s $$d $(SAN)/stage/vibrissa/; done
+	ln -s $(CURDIR)/model $(SAN)/stage/vibrissa/model
+	ln -s $(CURDIR)/codegen $(SAN)/stage/vibrissa/codegen
+	cp $(SAN)/lib/vibrissa/_core*.so $(SAN)/stage/vibrissa/
+	$(SAN_ENV) $(PY) -c "import vibrissa._core as c; assert c.__file__.startswith('$(CURDIR)/$(SAN)/'), c.__file__; print('sanitized extension:', c.__file__)"
+	$(SAN_ENV) $(PY) -m pytest -q -p no:cacheprovider $(SAN_TESTS)
 
 clean:
 	rm -rf build *.egg-info $(VENV) $(OUT)
