@@ -84,7 +84,12 @@ def analysis_report(scenario: Any) -> dict[str, Any]:
     # open-loop linearization at the upright rest (phi = dphi = 0, F = M_u = 0)
     xuw = ca.vertcat(model.x, model.u, model.w)
     A = ca.substitute(ca.jacobian(model.f, model.x), xuw, ca.DM.zeros(xuw.numel()))
-    eig = np.linalg.eigvals(nf.evaluate(A, model, values))
+    A_value = np.asarray(nf.evaluate(A, model, values), dtype=float)
+    if not np.all(np.isfinite(A_value)):
+        raise ValueError("the plant's linearization overflows for these parameters: "
+                         + ", ".join(f"{k} = {v:g}" for k, v in values.items())
+                         + " (a^2 c, a^2 d, m g L and m L^2 must stay below ~1e308)")
+    eig = np.linalg.eigvals(A_value)
     open_loop = dict(eigenvalues=[[float(e.real), float(e.imag)] for e in eig],
                      upright_unstable=bool(np.max(eig.real) > 0))
 

@@ -392,7 +392,9 @@ def _files(tmp: str) -> None:
     with open(os.path.join(tmp, "s.json"), "w") as f:
         f.write(Scenario.paper("passive", "decay", t_end=0.02).to_json())
     for name, text in (("five.json", "5"), ("null.json", "null"), ("noise.json", '{"noise": 5}'),
-                       ("bad.json", "{"), ("x.txt", "not a sweep")):
+                       ("bad.json", "{"), ("x.txt", "not a sweep"),
+                       ("huge.json", '{"a": 1e300, "c": 1e300, "t_end": 0.01}'),
+                       ("tiny.json", '{"m": 1e-300, "t_end": 0.01}')):
         with open(os.path.join(tmp, name), "w") as f:
             f.write(text)
 
@@ -406,7 +408,7 @@ VALUES = ["passive", "foveal", "exploratory", "dual", "decay", "monotone", "slee
           "2", "1e-8", "1e6", "1.5", "nan", "inf", "-inf", "9223372036854775808", "2147483648",
           "1" + "0" * 30, "1" + "0" * 5000, "abc", "1,2", "0.1,0.2", "1:2:3", "0:1:0", "1:2",
           "1:2:100000000000000000000000", "0.01:0.02:2", "s.json", "five.json", "null.json",
-          "noise.json", "bad.json", "nope.json", "out.npz", "adir", ".", "s.zarr", "s.nc", "x.txt",
+          "noise.json", "bad.json", "nope.json", "huge.json", "tiny.json", "out.npz", "adir", ".", "s.zarr", "s.nc", "x.txt",
           "gamma", "sigma", "gamma=1", "e_rms", "mean", "10,100", "1,2,3"]
 COMMANDS = ["analyze", "simulate", "sweep", "plot-sweep", "reproduce", "bogus", "--help"]
 
@@ -425,7 +427,8 @@ def argument_lists(draw) -> list[str]:
     if args[0] == "sweep" and draw(st.booleans()):
         args += ["--out", "s.zarr", "--quiet"]
     if args[0] in ("simulate", "sweep", "analyze") and draw(st.booleans()):
-        args += ["--scenario", draw(st.sampled_from(["s.json", "five.json", "noise.json", "nope.json"]))]
+        args += ["--scenario", draw(st.sampled_from(["s.json", "five.json", "noise.json", "nope.json",
+                                                      "huge.json", "tiny.json"]))]
     return args
 
 

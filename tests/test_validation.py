@@ -316,3 +316,10 @@ def test_solver_options_refusals_unchanged():
     # the one rule per field, whether given to SolverOptions, simulate or the command line
     with pytest.raises(ValueError, match=r"^max_steps must be a positive integer <= 2\*\*62, got 9223372036854775808"):
         SolverOptions(max_steps=2**63)
+
+
+def test_cli_analyze_of_an_overflowing_plant(tmp_path, capsys):
+    path = tmp_path / "s.json"
+    path.write_text(json.dumps({"a": 1e300, "c": 1e300}))
+    assert main(["analyze", "--scenario", str(path)]) == 2
+    _one_line_error(capsys, "the plant's linearization overflows for these parameters", "a = 1e+300")
