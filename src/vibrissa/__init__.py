@@ -15,7 +15,18 @@ from __future__ import annotations
 import importlib
 from typing import Any
 
-__version__ = "0.1.0"
+
+def _installed_version() -> str:
+    """The version from the package metadata (``pyproject.toml`` holds the one source)."""
+    from importlib.metadata import PackageNotFoundError, version
+
+    try:
+        return version("vibrissa")
+    except PackageNotFoundError:  # pragma: no cover - an uninstalled source tree
+        return "0+unknown"
+
+
+__version__: str = _installed_version()
 
 _LAZY = {
     "Scenario": "vibrissa.scenario",

@@ -23,6 +23,9 @@ PAPER_MODES: dict[str, tuple[float, float]] = {
     "foveal": (0.2, 25.0),
 }
 
+#: Key of the package version in a scenario's JSON (see vibrissa.provenance).
+_VERSION_KEY = "vibrissa_version"
+
 # Fields that must be > 0 and fields that must be >= 0.
 _POSITIVE = ("m", "L", "a", "lam", "gamma", "sigma", "t_d", "kappa", "t_end",
              "dual_switch", "gust_width")
@@ -188,6 +191,8 @@ class Scenario:
     def from_dict(cls, data: Mapping[str, Any]) -> "Scenario":
         """Inverse of :meth:`to_dict`; unknown keys are refused by name."""
         known = {f.name for f in fields(cls)}
+        if isinstance(data, Mapping) and _VERSION_KEY in data:  # provenance, not a field
+            data = {k: v for k, v in data.items() if k != _VERSION_KEY}
         unknown = sorted(set(data) - known)
         if unknown:
             raise ValueError(f"Scenario has no field {unknown[0]!r}")
@@ -197,7 +202,11 @@ class Scenario:
         return cls(**data)
 
     def to_json(self, **kwargs: Any) -> str:
-        return json.dumps(self.to_dict(), **kwargs)
+        """The fields as JSON, with the writing package's version under ``vibrissa_version``
+        (ignored by :meth:`from_json`; files without it load as well)."""
+        from vibrissa.provenance import version
+
+        return json.dumps({**self.to_dict(), _VERSION_KEY: version()}, **kwargs)
 
     @classmethod
     def from_json(cls, text: str) -> "Scenario":

@@ -1,10 +1,20 @@
 """The result of one closed-loop simulation, and the error a failed one raises."""
 from __future__ import annotations
 
+import os
 from dataclasses import dataclass, field
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
+
+if TYPE_CHECKING:  # pragma: no cover
+    import xarray
+
+
+def _package_version() -> str:
+    from vibrissa.provenance import version
+
+    return version()
 
 
 class SimulationError(RuntimeError):
@@ -57,7 +67,12 @@ class Trajectory:
     (``mode_times[0] = 0``); :meth:`intervals` turns it into time intervals.
     ``metrics`` holds the run metrics of ``docs/metrics.md`` when the simulation was
     asked for them (``metrics=True``), computed during the integration by the same code
-    as the sweeps'.
+    as the sweeps'. ``vibrissa_version`` is the package version that computed it (None
+    for a file written before versions were recorded).
+
+    :meth:`save` writes ``.npz`` or (``.nc``) netCDF, :meth:`load` reads both, and
+    :meth:`to_xarray` gives the solution as an :class:`xarray.Dataset` with units and
+    long names on every variable.
     """
 
     t: np.ndarray
@@ -78,6 +93,7 @@ class Trajectory:
     mode_times: np.ndarray = field(default_factory=lambda: np.zeros(0))
     modes: tuple[str, ...] = ()
     metrics: dict[str, float] | None = None
+    vibrissa_version: str | None = field(default_factory=lambda: _package_version())
 
     @property
     def state(self) -> np.ndarray:
@@ -130,31 +146,135 @@ class Trajectory:
     ARRAYS = ("t", "phi", "dphi", "k", "e", "u", "entries", "exits", "decay_starts",
               "exponent_switches", "mode_times")
 
-    def save(self, path) -> None:
-        """Write the arrays, the scenario (JSON), stats and options to an ``.npz`` file."""
+    def save(self, path: str | os.PathLike[str]) -> None:
+        """Write the trajectory to ``path``: netCDF for a ``.nc`` name (:meth:`to_xarray`,
+        engine h5netcdf), else a compressed ``.npz`` of the arrays, the scenario (JSON),
+        stats, options and the package version."""
         import json
 
+        if str(path).endswith(".nc"):
+            self.to_xarray().to_netcdf(path, engine="h5netcdf")
+            return
         np.savez_compressed(
             path, **{name: getattr(self, name) for name in self.ARRAYS},
             scenario=np.array(self.scenario.to_json()), status=np.array(self.status),
             stats=np.array(json.dumps(self.stats)), options=np.array(json.dumps(self.options)),
             modes=np.array(json.dumps(list(self.modes))),
-            metrics=np.array(json.dumps(self.metrics)))
+            metrics=np.array(json.dumps(self.metrics)),
+            vibrissa_version=np.array(_package_version()))
 
     @classmethod
-    def load(cls, path) -> "Trajectory":
-        """Read a file written by :meth:`save`."""
+    def load(cls, path: str | os.PathLike[str]) -> "Trajectory":
+        """Read a file written by :meth:`save` (``.npz`` or ``.nc``)."""
         import json
 
         from vibrissa.scenario import Scenario
 
+        if str(path).endswith(".nc"):
+            import xarray as xr
+
+            with xr.open_dataset(path, engine="h5netcdf") as ds:
+                return cls.from_xarray(ds.load())
         with np.load(path, allow_pickle=False) as f:
-            optional = {}
+            optional: dict[str, Any] = {"vibrissa_version": None}
             if "modes" in f:  # files written before the mode sequence was recorded lack it
                 optional["modes"] = tuple(json.loads(str(f["modes"])))
             if "metrics" in f:
                 optional["metrics"] = json.loads(str(f["metrics"]))
+            if "vibrissa_version" in f:  # nor had the version
+                optional["vibrissa_version"] = str(f["vibrissa_version"])
             arrays = {name: f[name] for name in cls.ARRAYS if name in f}
             return cls(**arrays, status=str(f["status"]), stats=json.loads(str(f["stats"])),
                        scenario=Scenario.from_json(str(f["scenario"])),
                        options=json.loads(str(f["options"])), **optional)
+
+    def to_xarray(self) -> "xarray.Dataset":
+        """The trajectory as an :class:`xarray.Dataset` following the CF conventions.
+
+        Variables over ``time`` (s): the state ``phi``, ``dphi``, ``k`` and the outputs
+        ``e``, ``u``, each with ``units`` and ``long_name``; the event times
+        (``entries``, ``exits``, ``decay_starts``, ``exponent_switches``, s) over their own
+        dimensions; the mode sequence (``mode_times``, ``modes``); the run metrics, when
+        computed, as scalars ``metric_<name>``. Global attributes: ``Conventions``,
+        ``title``, ``history``, ``source`` (package version), ``scenario`` (JSON),
+        ``status``, ``message``, ``stats`` (JSON) and the solver options one by one
+        (``solver_rtol``, ...).
+
+        Examples
+        --------
+        >>> import vibrissa
+        >>> tr = vibrissa.simulate(vibrissa.Scenario.paper("passive", t_end=0.5))
+        >>> ds = tr.to_xarray()
+        >>> ds.k.attrs["units"], ds.time.attrs["units"]
+        ('N m/rad', 's')
+        """
+        import json
+
+        import xarray as xr
+
+        from vibrissa import provenance
+        from vibrissa.model import automaton as A
+        from vibrissa.model import metrics as MET
+
+        u = provenance.udunits
+        data: dict[str, Any] = {}
+        for sig in A.STATE + A.OUTPUTS:
+            data[sig.name] = xr.Variable(("time",), np.asarray(getattr(self, sig.name), dtype=float),
+                                         {"long_name": sig.long_name, "units": u(sig.unit)})
+        for ev in A.EVENTS:
+            data[ev.record] = xr.Variable((f"{ev.name}_event",), np.asarray(getattr(self, ev.record), dtype=float),
+                                          {"long_name": f"times of the {ev.name} events: {ev.description}",
+                                           "units": "s"})
+        data["mode_times"] = xr.Variable(("mode_change",), np.asarray(self.mode_times, dtype=float),
+                                         {"long_name": "times from which modes[i] holds", "units": "s"})
+        if len(self.modes) == len(self.mode_times):
+            data["modes"] = xr.Variable(("mode_change",), np.array(list(self.modes), dtype=object),
+                                        {"long_name": "automaton mode from mode_times[i] on"})
+        for name, value in (self.metrics or {}).items():
+            m = MET.BY_NAME.get(name)
+            is_count = isinstance(value, (int, np.integer)) and not isinstance(value, bool)
+            data[f"metric_{name}"] = xr.Variable((), np.int64(value) if is_count else float(value),
+                                                 {"long_name": m.long_name if m else name,
+                                                  "units": u(m.units) if m else "1"})
+        coords = {"time": xr.Variable(("time",), np.asarray(self.t, dtype=float),
+                                      {"long_name": "time", "standard_name": "time", "units": "s",
+                                       "axis": "T"})}
+        sc = self.scenario
+        where = f"{sc.mode} case" if getattr(sc, "mode", None) else "custom case"
+        call = provenance.describe_call("vibrissa.simulate", ["scenario"])
+        attrs = provenance.global_attrs(
+            f"vibrissa closed-loop trajectory of the {where}, adaptor {sc.adaptor}", call,
+            self.options, {"scenario": sc.to_json(), "status": self.status, "message": self.message,
+                           "stats": json.dumps(self.stats),
+                           "metrics_computed": int(self.metrics is not None)})
+        if self.vibrissa_version is not None:
+            attrs["vibrissa_version"] = self.vibrissa_version
+        return xr.Dataset(data, coords=coords, attrs=attrs)
+
+    @classmethod
+    def from_xarray(cls, ds: "xarray.Dataset") -> "Trajectory":
+        """Inverse of :meth:`to_xarray` (e.g. of a netCDF file written by :meth:`save`)."""
+        import json
+
+        from vibrissa.model import automaton as A
+        from vibrissa.options import option_names
+        from vibrissa.scenario import Scenario
+
+        col = {sig.name: np.asarray(ds[sig.name].values, dtype=float) for sig in A.STATE + A.OUTPUTS}
+        times = {ev.record: np.asarray(ds[ev.record].values, dtype=float) for ev in A.EVENTS}
+        metrics = None
+        if int(ds.attrs.get("metrics_computed", 0)):
+            metrics = {}
+            for name in ds.data_vars:
+                if str(name).startswith("metric_"):
+                    v = ds[name].values.item()
+                    metrics[str(name)[len("metric_"):]] = int(v) if isinstance(v, int) else float(v)
+        options = {n: ds.attrs[f"solver_{n}"] for n in option_names() if f"solver_{n}" in ds.attrs}
+        options = {k: (v.item() if isinstance(v, np.generic) else v) for k, v in options.items()}
+        modes = tuple(str(m) for m in ds["modes"].values) if "modes" in ds else ()
+        return cls(t=np.asarray(ds["time"].values, dtype=float), **col, **times,
+                   status=str(ds.attrs["status"]), stats=json.loads(ds.attrs["stats"]),
+                   scenario=Scenario.from_json(ds.attrs["scenario"]), options=options,
+                   message=str(ds.attrs.get("message", "ok")),
+                   mode_times=np.asarray(ds["mode_times"].values, dtype=float), modes=modes,
+                   metrics=metrics, vibrissa_version=ds.attrs.get("vibrissa_version"))

@@ -29,11 +29,12 @@ from typing import Any, Callable, Mapping, Sequence
 
 import numpy as np
 
+from vibrissa import provenance
 from vibrissa.options import (T_TRANSIENT, SolverOptions, check_count, check_transient,
                               check_workers, resolve_options, split_option_overrides,
                               takes_solver_options)
 from vibrissa.scenario import Scenario, scenario_fields
-from vibrissa.sweeps import backend, store
+from vibrissa.sweeps import backend, conventions, store
 from vibrissa.sweeps.grid import as_scenario, axis_units, build_grid, check_axes
 
 __all__ = ["sweep", "sweep_points", "SweepExistsError"]
@@ -223,21 +224,13 @@ def _run(scenarios: list[Scenario], manifest: dict[str, Any], build: Callable[..
 
 def _metric_vars(dims: tuple[str, ...], shape: tuple[int, ...], metrics: np.ndarray,
                  status: np.ndarray, messages: list[str]) -> dict[str, Any]:
-    import xarray as xr
-
-    out = {}
-    for j, name in enumerate(backend.METRICS):
-        units, desc = backend.METRIC_INFO.get(name, ("", name))
-        out[name] = xr.Variable(dims, metrics[:, j].reshape(shape), {"units": units, "long_name": desc})
-    out["status"] = xr.Variable(dims, status.astype(np.int64).reshape(shape),
-                                {"long_name": f"point status ({backend.STATUS_OK} = finished)"})
-    out["message"] = xr.Variable(dims, np.array(messages, dtype=object).reshape(shape),
-                                 {"long_name": "failure message ('' when finished)"})
-    return out
+    return conventions.metric_variables(dims, shape, metrics, status, messages)
 
 
-def _common_attrs(manifest: dict[str, Any], options: SolverOptions, transient: float) -> dict[str, Any]:
+def _common_attrs(manifest: dict[str, Any], options: SolverOptions, transient: float,
+                  title: str = "vibrissa sweep", call: str = "vibrissa.sweep(...)") -> dict[str, Any]:
     return {
+        **conventions.dataset_attrs(title, call, options, transient),
         "rtol": options.rtol, "atol": options.atol, "hysteresis": options.hysteresis,
         "transient": transient,
         "solver": json.dumps(options.to_dict()),
@@ -351,15 +344,12 @@ def sweep(base: Scenario, *, workers: int | None = None, chunk: int | None = Non
     def build(metrics, status, messages, manifest):
         coords = {}
         for name, values in order:
-            attrs = {"units": axis_units(name)} if axis_units(name) else {}
-            if name == "mode":
-                attrs = {"long_name": "paper mode (sets ref_amp, ref_freq)"}
-            elif name == "noise_seed":
-                attrs = {"long_name": "seed of Noise.smooth (see the noise attribute)"}
-            coords[name] = xr.Variable((name,), np.array(values, dtype=object if isinstance(values[0], str)
-                                                         else None), attrs)
+            array = np.array(values, dtype=object if isinstance(values[0], str) else None)
+            coords[name] = xr.Variable((name,), array, conventions.coord_attrs(name, array))
+        call = provenance.describe_call("vibrissa.sweep", ["base"], dict(order))
         attrs = {"base": base.to_json(), "axes": json.dumps(list(dims)),
-                 "noise": json.dumps(noise_opts), **_common_attrs(manifest, options, transient)}
+                 "noise": json.dumps(noise_opts),
+                 **_common_attrs(manifest, options, transient, conventions.title_of(base, order), call)}
         return xr.Dataset(_metric_vars(dims, shape, metrics, status, messages), coords=coords, attrs=attrs)
 
     return _run(scenarios, manifest, build, out=out, resume=resume, overwrite=overwrite,
@@ -406,15 +396,18 @@ def sweep_points(scenarios: Sequence[Scenario], *, workers: int | None = None,
 
     def build(metrics, status, messages, manifest):
         n = len(scenarios)
-        coords: dict[str, Any] = {"point": np.arange(n)}
+        coords: dict[str, Any] = {"point": xr.Variable(("point",), np.arange(n),
+                                                       conventions.coord_attrs("point", np.arange(n)))}
         for f in varying:
             if f == "noise":
                 vals = np.array([json.dumps(d["noise"]) for d in dicts], dtype=object)
             else:
                 vals = np.array([d[f] for d in dicts], dtype=object if f == "adaptor" else None)
-            coords[f] = xr.Variable(("point",), vals, {"units": axis_units(f)} if axis_units(f) else {})
+            coords[f] = xr.Variable(("point",), vals, conventions.coord_attrs(f, vals))
+        title = f"vibrissa sweep of {n} scenarios" + (f" varying {', '.join(varying)}" if varying else "")
+        call = provenance.describe_call("vibrissa.sweep_points", [f"<{n} scenarios>"])
         attrs = {"base": scenarios[0].to_json(), "axes": json.dumps(["point"]),
-                 "varying": json.dumps(varying), **_common_attrs(manifest, options, transient)}
+                 "varying": json.dumps(varying), **_common_attrs(manifest, options, transient, title, call)}
         return xr.Dataset(_metric_vars(("point",), (n,), metrics, status, messages),
                           coords=coords, attrs=attrs)
 
