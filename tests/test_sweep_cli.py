@@ -103,10 +103,23 @@ def test_progress_plain_lines_when_not_a_tty():
 
 
 def test_progress_rate_and_eta_are_from_this_session():
-    bar = ProgressBar(io.StringIO(), tty=True)
+    bar = ProgressBar(io.StringIO(), tty=False)
     bar._t0, bar._done0 = 100.0, 40  # resumed with 40 points already on disk
     line = bar.line(60, 100, 110.0)  # 20 points in 10 s
-    assert "60/100" in line and "2.0 points/s" in line and "ETA 00:20" in line and line.startswith("[")
+    assert "60/100" in line and "2.0 points/s" in line and "ETA 00:20" in line
+
+
+def test_progress_on_a_terminal_is_a_tqdm_bar_that_starts_at_the_stored_points():
+    buf = io.StringIO()
+    bar = ProgressBar(buf, tty=True)
+    bar(40, 100)  # resumed with 40 points already on disk
+    assert bar._bar is not None and bar._bar.n == 40 and bar._bar.total == 100
+    bar(70, 100)
+    assert bar._bar.n == 70
+    bar(100, 100)
+    assert bar._bar is None  # closed at the end
+    text = buf.getvalue()
+    assert "sweep" in text and "100/100" in text and "point" in text
 
 
 # ----------------------------------------------------------------------------- pareto

@@ -1,4 +1,5 @@
 """Command line: ``vibrissa {analyze,simulate,reproduce,sweep,plot-sweep}``."""
+
 from __future__ import annotations
 
 import argparse
@@ -10,6 +11,12 @@ from typing import Sequence
 from vibrissa.model.parameters import ADAPTORS
 from vibrissa.options import add_solver_arguments
 from vibrissa.scenario import PAPER_MODES, Scenario
+
+#: The top-level ``--help`` text (plain text: argparse shows it as it is).
+DESCRIPTION = ("An animal whisker under adaptive lambda-tracking control: normal-form analysis, "
+               "simulation, the paper's figures, parameter sweeps and their figures.")
+EPILOG = ("Progress goes to stderr (-q: warnings only, -v: debug); results to stdout or files. "
+          "'vibrissa COMMAND --help' describes a command; the docs site describes them all.")
 
 
 def _scenario_from_args(args: argparse.Namespace) -> Scenario:
@@ -59,9 +66,17 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     return 0
 
 
+def _offscreen_figures() -> None:
+    """The command line draws into files only: the non-interactive Agg backend."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+
+
 def cmd_reproduce(args: argparse.Namespace) -> int:
     from vibrissa.reproduce import reproduce
 
+    _offscreen_figures()
     reproduce(Path(args.out), quick=args.quick)
     return 0
 
@@ -75,12 +90,21 @@ def cmd_sweep(args: argparse.Namespace) -> int:
 def cmd_plot_sweep(args: argparse.Namespace) -> int:
     from vibrissa.sweeps.cli import run_plot_sweep_command
 
+    _offscreen_figures()
     return run_plot_sweep_command(args)
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="vibrissa", description=__doc__)
-    sub = parser.add_subparsers(dest="command", required=True)
+    from vibrissa import __version__
+
+    parser = argparse.ArgumentParser(prog="vibrissa", description=DESCRIPTION, epilog=EPILOG)
+    parser.add_argument("--version", action="version", version=f"vibrissa {__version__}")
+    verbosity = parser.add_mutually_exclusive_group()
+    verbosity.add_argument("-v", "--verbose", action="count", default=0,
+                           help="more log output on stderr (repeatable: -vv)")
+    verbosity.add_argument("-q", "--quiet", action="count", default=0, dest="quiet_log",
+                           help="less log output on stderr: -q warnings and errors only, -qq errors only")
+    sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
 
     p = sub.add_parser("analyze", help="normal-form report of a scenario's plant")
     _add_case_arguments(p)
@@ -108,15 +132,39 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
+    """Run the ``vibrissa`` command with ``argv`` (default ``sys.argv[1:]``); the exit code."""
+    from vibrissa import _logging, provenance
+
+    argv = list(sys.argv[1:] if argv is None else argv)
     args = build_parser().parse_args(argv)
+    _logging.configure(args.verbose - args.quiet_log)
     try:
-        return args.func(args)
+        with provenance.recording_command(argv):
+            code = args.func(args)
+        sys.stdout.flush()  # a closed pipe shows here, not at the interpreter's exit
+        return code
+    except BrokenPipeError:
+        return _broken_pipe()
     except (ValueError, OSError) as exc:
         print(f"vibrissa {args.command}: error: {exc}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
         print("interrupted", file=sys.stderr)
         return 130
+
+
+def _broken_pipe() -> int:
+    """The reader of stdout went away (``vibrissa analyze | head -1``): stop quietly, like
+    other Unix tools. stdout is pointed at /dev/null so that the interpreter's final flush
+    does not fail again."""
+    import os
+
+    try:
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+    except (OSError, ValueError):  # stdout is not a real file (a test's capture)
+        pass
+    return 0
 
 
 if __name__ == "__main__":

@@ -1,15 +1,18 @@
-"""Figures in the paper's layout; non-interactive backend, PNG (print resolution) + PDF."""
+"""Figures in the paper's layout, PNG (print resolution) + PDF.
+
+The figures are made with :mod:`matplotlib.pyplot` in whatever backend is active:
+importing this module does not change it (in a notebook they show inline). The command
+line and the process pool of ``vibrissa reproduce`` select the non-interactive Agg
+backend themselves.
+"""
 from __future__ import annotations
 
 from pathlib import Path
 
-import matplotlib
+import matplotlib.pyplot as plt
+import numpy as np
 
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
-
-from vibrissa.scenario import Scenario  # noqa: E402
+from vibrissa.scenario import Scenario
 
 DPI = 300
 

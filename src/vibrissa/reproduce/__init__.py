@@ -22,6 +22,7 @@ The steps, one module each:
 """
 from __future__ import annotations
 
+import logging
 import time
 from pathlib import Path
 from typing import Callable
@@ -36,6 +37,8 @@ from vibrissa.reproduce.run import (CaseResult, case_extras, case_metrics, decay
                                     run_cases, simulation_defaults)
 from vibrissa.scenario import Scenario
 
+_log = logging.getLogger(__name__)
+
 __all__ = [
     "reproduce",
     "Case", "cases", "HORIZON", "QUICK_HORIZON", "SAMPLES_PER_PERIOD", "MIN_RATE", "sample_rate",
@@ -47,7 +50,7 @@ __all__ = [
 
 
 def reproduce(out: Path, *, quick: bool = False, simulator: Callable | None = None,
-              progress: Callable[[str], None] = print) -> list[Path]:
+              progress: Callable[[str], None] | None = None) -> list[Path]:
     """Run every case, write the figures, their scenarios and the summary into ``out``.
 
     Parameters
@@ -60,14 +63,16 @@ def reproduce(out: Path, *, quick: bool = False, simulator: Callable | None = No
     simulator : callable, optional
         Replaces :func:`vibrissa.simulate` (same signature), called per case; by default
         all cases run in one batch.
-    progress : callable
-        Receives one line per step.
+    progress : callable, optional
+        Receives one line per step (default: INFO messages of the ``vibrissa.reproduce``
+        logger).
 
     Returns
     -------
     list of Path
         The written files.
     """
+    progress = progress or _log.info
     t_start = time.perf_counter()
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)

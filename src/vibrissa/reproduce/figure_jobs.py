@@ -66,6 +66,13 @@ def _timed_draw(job: FigureJob, out: Path) -> tuple[str, list[Path], float]:
     return job.stem, draw(job, out), time.perf_counter() - t0
 
 
+def _worker_init() -> None:
+    """A pool worker draws off-screen: the non-interactive Agg backend."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+
+
 def draw_all(jobs: Sequence[FigureJob], out: Path, progress: Callable[[str], None]) -> list[Path]:
     """Render the figures, on a process pool of the machine's cores (matplotlib is
     single-threaded); the figure files do not depend on the order. ``progress``
@@ -86,7 +93,7 @@ def draw_all(jobs: Sequence[FigureJob], out: Path, progress: Callable[[str], Non
         return written
     from concurrent.futures import as_completed
 
-    with ProcessPoolExecutor(workers, mp_context=get_context("spawn")) as pool:
+    with ProcessPoolExecutor(workers, mp_context=get_context("spawn"), initializer=_worker_init) as pool:
         futures = [pool.submit(_timed_draw, job, out) for job in jobs]
         for k, fut in enumerate(as_completed(futures), 1):
             stem, paths, dt = fut.result()

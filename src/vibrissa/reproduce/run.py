@@ -8,6 +8,7 @@ metrics). Units are SI: times in s, angles in rad, k in N m/rad, M_u in N m.
 from __future__ import annotations
 
 import inspect
+import logging
 import math
 import time
 from dataclasses import dataclass, field
@@ -78,7 +79,7 @@ def case_metrics(traj: Any, scenario: Scenario) -> dict[str, Any]:
 
 
 def run_cases(selected: Sequence[Case], *, simulator: Callable | None = None,
-              progress: Callable[[str], None] = print) -> list[CaseResult]:
+              progress: Callable[[str], None] | None = None) -> list[CaseResult]:
     """Simulate every case with the integrator's defaults and compute its numbers.
 
     All cases share one output grid (:func:`sample_times`) and run in one call of
@@ -86,8 +87,9 @@ def run_cases(selected: Sequence[Case], *, simulator: Callable | None = None,
     signature of :func:`vibrissa.simulate`) is given, which is then called per case.
     The integrator's defaults are used on purpose: a saved scenario JSON re-run by
     ``vibrissa simulate --scenario FILE`` integrates the very same solution.
-    ``progress`` receives one line per case.
+    ``progress`` receives one line per case (default: the ``vibrissa.reproduce`` logger).
     """
+    progress = progress or logging.getLogger("vibrissa.reproduce").info
     selected = list(selected)
     n = len(selected)
     t_eval = sample_times([c.scenario for c in selected])

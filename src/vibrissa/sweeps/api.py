@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import hashlib
 import json
+import logging
 import signal
 import sys
 import threading
@@ -69,8 +70,9 @@ class _DeferredInterrupt:
             signal.signal(signal.SIGINT, self._old)
             raise KeyboardInterrupt
         self.pending = True
-        print("vibrissa sweep: interrupt received; saving the current chunk "
-              "(press Ctrl-C again to stop at once)", file=sys.stderr, flush=True)
+        logging.getLogger("vibrissa.sweeps").warning(
+            "vibrissa sweep: interrupt received; saving the current chunk "
+            "(press Ctrl-C again to stop at once)")
 
     def __exit__(self, *exc: Any) -> None:
         if self._old is not None:

@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import logging
 import math
 import sys
 import time
@@ -21,8 +22,12 @@ from pathlib import Path
 from typing import Any, Callable, Sequence, TextIO
 
 from vibrissa.model.parameters import ADAPTORS, UNITS
+from vibrissa.provenance import udunits
+from vibrissa.sweeps.grid import axis_units
 from vibrissa.options import T_TRANSIENT, add_solver_arguments, solver_options_from_args
 from vibrissa.scenario import PAPER_MODES, Scenario, scenario_fields
+
+_log = logging.getLogger("vibrissa.sweeps")
 
 #: Scenario fields that take no --field option: noise is given by --noise-* options.
 _NO_OPTION = ("noise", "allow_noise_over_bound", "adaptor")
@@ -136,7 +141,7 @@ def add_sweep_parsers(subparsers: Any, cmd_sweep: Callable[[argparse.Namespace],
     for name in scenario_fields():
         if name in _NO_OPTION:
             continue
-        unit = UNITS.get(name, {"t_end": "s", "phi0": "rad", "dphi0": "rad/s", "k0": "N*m/rad"}.get(name))
+        unit = udunits(axis_units(name)) if axis_units(name) else None
         p.add_argument(f"--{_dashed(name)}", dest=name, action=_OrderedSpec, metavar="SPEC",
                        help=argparse.SUPPRESS if name not in ("gamma", "sigma", "t_d", "lam",
                                                               "dual_switch", "kappa", "t_end")
@@ -181,21 +186,22 @@ def add_sweep_parsers(subparsers: Any, cmd_sweep: Callable[[argparse.Namespace],
 
 # ----------------------------------------------------------------------------- progress
 class ProgressBar:
-    """``progress(done, total)`` callback drawing points done, points/s and the ETA.
+    """``progress(done, total)`` callback for :func:`vibrissa.sweep`: points done, points/s
+    and the ETA, counted from this session (a resumed sweep's stored points do not count).
 
-    On a terminal it redraws one line; otherwise it prints a plain line at most every
-    ``interval`` seconds, and at the end.
+    On a terminal it is a :mod:`tqdm` bar; otherwise (a log file, CI) it writes a plain
+    line at most every ``interval`` seconds, and at the end.
     """
 
     def __init__(self, stream: TextIO | None = None, *, tty: bool | None = None,
-                 interval: float = 5.0, width: int = 28):
+                 interval: float = 5.0):
         self.stream = stream if stream is not None else sys.stderr
         self.tty = self.stream.isatty() if tty is None else tty
         self.interval = interval
-        self.width = width
         self._t0: float | None = None
         self._done0 = 0
         self._last_print = -math.inf
+        self._bar: Any = None
 
     @staticmethod
     def _clock(seconds: float) -> str:
@@ -207,29 +213,37 @@ class ProgressBar:
         return f"{h}:{m:02d}:{s:02d}" if h else f"{m:02d}:{s:02d}"
 
     def line(self, done: int, total: int, now: float) -> str:
+        """The plain progress line at time ``now`` (s, ``time.perf_counter``)."""
         elapsed = now - (self._t0 if self._t0 is not None else now)
         rate = (done - self._done0) / elapsed if elapsed > 0 else math.nan
         eta = (total - done) / rate if rate and rate > 0 else (0.0 if done >= total else math.inf)
         frac = done / total if total else 1.0
-        rate_txt = f"{rate:8.1f} points/s" if math.isfinite(rate) else "       - points/s"
-        if self.tty:
-            fill = int(round(frac * self.width))
-            bar = "#" * fill + "." * (self.width - fill)
-            return f"[{bar}] {done}/{total} {rate_txt}  ETA {self._clock(eta)}"
-        return f"sweep: {done}/{total} points ({100 * frac:.1f}%), {rate_txt.strip()}, ETA {self._clock(eta)}"
+        rate_txt = f"{rate:.1f} points/s" if math.isfinite(rate) else "- points/s"
+        return f"sweep: {done}/{total} points ({100 * frac:.1f}%), {rate_txt}, ETA {self._clock(eta)}"
 
     def __call__(self, done: int, total: int) -> None:
         now = time.perf_counter()
         if self._t0 is None:
             self._t0, self._done0 = now, done
-        text = self.line(done, total, now)
         if self.tty:
-            self.stream.write("\r" + text + ("\n" if done >= total else ""))
-            self.stream.flush()
+            if self._bar is None:
+                from tqdm import tqdm
+
+                self._bar = tqdm(total=total, initial=done, desc="sweep", unit="point",
+                                 file=self.stream, dynamic_ncols=True, smoothing=0.3)
+            self._bar.update(done - self._bar.n)
+            if done >= total:
+                self.close()
         elif done >= total or now - self._last_print >= self.interval:
-            self.stream.write(text + "\n")
+            self.stream.write(self.line(done, total, now) + "\n")
             self.stream.flush()
             self._last_print = now
+
+    def close(self) -> None:
+        """End the bar (after an interruption too)."""
+        if self._bar is not None:
+            self._bar.close()
+            self._bar = None
 
 
 # ----------------------------------------------------------------------------- commands
@@ -277,7 +291,8 @@ def run_sweep_command(args: argparse.Namespace) -> int:
     from vibrissa.sweeps.store import parts_dir
 
     base, axes, noise = sweep_request(args)
-    progress = None if args.quiet else ProgressBar()
+    # --quiet, or -q on the vibrissa command (the log level), turns the progress off
+    progress = None if args.quiet or not _log.isEnabledFor(logging.INFO) else ProgressBar()
     t0 = time.perf_counter()
     try:
         ds = sweep(base, workers=args.workers, chunk=args.chunk, out=args.out, resume=args.resume,
@@ -287,8 +302,8 @@ def run_sweep_command(args: argparse.Namespace) -> int:
         print(f"vibrissa sweep: error: {exc} (use --resume or --overwrite)", file=sys.stderr)
         return 2
     except KeyboardInterrupt as exc:
-        if progress is not None and progress.tty:
-            print(file=sys.stderr)  # end the progress line
+        if progress is not None:
+            progress.close()
         msg = str(exc) or (f"sweep interrupted; finished chunks are kept in "
                            f"{str(parts_dir(Path(args.out)))!r}")
         print(f"vibrissa sweep: {msg}; rerun with --resume to complete it", file=sys.stderr)

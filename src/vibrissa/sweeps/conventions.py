@@ -87,7 +87,9 @@ def metric_variables(dims: tuple[str, ...], shape: tuple[int, ...], metrics: np.
     out: dict[str, Any] = {}
     for j, m in enumerate(_MET.METRICS):
         column = np.asarray(metrics[:, j])
-        if m.kind == "counter" and np.isfinite(column).all():
+        # counters are whole numbers (int64); a column that is not (never from the
+        # extension) is kept as it is rather than truncated
+        if m.kind == "counter" and np.isfinite(column).all() and (column == np.round(column)).all():
             column = column.astype(np.int64)
         attrs = {"long_name": m.long_name, "units": provenance.udunits(m.units)}
         if m.kind == "counter":
@@ -120,8 +122,10 @@ def describe_axes(order: Sequence[tuple[str, Sequence[Any]]]) -> str:
 
 def title_of(base: Any, order: Sequence[tuple[str, Sequence[Any]]]) -> str:
     """``vibrissa sweep of the <mode> case, adaptor <name>: gamma (3) x sigma (2)``."""
-    where = f"{base.mode} case" if base.mode else "custom reference"
-    return f"vibrissa parameter sweep of the {where}, adaptor {base.adaptor}: {describe_axes(order)}"
+    names = [name for name, _ in order]
+    where = "paper modes" if "mode" in names else (f"{base.mode} case" if base.mode else "custom reference")
+    law = "" if "adaptor" in names else f", adaptor {base.adaptor}"
+    return f"vibrissa parameter sweep of the {where}{law}: {describe_axes(order)}"
 
 
 def axis_label(ds: Any, name: str) -> str:
