@@ -128,12 +128,23 @@ def title_of(base: Any, order: Sequence[tuple[str, Sequence[Any]]]) -> str:
     return f"vibrissa parameter sweep of the {where}{law}: {describe_axes(order)}"
 
 
+def tex_units(units: str) -> str:
+    """Units for a figure label: exponents as superscripts (``rad$^{3}$``).
+
+    >>> tex_units("N m/(rad^3 s)")
+    'N m/(rad$^{3}$ s)'
+    """
+    import re
+
+    return re.sub(r"\^(-?\d+)", r"$^{\1}$", units)
+
+
 def axis_label(ds: Any, name: str) -> str:
     """Symbol and unit of a dimension for a figure axis: ``$\\gamma$ [N m/(rad^3 s)]``."""
     units = ds[name].attrs.get("units") if name in ds.variables else None
     units = units or (provenance.udunits(axis_units(name)) if axis_units(name) else None)
     sym = field_symbol(name)
-    return f"{sym} [{units}]" if units and units != "1" else sym
+    return f"{sym} [{tex_units(units)}]" if units and units != "1" else sym
 
 
 def metric_label(ds: Any, name: str) -> str:
@@ -141,4 +152,4 @@ def metric_label(ds: Any, name: str) -> str:
     m = _MET.BY_NAME.get(name)
     sym = m.symbol if m else name
     units = provenance.udunits(m.units) if m else ds[name].attrs.get("units", "")
-    return f"{sym} [{units}]" if units and units != "1" else sym
+    return f"{sym} [{tex_units(units)}]" if units and units != "1" else sym

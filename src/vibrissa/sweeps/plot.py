@@ -5,6 +5,12 @@ error (``e_rms`` or ``fraction_outside``, y) and its gust detectability ``gust_k
 (colour), and marks the Pareto-optimal settings: those that no other point beats in all
 three at once (smaller error, smaller k_max, larger gust_k). They are also listed in
 ``pareto.csv``.
+
+The figures follow the paper figures of ``vibrissa reproduce``: symbols and units from
+the metric table (:mod:`vibrissa.model.metrics`) and the Scenario fields, PNG at 300 dpi
+and PDF, a colour map suited to the data (:func:`colour_scale`), and the paper's setting
+(the Scenario defaults) marked. They are drawn on :class:`matplotlib.figure.Figure`
+objects outside pyplot, so no backend is selected or changed.
 """
 from __future__ import annotations
 
@@ -110,21 +116,112 @@ def _fmt(v: Any) -> str:
     return str(v)
 
 
+#: Print resolution of the PNG files (as the paper figures of ``vibrissa reproduce``).
+DPI = 300
+
+
+def _figure(figsize: tuple[float, float]) -> tuple[Any, Any]:
+    """A Figure outside pyplot (no backend is selected or changed) and its axes."""
+    from matplotlib.figure import Figure
+
+    fig = Figure(figsize=figsize, layout="constrained")
+    return fig, fig.add_subplot()
+
+
 def _save(fig: Any, out_dir: Path, stem: str) -> list[Path]:
+    """``stem``.png (300 dpi) and ``stem``.pdf in ``out_dir``."""
+    out_dir.mkdir(parents=True, exist_ok=True)
     files = []
     for ext in ("png", "pdf"):
         path = out_dir / f"{stem}.{ext}"
-        fig.savefig(path, dpi=150 if ext == "png" else None, bbox_inches="tight")
+        fig.savefig(path, dpi=DPI if ext == "png" else None, bbox_inches="tight")
         files.append(path)
     return files
 
 
+def paper_setting(name: str) -> Any:
+    """The paper's value of a swept Scenario field (the Scenario defaults), else None."""
+    import dataclasses
+
+    from vibrissa.scenario import Scenario
+
+    for f in dataclasses.fields(Scenario):
+        if f.name == name and f.default is not dataclasses.MISSING:
+            return f.default
+    return None
+
+
+def _paper_position(ds: Any, name: str) -> float | None:
+    """Where the paper's value of dimension ``name`` falls on its index axis (linear
+    interpolation between grid values), or None when it is outside the grid or not a number."""
+    value = paper_setting(name)
+    coord = np.asarray(ds[name].values)
+    if value is None or isinstance(value, (str, bool)) or coord.dtype.kind not in "iuf" or coord.size == 0:
+        return None
+    order = np.argsort(coord)
+    xs = coord[order].astype(float)
+    if not xs[0] <= float(value) <= xs[-1]:
+        return None
+    if xs.size == 1:
+        return float(order[0])
+    return float(np.interp(float(value), xs, order.astype(float)))
+
+
+def colour_scale(metric: str, values: np.ndarray) -> tuple[Any, Any, str]:
+    """Colour map, norm and a note for ``metric``'s values.
+
+    Gust detectabilities D (``gust_*``) get a diverging map centred on the visibility
+    threshold D = :data:`vibrissa.metrics.VISIBLE` (blue: hidden, red: visible), on a
+    logarithmic scale when they span more than two decades; data of both signs a diverging
+    map centred on 0; everything else (errors, gains, fractions, counts) the sequential
+    viridis, logarithmic when positive and spanning more than three decades.
+    """
+    import matplotlib
+    from matplotlib.colors import LogNorm, Normalize, TwoSlopeNorm
+
+    from vibrissa.metrics import VISIBLE
+
+    finite = np.asarray(values, dtype=float)
+    finite = finite[np.isfinite(finite)]
+    lo, hi = (float(finite.min()), float(finite.max())) if finite.size else (0.0, 1.0)
+    if metric.startswith("gust_"):
+        # symmetric about the threshold on a log scale, so that white is D = VISIBLE and
+        # equal colour distances mean equal factors above or below it
+        cmap = matplotlib.colormaps["RdBu_r"].with_extremes(bad="0.8")
+        pos = finite[finite > 0]
+        r = 2.0
+        if pos.size:
+            r = max(r, float(pos.max()) / VISIBLE, VISIBLE / float(pos.min()))
+        r = min(r, 1e6)
+        return cmap, LogNorm(VISIBLE / r, VISIBLE * r), f"white: D = {VISIBLE:g}, the visibility threshold"
+    if lo < 0 < hi:
+        cmap = matplotlib.colormaps["RdBu_r"].with_extremes(bad="0.8")
+        return cmap, TwoSlopeNorm(0.0, vmin=lo, vmax=hi), "white: 0"
+    cmap = matplotlib.colormaps["viridis"].with_extremes(bad="0.8")
+    if lo > 0 and hi / lo > 1e3:
+        return cmap, LogNorm(lo, hi), ""
+    return cmap, Normalize(lo, hi if hi > lo else lo + 1e-12), ""
+
+
+def _ticks(ax: Any, axis: str, coord: np.ndarray) -> None:
+    step = max(1, len(coord) // 12)
+    pos = list(range(0, len(coord), step))
+    labels = [_fmt(v) for v in coord[::step]]
+    if axis == "x":
+        ax.set_xticks(pos, labels, rotation=45 if len(coord) > 6 else 0)
+    else:
+        ax.set_yticks(pos, labels)
+
+
 def heatmap(ds: Any, metric: str, x: str, y: str, out_dir: Path, *,
             fix: Mapping[str, tuple[str, Any]] | None = None, reduce: str = "mean") -> list[Path]:
-    """Heatmap of ``metric`` over ``x`` (columns) and ``y`` (rows); PNG and PDF."""
-    import matplotlib
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    """Heatmap of ``metric`` over ``x`` (columns) and ``y`` (rows); PNG (300 dpi) and PDF.
+
+    Axes and colour bar are labelled with the symbols and units of the metric table and
+    the Scenario fields; the colour map suits the metric (:func:`colour_scale`); the
+    paper's setting (the Scenario defaults) is marked with a star when it lies in the grid.
+    """
+    from vibrissa.sweeps.conventions import axis_label, metric_label
 
     if metric not in ds.data_vars:
         raise ValueError(f"{metric!r} is not a metric of the sweep")
@@ -132,70 +229,81 @@ def heatmap(ds: Any, metric: str, x: str, y: str, out_dir: Path, *,
     z = plane[metric].transpose(y, x).values.astype(float)
     shown = np.ma.masked_invalid(z)
     xs, ys = ds[x].values, ds[y].values
-    cmap = matplotlib.colormaps["viridis"].with_extremes(bad="0.8")
-    fig, ax = plt.subplots(figsize=(1.2 + 0.55 * max(len(xs), 6), 1.0 + 0.45 * max(len(ys), 5)))
+    cmap, norm, note = colour_scale(metric, z)
+    fig, ax = _figure((1.6 + 0.5 * max(len(xs), 6), 1.2 + 0.42 * max(len(ys), 5)))
     mesh = ax.pcolormesh(np.arange(len(xs) + 1) - 0.5, np.arange(len(ys) + 1) - 0.5, shown,
-                         cmap=cmap, shading="flat")
-    units = ds[metric].attrs.get("units", "")
-    fig.colorbar(mesh, ax=ax, label=f"{metric} [{units}]" if units and units != "1" else metric)
-    step_x = max(1, len(xs) // 12)
-    step_y = max(1, len(ys) // 12)
-    ax.set_xticks(range(0, len(xs), step_x), [_fmt(v) for v in xs[::step_x]], rotation=45)
-    ax.set_yticks(range(0, len(ys), step_y), [_fmt(v) for v in ys[::step_y]])
-    ax.set_xlabel(f"{x} [{ds[x].attrs['units']}]" if ds[x].attrs.get("units") else x)
-    ax.set_ylabel(f"{y} [{ds[y].attrs['units']}]" if ds[y].attrs.get("units") else y)
+                         cmap=cmap, norm=norm, shading="flat")
+    bar = fig.colorbar(mesh, ax=ax)
+    bar.set_label(metric_label(ds, metric) + (f"\n({note})" if note else ""), fontsize=9)
+    _no_offset(bar.ax.yaxis)
+    _ticks(ax, "x", xs)
+    _ticks(ax, "y", ys)
+    ax.set_xlabel(axis_label(ds, x))
+    ax.set_ylabel(axis_label(ds, y))
     if len(xs) * len(ys) <= 120:
-        finite = z[np.isfinite(z)]
-        mid = 0.5 * (finite.min() + finite.max()) if finite.size else 0.0
+        digits = _digits(z)
         for j in range(len(ys)):
             for i in range(len(xs)):
                 if np.isfinite(z[j, i]):
-                    ax.text(i, j, f"{z[j, i]:.3g}", ha="center", va="center", fontsize=6,
-                            color="k" if z[j, i] > mid else "w")
-    title = metric + (f" ({', '.join(notes)})" if notes else "")
+                    r, g, b, _ = cmap(norm(z[j, i]))
+                    dark = 0.299 * r + 0.587 * g + 0.114 * b < 0.5
+                    ax.text(i, j, f"{z[j, i]:.{digits}g}", ha="center", va="center", fontsize=6,
+                            color="w" if dark else "k")
+    px, py = _paper_position(ds, x), _paper_position(ds, y)
+    if px is not None and py is not None:
+        ax.plot([px], [py], marker="*", ms=13, mfc="none", mec="k", mew=1.3, ls="none",
+                label="paper's setting (Scenario defaults)")
+        fig.legend(loc="outside lower left", fontsize=7, frameon=False)
+    from vibrissa.model.metrics import BY_NAME
+
+    long_name = BY_NAME[metric].long_name if metric in BY_NAME else metric
+    title = long_name + (f" ({', '.join(notes)})" if notes else "")
     if np.ma.count_masked(shown):
         title += "\ngrey: failed or non-finite"
     ax.set_title(title, fontsize=9)
-    try:
-        return _save(fig, out_dir, f"heatmap_{metric}_{x}_{y}")
-    finally:
-        plt.close(fig)
+    return _save(fig, out_dir, f"heatmap_{metric}_{x}_{y}")
 
 
 def line_plot(ds: Any, metric: str, x: str, out_dir: Path, *,
               fix: Mapping[str, tuple[str, Any]] | None = None, reduce: str = "mean") -> list[Path]:
-    """``metric`` against the single dimension ``x`` (sweeps with one dimension)."""
-    import matplotlib
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    """``metric`` against the single dimension ``x`` (sweeps with one dimension); the
+    paper's setting is marked with a vertical line."""
+    from vibrissa.model.metrics import BY_NAME
+    from vibrissa.sweeps.conventions import axis_label, metric_label
 
     plane, notes = select_plane(ds, x, None, fix, reduce)
     xs = ds[x].values
-    fig, ax = plt.subplots(figsize=(5, 3.5))
-    pos = xs if np.issubdtype(xs.dtype, np.number) else np.arange(len(xs))
-    ax.plot(pos, plane[metric].values, "o-")
-    if pos is not xs:
+    fig, ax = _figure((5.0, 3.5))
+    numeric = np.issubdtype(xs.dtype, np.number)
+    pos = xs if numeric else np.arange(len(xs))
+    ax.plot(pos, plane[metric].values, "o-", lw=1.0, ms=4)
+    if not numeric:
         ax.set_xticks(pos, [str(v) for v in xs])
-    ax.set_xlabel(x)
-    ax.set_ylabel(metric)
-    ax.set_title(metric + (f" ({', '.join(notes)})" if notes else ""), fontsize=9)
-    try:
-        return _save(fig, out_dir, f"line_{metric}_{x}")
-    finally:
-        plt.close(fig)
+    paper = paper_setting(x)
+    if numeric and paper is not None and not isinstance(paper, bool) and xs.min() <= paper <= xs.max():
+        ax.axvline(paper, color="0.3", ls="--", lw=0.8, label="paper's setting")
+        ax.legend(fontsize=7)
+    if metric.startswith("gust_"):
+        from vibrissa.metrics import VISIBLE
+
+        ax.axhline(VISIBLE, color="C3", ls=":", lw=0.8)
+    ax.set_xlabel(axis_label(ds, x))
+    ax.set_ylabel(metric_label(ds, metric))
+    ax.grid(alpha=0.3)
+    long_name = BY_NAME[metric].long_name if metric in BY_NAME else metric
+    ax.set_title(long_name + (f" ({', '.join(notes)})" if notes else ""), fontsize=9)
+    return _save(fig, out_dir, f"line_{metric}_{x}")
 
 
 def tradeoff(ds: Any, out_dir: Path, *, error: str = "e_rms", gain: str = "k_max",
              detect: str = "gust_k") -> list[Path]:
     """Error vs gain with detectability as colour, Pareto-optimal points marked.
 
-    Writes ``tradeoff.png``, ``tradeoff.pdf`` and ``pareto.csv`` (the optimal settings,
-    by increasing gain).
+    Writes ``tradeoff.png`` (300 dpi), ``tradeoff.pdf`` and ``pareto.csv`` (the optimal
+    settings, by increasing gain). The point of the paper's setting (every swept field at
+    its Scenario default) is marked when the grid contains it.
     """
-    import matplotlib
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-    from matplotlib.colors import LogNorm, Normalize
+    from vibrissa.sweeps.conventions import metric_label
 
     for name in (error, gain, detect):
         if name not in ds.data_vars:
@@ -213,38 +321,46 @@ def tradeoff(ds: Any, out_dir: Path, *, error: str = "e_rms", gain: str = "k_max
     objectives = [np.where(ok, err, np.nan), k] + ([-det] if use_det else [])
     best = pareto_mask(np.column_stack(objectives))
 
-    fig, ax = plt.subplots(figsize=(6.4, 4.6))
-    finite_det = det[ok & np.isfinite(det)]
-    if finite_det.size and finite_det.min() > 0 and finite_det.max() / finite_det.min() > 100:
-        norm = LogNorm(finite_det.min(), finite_det.max())
-    elif finite_det.size:
-        norm = Normalize(finite_det.min(), max(finite_det.max(), finite_det.min() + 1e-12))
-    else:
-        norm = Normalize(0, 1)
+    fig, ax = _figure((6.4, 4.6))
     if use_det:
+        cmap, norm, note = colour_scale(detect, det[ok])
         colour = np.clip(det, norm.vmin, norm.vmax)
-        sc = ax.scatter(k[ok], err[ok], c=colour[ok], norm=norm, cmap="viridis", s=18, lw=0)
+        sc = ax.scatter(k[ok], err[ok], c=colour[ok], norm=norm, cmap=cmap, s=18, lw=0.3,
+                        edgecolors="0.5")
     else:
         sc = ax.scatter(k[ok], err[ok], color="0.4", s=18, lw=0)
-    ax.scatter(k[best], err[best], facecolors="none", edgecolors="red", s=70, lw=1.2,
+    ax.scatter(k[best], err[best], facecolors="none", edgecolors="k", s=70, lw=1.2,
                label=f"Pareto-optimal ({int(best.sum())})")
+    if dims != ["point"]:
+        at_paper = np.ones(shape, dtype=bool)
+        for axis, d in enumerate(dims):
+            value = paper_setting(d)
+            hit = np.array([value is not None and not isinstance(value, bool) and _same(v, value)
+                            for v in ds[d].values])
+            at_paper &= hit.reshape([-1 if i == axis else 1 for i in range(len(dims))])
+        mark = at_paper.ravel() & ok
+        if mark.any():
+            ax.plot(k[mark], err[mark], marker="*", ms=14, mfc="none", mec="C1", mew=1.5, ls="none",
+                    label="paper's setting")
     if use_det:
-        fig.colorbar(sc, ax=ax, label=f"{detect} (gust detectability; larger is better)")
-    ax.set_xlabel(f"{gain} [{ds[gain].attrs.get('units', '')}]")
-    ax.set_ylabel(f"{error} [{ds[error].attrs.get('units', '')}]")
+        bar = fig.colorbar(sc, ax=ax)
+        bar.set_label(metric_label(ds, detect) + f" (gust detectability)\n{note}", fontsize=9)
+    ax.set_xlabel(metric_label(ds, gain))
+    ax.set_ylabel(metric_label(ds, error))
     if (k[ok] > 0).all() and ok.any() and k[ok].max() / k[ok].min() > 100:
         ax.set_xscale("log")
+    else:
+        _no_offset(ax.xaxis)
+    _no_offset(ax.yaxis)
     n_bad = int((~ok).sum())
     goal = (f"minimise {error} and {gain}, maximise {detect}" if use_det else
             f"minimise {error} and {gain} ({detect} undefined: no comparison window fits)")
     ax.set_title(f"trade-off: {goal}"
                  + (f"\n{n_bad} failed/non-finite points not shown" if n_bad else ""), fontsize=9)
+    ax.grid(alpha=0.3)
     ax.legend(fontsize=8, loc="best")
     out_dir.mkdir(parents=True, exist_ok=True)
-    try:
-        files = _save(fig, out_dir, "tradeoff")
-    finally:
-        plt.close(fig)
+    files = _save(fig, out_dir, "tradeoff")
 
     if dims == ["point"]:
         coord_names = ["point"] + [c for c in ds.coords if c != "point" and ds[c].dims == ("point",)]
@@ -265,6 +381,33 @@ def tradeoff(ds: Any, out_dir: Path, *, error: str = "e_rms", gain: str = "k_max
         w.writerow(coord_names + [error, gain, detect])
         w.writerows(rows)
     return files + [path]
+
+
+def _no_offset(axis: Any) -> None:
+    """Plain tick labels (no '1e-6+6.595e-2' offset text) on a linear axis."""
+    from matplotlib.ticker import ScalarFormatter
+
+    fmt = axis.get_major_formatter()
+    if isinstance(fmt, ScalarFormatter):
+        fmt.set_useOffset(False)
+
+
+def _digits(z: np.ndarray) -> int:
+    """Significant digits (3 to 6) that tell the cells of ``z`` apart."""
+    finite = z[np.isfinite(z)]
+    if finite.size < 2:
+        return 3
+    span, top = float(finite.max() - finite.min()), float(np.abs(finite).max())
+    if span <= 0 or top == 0:
+        return 3
+    return int(min(6, max(3, 2 + math.ceil(math.log10(top / span)))))
+
+
+def _same(value: Any, paper: Any) -> bool:
+    try:
+        return bool(np.isclose(float(value), float(paper), rtol=1e-12, atol=0.0))
+    except (TypeError, ValueError):
+        return value == paper
 
 
 def _csv(v: Any) -> Any:
