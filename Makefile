@@ -6,6 +6,8 @@
 #   make generate         regenerate generated/ (and the tables in docs/) from model/ + codegen/
 #   make check-generated  fail if generated/ differs from what model/ + codegen/ produce
 #   make bench            run the benchmarks
+#   make docs             the docs site into docs/_build/html (offline, warnings are errors)
+#   make docs-screenshot  headless Chromium screenshots of the front page and the tutorial
 
 PYTHON ?= python3
 VENV   ?= .venv
@@ -13,7 +15,7 @@ PY     := $(VENV)/bin/python
 OUT    ?= out
 SOURCES := $(shell find src model codegen csrc generated -type f -not -name '*.pyc' -not -name '*.so' 2>/dev/null) setup.py pyproject.toml
 
-.PHONY: run test test-slow generate check-generated bench install clean
+.PHONY: run test test-slow generate check-generated bench install clean docs docs-screenshot
 
 $(VENV)/.deps: requirements.lock
 	$(PYTHON) -m venv $(VENV)
@@ -66,5 +68,30 @@ check-generated: $(VENV)/.deps
 bench: $(VENV)/.installed
 	$(PY) benchmarks/bench_simulate.py
 
+# The docs toolchain (exact versions in requirements-docs.lock) goes into the same .venv,
+# only for this target, so that the test install does not grow.
+$(VENV)/.docs-deps: $(VENV)/.deps requirements-docs.lock
+	$(PY) -m pip install --quiet -r requirements-docs.lock
+	touch $@
+
+# From scratch every time: the tutorial (docs/tutorial_src) is executed during the build.
+docs: $(VENV)/.installed $(VENV)/.docs-deps
+	rm -rf docs/_build docs/tutorial docs/_generated
+	$(VENV)/bin/sphinx-build -W --keep-going -E -q -b html docs docs/_build/html
+	@echo "docs: docs/_build/html/index.html"
+
+SHOTS := docs/_build/screenshots
+CHROMIUM_FLAGS := --headless --no-sandbox --disable-gpu --disable-background-networking \
+	--disable-component-update --disable-sync --no-first-run --hide-scrollbars --window-size=1280,1600
+
+docs-screenshot: docs
+	command -v chromium >/dev/null 2>&1 || (apt-get update && apt-get install -y chromium)
+	mkdir -p $(SHOTS)
+	chromium $(CHROMIUM_FLAGS) --screenshot=$(CURDIR)/$(SHOTS)/index.png \
+		file://$(CURDIR)/docs/_build/html/index.html 2>/dev/null
+	chromium $(CHROMIUM_FLAGS) --screenshot=$(CURDIR)/$(SHOTS)/tutorial.png \
+		file://$(CURDIR)/docs/_build/html/tutorial/plot_tutorial.html 2>/dev/null
+	$(PY) docs/check_screenshots.py $(SHOTS)/index.png $(SHOTS)/tutorial.png
+
 clean:
-	rm -rf build *.egg-info $(VENV) $(OUT)
+	rm -rf build *.egg-info $(VENV) $(OUT) docs/_build docs/tutorial docs/_generated
