@@ -33,6 +33,7 @@ root_doc = "index"
 exclude_patterns = ["_build", "_generated", "tutorial_src/GALLERY_HEADER.rst", "**.ipynb_checkpoints",
                     "sg_execution_times.rst"]
 templates_path: list[str] = []
+smartquotes = False  # keep "--flag" and quotes as typed (command lines)
 
 # -- Markdown ------------------------------------------------------------------------
 myst_enable_extensions = ["colon_fence", "deflist"]

@@ -1,8 +1,9 @@
 """Packaging: the sdist holds what it needs and builds a working wheel on its own.
 
-The build compiles the extension from the sdist alone (about a minute on 2 cores), so the
-end-to-end check is marked slow; the sdist's contents and the metadata are checked in the
-default run.
+The end-to-end check builds the sdist, unpacks it far from the checkout, builds the wheel
+from it alone (compiling the extension: ~10 s on 2 cores), installs the wheel into a fresh
+venv (its dependencies are taken from this interpreter's site-packages, so nothing is
+downloaded) and runs a smoke test there.
 """
 from __future__ import annotations
 
@@ -74,7 +75,6 @@ def test_metadata_states_versions_license_and_typing():
     assert "MIT License" in (ROOT / "LICENSE").read_text() and "vibrissa developers" in (ROOT / "LICENSE").read_text()
 
 
-@pytest.mark.slow
 def test_wheel_built_from_the_sdist_alone_works_in_a_fresh_venv(sdist, tmp_path):
     # unpack the sdist far from the checkout, build the wheel from it alone
     with tarfile.open(sdist) as tar:
@@ -90,9 +90,10 @@ def test_wheel_built_from_the_sdist_alone_works_in_a_fresh_venv(sdist, tmp_path)
     py = venv / "bin" / "python"
     site = subprocess.run([str(py), "-c", "import sysconfig; print(sysconfig.get_paths()['purelib'])"],
                           capture_output=True, text=True, check=True).stdout.strip()
-    (Path(site) / "_deps.pth").write_text(sysconfig.get_paths()["purelib"] + "\n")
     subprocess.run([str(py), "-m", "pip", "install", "-q", "--no-deps", "--no-index", str(wheel)],
                    check=True)
+    # after the install, so that pip does not take this interpreter's vibrissa for it
+    (Path(site) / "_deps.pth").write_text(sysconfig.get_paths()["purelib"] + "\n")
     smoke = (
         "import sys, vibrissa, numpy as np\n"
         "assert vibrissa.__file__.startswith(sys.prefix), vibrissa.__file__\n"
@@ -102,8 +103,8 @@ def test_wheel_built_from_the_sdist_alone_works_in_a_fresh_venv(sdist, tmp_path)
         "assert (ds.status.values == 0).all() and ds.attrs['vibrissa_version'] == vibrissa.__version__\n"
         "print(vibrissa.__version__)\n")
     env = {k: v for k, v in os.environ.items() if k not in ("PYTHONPATH",)}
-    out = subprocess.run([str(py), "-c", smoke], capture_output=True, text=True, check=True, env=env,
-                         cwd=tmp_path)
+    out = subprocess.run([str(py), "-c", smoke], capture_output=True, text=True, env=env, cwd=tmp_path)
+    assert out.returncode == 0, out.stderr
     version = out.stdout.strip()
     cli = subprocess.run([str(venv / "bin" / "vibrissa"), "--version"], capture_output=True, text=True,
                          check=True, env=env, cwd=tmp_path)

@@ -1,6 +1,6 @@
 """A Sphinx directive that documents the ``vibrissa`` command from its argparse parser.
 
-``.. cli-reference::`` (in MyST: a ``{cli-reference}`` fence) renders every subcommand of
+``.. cli-reference::`` (in an reStructuredText page: the content is parsed as rst) renders every subcommand of
 :func:`vibrissa.cli.build_parser`: its usage, its description and every argument with its
 help text, so the reference cannot drift from the parser.
 """
@@ -56,8 +56,7 @@ def reference_rst() -> list[str]:
     from vibrissa.cli import build_parser
 
     parser = build_parser()
-    lines = ["The ``vibrissa`` command", "=" * 24, "", _rst_escape(parser.description or ""), "",
-             "::", ""]
+    lines = ["vibrissa", "-" * 8, "", _rst_escape(parser.description or ""), "", ".. code-block:: text", ""]
     lines += ["   " + ln for ln in parser.format_usage().strip().splitlines()] + [""]
     lines += _argument_lines(parser)
     if parser.epilog:
@@ -68,7 +67,7 @@ def reference_rst() -> list[str]:
         lines += [title, "-" * len(title), "", _rst_escape(helps.get(name, "")).rstrip(".") + ".", ""]
         if sub.description:
             lines += [_rst_escape(sub.description), ""]
-        lines += ["::", ""] + ["   " + ln for ln in sub.format_usage().strip().splitlines()] + [""]
+        lines += [".. code-block:: text", ""] + ["   " + ln for ln in sub.format_usage().strip().splitlines()] + [""]
         lines += _argument_lines(sub)
         if sub.epilog:
             lines += [_rst_escape(sub.epilog), ""]

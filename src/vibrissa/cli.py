@@ -28,7 +28,8 @@ def _scenario_from_args(args: argparse.Namespace) -> Scenario:
 def _add_case_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--mode", choices=sorted(PAPER_MODES), default="passive",
                    help="paper mode of operation (default: passive)")
-    p.add_argument("--adaptor", choices=ADAPTORS, default="monotone")
+    p.add_argument("--adaptor", choices=ADAPTORS, default="monotone",
+                   help="adaptor law: monotone (3), decay (9), dual (two exponents); default: monotone")
     p.add_argument("--scenario", metavar="FILE", help="a scenario JSON file (overrides --mode)")
 
 
