@@ -13,7 +13,15 @@ Attributes are imported on first use, so ``import vibrissa`` stays cheap.
 from __future__ import annotations
 
 import importlib
-from typing import Any
+from typing import TYPE_CHECKING, Any
+
+if TYPE_CHECKING:  # what type checkers see; at run time the names are imported on first use
+    from vibrissa.noise import Noise
+    from vibrissa.options import SolverOptions
+    from vibrissa.scenario import Scenario
+    from vibrissa.simulation import simulate, simulate_many
+    from vibrissa.sweeps import sweep, sweep_points
+    from vibrissa.trajectory import SimulationError, Trajectory
 
 
 def _installed_version() -> str:

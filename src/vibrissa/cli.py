@@ -114,7 +114,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("simulate", help="simulate one scenario")
     _add_case_arguments(p)
-    p.add_argument("--out", metavar="FILE.npz", help="save the trajectory")
+    p.add_argument("--out", metavar="FILE", help="save the trajectory: FILE.npz, or FILE.nc (netCDF, CF conventions)")
     add_solver_arguments(p)
     p.set_defaults(func=cmd_simulate)
 

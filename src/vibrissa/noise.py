@@ -11,6 +11,7 @@ import math
 from typing import Iterable, Sequence
 
 import numpy as np
+from numpy.typing import ArrayLike  # noqa: F401  (annotations)
 
 from vibrissa.model.parameters import NOISE_MAX
 
@@ -84,7 +85,7 @@ class Noise:
         return tuple((float(a), float(w), float(p)) for a, w, p in zip(amp, omega, phase))
 
     @staticmethod
-    def evaluate(components: NoiseComponents, t) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    def evaluate(components: NoiseComponents, t: "ArrayLike") -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """n(t), n'(t), n''(t) (rad, rad/s, rad/s^2) at times ``t`` (s)."""
         t = np.asarray(t, dtype=float)
         n = np.zeros_like(t)

@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import math
 import numbers
-from typing import Any, Sequence
+from typing import TYPE_CHECKING, Any, Sequence
 
 import numpy as np
 
@@ -20,6 +20,11 @@ from vibrissa.model import parameters as P
 from vibrissa.options import (SolverOptions, check_transient, check_workers, resolve_options,
                               takes_solver_options)
 from vibrissa.trajectory import SimulationError, Trajectory
+
+if TYPE_CHECKING:  # pragma: no cover - annotations only
+    from numpy.typing import ArrayLike
+
+    from vibrissa.scenario import Scenario
 
 try:
     from vibrissa import _core
@@ -116,7 +121,8 @@ def _failure(traj: Trajectory, rec: dict) -> SimulationError:
 
 
 @takes_solver_options
-def simulate_many(scenarios: Sequence[Any], t_eval=None, options: SolverOptions | None = None, *,
+def simulate_many(scenarios: Sequence[Any], t_eval: ArrayLike | None = None,
+                  options: SolverOptions | None = None, *,
                   workers: int | None = None, metrics: bool = False,
                   transient: float = _MET.T_TRANSIENT,
                   **option_overrides: Any) -> list[Trajectory | SimulationError]:
@@ -173,7 +179,8 @@ def _positional_tolerances(options: Any, tolerances: tuple, overrides: dict[str,
 
 
 @takes_solver_options
-def simulate(scenario, t_eval=None, options: SolverOptions | None = None, *tolerances: float,
+def simulate(scenario: Scenario, t_eval: ArrayLike | None = None, options: SolverOptions | None = None,
+             *tolerances: float,
              metrics: bool = False, transient: float = _MET.T_TRANSIENT,
              **option_overrides: Any) -> Trajectory:
     """Integrate one :class:`vibrissa.Scenario` on [0, t_end].

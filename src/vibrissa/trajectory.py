@@ -36,7 +36,7 @@ class SimulationError(RuntimeError):
     """
 
     def __init__(self, message: str, *, t: float, state: np.ndarray, reason: str,
-                 trajectory: "Trajectory | None" = None):
+                 trajectory: "Trajectory | None" = None) -> None:
         super().__init__(message)
         self.message = message
         self.t = float(t)

@@ -26,9 +26,12 @@ import sys
 import threading
 import time
 from pathlib import Path
-from typing import Any, Callable, Mapping, Sequence
+from typing import TYPE_CHECKING, Any, Callable, Mapping, Sequence
 
 import numpy as np
+
+if TYPE_CHECKING:  # pragma: no cover - annotations only
+    import xarray
 
 from vibrissa import provenance
 from vibrissa.options import (T_TRANSIENT, SolverOptions, check_count, check_transient,
