@@ -5,8 +5,9 @@ Modules, in the direction of their dependencies::
     grid      axes over Scenario fields (plus mode, noise_seed) -> the grid's scenarios
     backend   one call into the extension per chunk of points -> METRICS (METRIC_INFO)
     store     crash-safe parts folder while a sweep runs, the finished .zarr/.nc
+    conventions  CF names, units and attributes of the Dataset; figure labels
     api       sweep, sweep_points: the run loop over chunks (uses grid, backend, store)
-    cli       ``vibrissa sweep`` / ``vibrissa plot-sweep`` (argparse, progress bar)
+    cli       ``vibrissa sweep`` / ``vibrissa plot-sweep`` (argparse, tqdm progress bar)
     plot      heatmaps and the error/gain/detectability trade-off of a stored sweep
 
 The package is named ``sweeps`` (not ``sweep``) so that it does not shadow the function

@@ -21,11 +21,11 @@ import time
 from pathlib import Path
 from typing import Any, Callable, Sequence, TextIO
 
-from vibrissa.model.parameters import ADAPTORS, UNITS
-from vibrissa.provenance import udunits
-from vibrissa.sweeps.grid import axis_units
+from vibrissa.model.parameters import ADAPTORS
 from vibrissa.options import T_TRANSIENT, add_solver_arguments, solver_options_from_args
+from vibrissa.provenance import udunits
 from vibrissa.scenario import PAPER_MODES, Scenario, scenario_fields
+from vibrissa.sweeps.grid import axis_units
 
 _log = logging.getLogger("vibrissa.sweeps")
 
