@@ -294,16 +294,21 @@ def sweep(base: Scenario, *, workers: int | None = None, chunk: int | None = Non
     overwrite
         Discard an existing ``out`` (and its parts) instead of refusing.
     progress
-        Called as ``progress(points_done, points_total)`` at the start and after every chunk.
+        Called as ``progress(points_done, points_total)`` at the start and after every chunk
+        (opt-in; ``vibrissa.sweeps.cli.ProgressBar()`` is the command line's tqdm bar).
 
     Returns
     -------
     xarray.Dataset
-        One float64 variable per metric (:data:`vibrissa.sweeps.backend.METRICS`), ``status``
+        One variable per metric (:data:`vibrissa.sweeps.backend.METRICS`; float64, the solver
+        counters int64), ``status``
         (int, 0 = finished) and ``message`` (str, '' when finished), over the grid. Attributes:
         ``base`` (scenario JSON), ``axes`` (JSON list of the dimension names), ``noise``,
         ``solver`` (JSON of ``SolverOptions.to_dict()``), ``rtol``, ``atol``, ``hysteresis``,
-        ``transient``, ``sweep_manifest``.
+        ``transient``, ``sweep_manifest``, and the CF provenance (``Conventions``, ``title``,
+        ``history``, ``source``, ``date_created``, ``vibrissa_version``, ``solver_<option>``);
+        every variable and coordinate has ``long_name`` and, when numeric, UDUNITS ``units``
+        (:mod:`vibrissa.sweeps.conventions`); counters are int64, ``status`` a flag variable.
 
     Raises
     ------
