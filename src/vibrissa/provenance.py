@@ -16,6 +16,7 @@ line sets it (:func:`recording_command`); an API call records itself instead.
 from __future__ import annotations
 
 import contextlib
+import functools
 import contextvars
 import datetime as _dt
 import re
@@ -34,6 +35,7 @@ VERSION_KEY = "vibrissa_version"
 _COMMAND: contextvars.ContextVar[str | None] = contextvars.ContextVar("vibrissa_command", default=None)
 
 
+@functools.lru_cache(maxsize=None)
 def version() -> str:
     """The installed package version (from its metadata; ``pyproject.toml`` holds it).
 
