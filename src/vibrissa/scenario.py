@@ -24,6 +24,9 @@ PAPER_MODES: dict[str, tuple[float, float]] = {
     "foveal": (0.2, 25.0),
 }
 
+#: Key of the package version in a scenario's JSON (see vibrissa.provenance).
+_VERSION_KEY = "vibrissa_version"
+
 # Fields that must be > 0 and fields that must be >= 0.
 _POSITIVE = ("m", "L", "a", "lam", "gamma", "sigma", "t_d", "kappa", "t_end",
              "dual_switch", "gust_width")
@@ -183,15 +186,23 @@ class Scenario:
     @classmethod
     def from_dict(cls, data: Mapping[str, Any]) -> "Scenario":
         """Inverse of :meth:`to_dict`; absent fields take the defaults, unknown keys are
-        refused by name, and anything but a mapping is refused (ValueError)."""
+        refused by name, and anything but a mapping is refused (ValueError). The package
+        version that :meth:`to_json` records (``vibrissa_version``) is provenance, not a
+        field, and is ignored."""
         if not isinstance(data, Mapping):
             raise ValueError(f"a Scenario must be given as a mapping of its field names to values "
                              f"(a JSON object), got {show(data)}")
+        if _VERSION_KEY in data:
+            data = {k: v for k, v in data.items() if k != _VERSION_KEY}
         _refuse_unknown(data)
         return cls(**data)
 
     def to_json(self, **kwargs: Any) -> str:
-        return json.dumps(self.to_dict(), **kwargs)
+        """The fields as JSON, with the writing package's version under ``vibrissa_version``
+        (ignored by :meth:`from_json`; files without it load as well)."""
+        from vibrissa.provenance import version
+
+        return json.dumps({**self.to_dict(), _VERSION_KEY: version()}, **kwargs)
 
     @classmethod
     def from_json(cls, text: str | bytes) -> "Scenario":

@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import math
 import numbers
-from typing import Any, Iterable, Mapping, Sequence
+from typing import TYPE_CHECKING, Any, Iterable, Mapping, Sequence
 
 import numpy as np
 
@@ -21,6 +21,11 @@ from vibrissa.options import (SolverOptions, as_flag, as_real, check_transient, 
                               resolve_options, show, takes_solver_options)
 from vibrissa.scenario import Scenario
 from vibrissa.trajectory import SimulationError, Trajectory
+
+if TYPE_CHECKING:  # pragma: no cover - annotations only
+    from numpy.typing import ArrayLike
+
+    from vibrissa.scenario import Scenario
 
 try:
     from vibrissa import _core
@@ -149,7 +154,8 @@ def _failure(traj: Trajectory, rec: dict) -> SimulationError:
 
 
 @takes_solver_options
-def simulate_many(scenarios: Sequence[Any], t_eval=None, options: SolverOptions | None = None, *,
+def simulate_many(scenarios: Sequence[Any], t_eval: ArrayLike | None = None,
+                  options: SolverOptions | None = None, *,
                   workers: int | None = None, metrics: bool = False,
                   transient: float = _MET.T_TRANSIENT,
                   **option_overrides: Any) -> list[Trajectory | SimulationError]:
@@ -208,7 +214,8 @@ def _positional_tolerances(options: Any, tolerances: tuple, overrides: dict[str,
 
 
 @takes_solver_options
-def simulate(scenario, t_eval=None, options: SolverOptions | None = None, *tolerances: float,
+def simulate(scenario: Scenario, t_eval: ArrayLike | None = None, options: SolverOptions | None = None,
+             *tolerances: float,
              metrics: bool = False, transient: float = _MET.T_TRANSIENT,
              **option_overrides: Any) -> Trajectory:
     """Integrate one :class:`vibrissa.Scenario` on [0, t_end].
