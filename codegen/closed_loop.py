@@ -82,8 +82,9 @@ def functions() -> list[ca.Function]:
     scenarios skip it). Per mode: ``rhs_<mode>`` (T, x, p) -> xdot, ``jac_<mode>``
     (T, x, p) -> dense d xdot/dx (column-major), ``out_<mode>`` (T, x, p) -> (e, u).
     ``switch`` (t, T, x, p, clk) -> switching functions (clk: the automaton's clocks);
-    ``time_scale`` (t, p) -> (tau, t_next): the shortest time scale of the time signals
-    that act at t, and where a shorter one may start (s; :func:`signals.time_scale`).
+    ``time_scale`` (t, p) -> (tau, t_next, t_valid): the shortest time scale of the time
+    signals that act at t, where a shorter one may start, and until when both hold (s;
+    :func:`signals.time_scale`).
     Expressions go through common-subexpression elimination.
     """
     sym = symbols()
@@ -105,7 +106,7 @@ def functions() -> list[ca.Function]:
     out.append(ca.Function("vib_casadi_switch", [sym.t, sym.T, sym.x, sym.p, sym.clocks], [sw],
                            ["t", "T", "x", "p", "clk"], ["g"]))
     amp, omega, _ = _noise_blocks(sym)
-    tau, t_next = signals.time_scale(sym.t, sym.par, amp, omega)
-    out.append(ca.Function("vib_casadi_time_scale", [sym.t, sym.p], [ca.vertcat(tau, t_next)],
+    tau, t_next, t_valid = signals.time_scale(sym.t, sym.par, amp, omega)
+    out.append(ca.Function("vib_casadi_time_scale", [sym.t, sym.p], [ca.vertcat(tau, t_next, t_valid)],
                            ["t", "p"], ["scale"]))
     return out

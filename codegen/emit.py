@@ -89,8 +89,9 @@ def _model_header(functions: list[ca.Function]) -> str:
               "int vib_switch_T(double t, const double *T, const double *x, const double *p,",
               "                 const double *clk, double *g);",
               "/* At t: tau, the shortest time scale of the time signals that act at t (s; inf if",
-              " * none does), and t_next > t, from where a shorter one may act (inf: nowhere). */",
-              "int vib_time_scale(double t, const double *p, double *tau, double *t_next);",
+              " * none does), t_next > t, from where a shorter one may act (inf: nowhere), and",
+              " * t_valid: both are the same for every t' in [t, t_valid). */",
+              "int vib_time_scale(double t, const double *p, double *tau, double *t_next, double *t_valid);",
               "/* The same, computing T from t. */",
               "int vib_rhs(int mode, double t, const double *x, const double *p, double *xdot);",
               "int vib_jac(int mode, double t, const double *x, const double *p, double *J);",
@@ -148,11 +149,12 @@ def _model_source(functions: list[ca.Function]) -> str:
              "  double T[VIB_NT];",
              "  if (vib_time(t, p, T) != 0) return -1;",
              "  return vib_switch_T(t, T, x, p, clk, g);", "}", "",
-             "int vib_time_scale(double t, const double *p, double *tau, double *t_next) {",
-             "  double r[2];",
+             "int vib_time_scale(double t, const double *p, double *tau, double *t_next, double *t_valid) {",
+             "  double r[3];",
              "  int rc = call(vib_casadi_time_scale, &t, p, 0, 0, 0, r);",
              "  *tau = r[0];",
              "  *t_next = r[1];",
+             "  *t_valid = r[2];",
              "  return rc;", "}", ""]
     return "\n".join(body)
 

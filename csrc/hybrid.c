@@ -611,17 +611,31 @@ static void run_finish(run *R, int status) {
     }
 }
 
+/* The signals' time scale, kept while it holds: (tau, t_next) from the generated
+ * vib_time_scale at some t0, valid for t in [t0, t_valid). */
+typedef struct {
+    double tau, t_next, t_from, t_valid;
+} scale_cache;
+
 /* The step cap at t (0: none): HYB_HMAX_FRACTION of the shortest time scale of the time
- * signals that act at t (generated vib_time_scale), never below twice the step floor at t;
- * *t_next (> t, or inf) is where a shorter scale may start, which a step must not cross.
- * Returns nonzero if the generated function fails. */
-static int signal_step_limit(const double *p, double t, double *h_max, double *t_next) {
-    double tau = INFINITY;
+ * signals that act at t (generated vib_time_scale, re-evaluated only where the cached one
+ * may no longer hold), never below twice the step floor at t; *t_next (> t, or inf) is
+ * where a shorter scale may start, which a step must not cross. Returns nonzero if the
+ * generated function fails. */
+static int signal_step_limit(scale_cache *c, const double *p, double t, double *h_max, double *t_next) {
+    if (!(t >= c->t_from && t < c->t_valid)) {
+        c->tau = INFINITY;
+        c->t_next = INFINITY;
+        if (vib_time_scale(t, p, &c->tau, &c->t_next, &c->t_valid) != 0 || isnan(c->tau) ||
+            isnan(c->t_next) || isnan(c->t_valid)) {
+            c->t_valid = -INFINITY;
+            return 1;
+        }
+        c->t_from = t;
+    }
     *h_max = 0.0;
-    *t_next = INFINITY;
-    if (vib_time_scale(t, p, &tau, t_next) != 0 || isnan(tau) || isnan(*t_next)) return 1;
-    if (!(*t_next > t)) *t_next = INFINITY;
-    if (isfinite(tau)) *h_max = fmax(HYB_HMAX_FRACTION * tau, fmax(32.0 * DBL_EPSILON * fabs(t), DBL_MIN));
+    *t_next = c->t_next > t ? c->t_next : INFINITY;
+    if (isfinite(c->tau)) *h_max = fmax(HYB_HMAX_FRACTION * c->tau, fmax(32.0 * DBL_EPSILON * fabs(t), DBL_MIN));
     return 0;
 }
 
@@ -649,7 +663,8 @@ int hyb_run(const hyb_config *cfg, const double *p, int automaton, const double 
     opt.max_steps = cfg->max_steps;
     opt.h_init = cfg->h_init;
     double t_cap;
-    if (signal_step_limit(p, 0.0, &opt.h_max, &t_cap)) {
+    scale_cache sc = {.t_from = INFINITY, .t_valid = -INFINITY};
+    if (signal_step_limit(&sc, p, 0.0, &opt.h_max, &t_cap)) {
         set_msg(res, "generated model function failed at t = %.17g", 0.0, 0);
         return res->status = HYB_MODEL_ERROR;
     }
@@ -670,10 +685,10 @@ int hyb_run(const hyb_config *cfg, const double *p, int automaton, const double 
         const int timer = next_timer(&R, &t_timer);
         double t_stop = (timer >= 0 && t_timer < t_end) ? t_timer : t_end;
         /* the signals' step cap where we stand; a step ends where a tighter one starts */
-        if (signal_step_limit(p, R.s->t, &R.s->opt.h_max, &t_cap)) { status = HYB_MODEL_ERROR; break; }
+        if (signal_step_limit(&sc, p, R.s->t, &R.s->opt.h_max, &t_cap)) { status = HYB_MODEL_ERROR; break; }
         /* a tighter cap that starts within the event time tolerance applies now */
         if (isfinite(t_cap) && t_cap - R.s->t <= HYB_TTOL_REL * fmax(1.0, fabs(R.s->t)) &&
-            signal_step_limit(p, t_cap, &R.s->opt.h_max, &t_cap)) { status = HYB_MODEL_ERROR; break; }
+            signal_step_limit(&sc, p, t_cap, &R.s->opt.h_max, &t_cap)) { status = HYB_MODEL_ERROR; break; }
         if (t_cap < t_stop) t_stop = t_cap;
         pass P = {.event = 0, .t = R.s->t, .t0 = R.s->t, .have_g_end = 0};
         memcpy(P.x0, R.s->y, sizeof P.x0);

@@ -37,8 +37,10 @@ GUST_REACH = 6.0
 
 
 def time_scale(t, par: Mapping, amp, omega):
-    """(tau, t_next) at time t (s): the shortest time scale among the signals that act at
-    t, and the time after t from which a shorter one may act.
+    """(tau, t_next, t_valid) at time t (s): the shortest time scale among the signals
+    that act at t, the time after t from which a shorter one may act, and a time such
+    that both stay what they are at t for every t' in [t, t_valid) (a caller may keep
+    them there).
 
     The periodic signals act everywhere they are switched on: the reference period
     1/ref_freq, the excitation period 2 pi/F_omega and the noise periods 2 pi/|omega_i|.
@@ -66,4 +68,7 @@ def time_scale(t, par: Mapping, amp, omega):
     for s in scales[1:]:
         tau = ca.fmin(tau, s)
     t_next = on(ca.logic_and(gust_on, t < gust_lo), gust_lo)
-    return tau, t_next
+    # piecewise constant in t: before the gust's interval, inside it (closed), after it
+    t_valid = ca.if_else(ca.logic_not(gust_on), ca.inf,
+                         ca.if_else(t < gust_lo, gust_lo, ca.if_else(t <= gust_hi, gust_hi, ca.inf)))
+    return tau, t_next, t_valid
