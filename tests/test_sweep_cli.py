@@ -142,7 +142,10 @@ def test_sweep_and_plot_end_to_end(tmp_path, capsys):
         assert (base.adaptor, base.t_d, base.t_end) == ("dual", 0.5, 3.0)
         assert (ds.status.values == 0).all() and np.isfinite(ds.k_max.values).all()
         stored = ds.load()
-    assert main(argv) == 2 and "--resume or --overwrite" in capsys.readouterr().err
+    assert main(argv) == 2
+    err = capsys.readouterr().err
+    assert "exists; pass --resume to reuse it or --overwrite to replace it" in err
+    assert "resume=True" not in err and "overwrite=True" not in err  # the CLI speaks flags
     assert main(argv + ["--resume"]) == 0
 
     from vibrissa.sweeps import sweep

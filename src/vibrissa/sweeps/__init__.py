@@ -14,8 +14,9 @@ The package is named ``sweeps`` (not ``sweep``) so that it does not shadow the f
 """
 from __future__ import annotations
 
-from vibrissa.sweeps.api import SweepExistsError, sweep, sweep_points
+from vibrissa.sweeps.api import SweepExistsError, SweepInterrupted, SweepStoreError, sweep, sweep_points
 from vibrissa.sweeps.backend import METRIC_INFO, METRICS
 from vibrissa.sweeps.grid import grid_scenarios
 
-__all__ = ["sweep", "sweep_points", "grid_scenarios", "SweepExistsError", "METRIC_INFO", "METRICS"]
+__all__ = ["sweep", "sweep_points", "grid_scenarios", "SweepExistsError", "SweepStoreError",
+           "SweepInterrupted", "METRIC_INFO", "METRICS"]

@@ -20,12 +20,13 @@ from __future__ import annotations
 
 import hashlib
 import json
+import os
 import signal
 import sys
 import threading
 import time
 from pathlib import Path
-from typing import Any, Callable, Mapping, Sequence
+from typing import Any, Callable, Iterator, Mapping, Sequence
 
 import numpy as np
 
@@ -34,15 +35,12 @@ from vibrissa.options import (T_TRANSIENT, SolverOptions, check_count, check_tra
                               takes_solver_options)
 from vibrissa.scenario import Scenario, scenario_fields
 from vibrissa.sweeps import backend, store
+from vibrissa.sweeps.store import SweepExistsError, SweepInterrupted, SweepStoreError
 from vibrissa.sweeps.grid import as_scenario, axis_units, build_grid, check_axes
 
-__all__ = ["sweep", "sweep_points", "SweepExistsError"]
+__all__ = ["sweep", "sweep_points", "SweepExistsError", "SweepStoreError", "SweepInterrupted"]
 
 ProgressCallback = Callable[[int, int], None]
-
-
-class SweepExistsError(FileExistsError):
-    """The sweep output (or an interrupted sweep's parts) exists and may not be replaced."""
 
 
 # ----------------------------------------------------------------------------- running
@@ -119,106 +117,205 @@ class _ChunkSizer:
 
 def _identity(manifest: dict[str, Any]) -> dict[str, Any]:
     """The manifest entries that determine the results (the chunk size does not)."""
-    return {k: v for k, v in manifest.items() if k != "chunk"}
+    return store.identity(manifest)
+
+
+Chunk = tuple[int, int, backend.BatchResult]
+
+
+class _LocalChunks:
+    """Chunks evaluated one after the other in this process, each on ``workers`` C threads."""
+
+    def __init__(self, workers: int, chunk: int | None):
+        self.workers = workers
+        self.sizer = _ChunkSizer(chunk, workers)
+
+    def run(self, scenarios: list[Scenario], ranges: list[tuple[int, int]], options: SolverOptions,
+            transient: float, stop: Callable[[], bool]) -> Iterator[Chunk]:
+        sizer = self.sizer
+        for a, b in ranges:
+            start = a
+            while start < b:
+                if stop():
+                    return
+                end = min(start + sizer.size(), b)
+                sizer.start()
+                res = _evaluate_chunk(scenarios[start:end], options, transient, self.workers)
+                sizer.finished(end - start)
+                yield start, end, res
+                start = end
+
+    def close(self) -> None:
+        pass
+
+
+def _check_flag(name: str, value: Any) -> bool:
+    if not isinstance(value, bool):
+        raise ValueError(f"{name} must be True or False, got {value!r}")
+    return value
+
+
+def _check_run_arguments(out: Any, resume: Any, overwrite: Any, chunk: Any,
+                         progress: Any) -> tuple[Path | None, int | None]:
+    """Every check of the run's own arguments, before anything is created or computed."""
+    chunk = None if chunk is None else check_count("chunk", chunk)
+    if progress is not None and not callable(progress):
+        raise TypeError(f"progress must be None or a function progress(done, total), "
+                        f"got {type(progress).__name__}")
+    _check_flag("resume", resume)
+    _check_flag("overwrite", overwrite)
+    if resume and overwrite:
+        raise store.SweepStoreError.say("{resume} and {overwrite} exclude each other")
+    if out is None:
+        return None, chunk
+    if not isinstance(out, (str, os.PathLike)):
+        raise TypeError(f"out must be a path (str or os.PathLike) ending in .zarr or .nc, "
+                        f"got {type(out).__name__}")
+    out = Path(out)
+    store.output_format(out)
+    return out, chunk
+
+
+def _open_store(out: Path, manifest: dict[str, Any], n: int, *, resume: bool,
+                overwrite: bool) -> tuple[store.PartsStore | None, bool, Any]:
+    """Take the parts folder of ``out`` for this sweep: ``(parts, created, None)`` to run,
+    or ``(None, False, dataset)`` when ``out`` holds this sweep complete (``resume``).
+
+    Refuses (SweepExistsError / SweepStoreError, worded for API and CLI) what would
+    discard or mix up stored work: another process running the sweep, a stored sweep
+    without ``resume``/``overwrite``, a different stored sweep, damaged parts, parts
+    without a manifest that cannot be shown to belong to this sweep."""
+    n_metrics = len(backend.METRICS)
+    sid = store.sweep_id(manifest)
+    parts = store.PartsStore(out)
+    if overwrite:
+        parts.create(manifest)
+        return parts, True, None
+    if parts.dir.is_dir() and (parts.exists() or parts.part_files()):
+        parts.acquire()  # refuses naming the other process, if one runs this sweep
+        try:
+            where = str(parts.dir)
+            if parts.exists():
+                diff = store.describe_differences(_identity(parts.manifest()), _identity(manifest))
+                if diff and not resume:
+                    raise store.SweepExistsError.say(
+                        "{where!r} holds an interrupted sweep that differs from this one (in "
+                        "{diff}); discard it with {overwrite} or write this sweep elsewhere",
+                        where=where, diff="; ".join(diff))
+                if diff:
+                    raise store.SweepStoreError.say(
+                        "refusing to resume {out!r}: the stored sweep differs in {diff}; discard "
+                        "it with {overwrite} or write this sweep elsewhere",
+                        out=str(out), diff="; ".join(diff))
+                parts.verify(n, n_metrics, sid)
+                if not resume:
+                    done = n - sum(b - a for a, b in parts.missing(n))
+                    if done == n:
+                        raise store.SweepExistsError.say(
+                            "the sweep is computed (all {n} points are stored in {where!r}) but "
+                            "writing {out!r} was interrupted; pass {resume} to write it without "
+                            "computing anything, or {overwrite} to discard it",
+                            n=n, where=where, out=str(out))
+                    raise store.SweepExistsError.say(
+                        "an interrupted sweep is stored in {where!r} ({done} of {n} points "
+                        "done); pass {resume} to complete it or {overwrite} to discard it",
+                        where=where, done=done, n=n)
+            else:
+                k = len(parts.part_files())
+                if not resume:
+                    raise store.SweepExistsError.say(
+                        "{where!r} holds {k} finished part(s) of a sweep but no manifest.json; "
+                        "pass {resume} to check that they belong to this sweep and complete it, "
+                        "or {overwrite} to discard them", where=where, k=k)
+                parts.verify(n, n_metrics, sid, require_id=True)
+                parts.write_manifest(manifest)  # every part is proven to be this sweep's
+            parts.clean_temporaries()
+        except BaseException:
+            parts.release()
+            raise
+        return parts, False, None
+    if out.exists():
+        if not resume:
+            raise store.SweepExistsError.say(
+                "sweep output {out!r} exists; pass {resume} to reuse it or {overwrite} to "
+                "replace it", out=str(out))
+        try:
+            ds = store.open_dataset(out)
+            stored = json.loads(ds.attrs["sweep_manifest"])
+        except Exception:  # noqa: BLE001 - any file that is not a readable sweep
+            raise store.SweepStoreError.say(
+                "{out!r} is not a readable vibrissa sweep (no sweep_manifest attribute); "
+                "replace it with {overwrite} or write this sweep elsewhere", out=str(out)) from None
+        diff = store.describe_differences(_identity(stored), _identity(manifest))
+        if diff:
+            raise store.SweepStoreError.say(
+                "refusing to resume {out!r}: the stored sweep differs in {diff}; replace it "
+                "with {overwrite} or write this sweep elsewhere", out=str(out), diff="; ".join(diff))
+        return None, False, ds
+    parts.create(manifest)
+    return parts, True, None
 
 
 def _run(scenarios: list[Scenario], manifest: dict[str, Any], build: Callable[..., Any], *,
          out: str | Path | None, resume: bool, overwrite: bool, workers: int | None,
          chunk: int | None, progress: ProgressCallback | None, options: SolverOptions,
-         transient: float) -> Any:
+         transient: float, client: Any = None) -> Any:
     n = len(scenarios)
     n_metrics = len(backend.METRICS)
-    workers = check_workers(workers)
-    chunk = None if chunk is None else check_count("chunk", chunk)
+    out, chunk = _check_run_arguments(out, resume, overwrite, chunk, progress)
     manifest = json.loads(json.dumps({**manifest, "chunk": chunk or "auto"}))  # JSON-normal form
+    sid = store.sweep_id(manifest)
     report = progress or (lambda done, total: None)
-    sizer = _ChunkSizer(chunk, workers)
-
-    def chunks(ranges: list[tuple[int, int]]):
-        for a, b in ranges:
-            start = a
-            while start < b:
-                stop = min(start + sizer.size(), b)
-                sizer.start()
-                yield start, stop
-                sizer.finished(stop - start)
-                start = stop
-
-    if out is None:
-        metrics = np.empty((n, n_metrics))
-        status = np.empty(n, dtype=np.int64)
-        messages = [""] * n
-        done = 0
-        report(done, n)
-        for a, b in chunks([(0, n)]):
-            res = _evaluate_chunk(scenarios[a:b], options, transient, workers)
-            metrics[a:b], status[a:b], messages[a:b] = res.metrics, res.status, res.messages
-            done += b - a
-            report(done, n)
-        return build(metrics, status, messages, manifest)
-
-    out = Path(out)
-    store.output_format(out)
-    parts = store.PartsStore(out)
-    if not isinstance(resume, bool) or not isinstance(overwrite, bool):
-        raise ValueError("resume and overwrite must be True or False")
-    if resume and overwrite:
-        raise ValueError("resume=True and overwrite=True exclude each other")
-
-    if parts.exists() and not overwrite:
-        if not resume:
-            raise SweepExistsError(
-                f"an interrupted sweep is stored in {str(parts.dir)!r}; pass resume=True to complete "
-                "it or overwrite=True to discard it")
-        parts.acquire()
-        try:
-            diff = store.describe_differences(_identity(parts.manifest()), _identity(manifest))
-            if diff:
-                raise ValueError(f"refusing to resume {str(out)!r}: the stored sweep differs in "
-                                 + "; ".join(diff))
-            parts.clean_temporaries()
-        except BaseException:
-            parts.release()
-            raise
-    elif out.exists() and not overwrite:
-        if not resume:
-            raise SweepExistsError(f"sweep output {str(out)!r} exists; pass resume=True to reuse "
-                                   "it or overwrite=True to replace it")
-        ds = store.open_dataset(out)
-        try:
-            stored = json.loads(ds.attrs["sweep_manifest"])
-        except (KeyError, ValueError):
-            raise ValueError(f"{str(out)!r} is not a vibrissa sweep (no sweep_manifest attribute)") from None
-        diff = store.describe_differences(_identity(stored), _identity(manifest))
-        if diff:
-            raise ValueError(f"refusing to resume {str(out)!r}: the stored sweep differs in "
-                             + "; ".join(diff))
-        report(n, n)
-        return ds  # complete already
+    if client is None:
+        executor: Any = _LocalChunks(check_workers(workers), chunk)
     else:
-        parts.create(manifest)
+        from vibrissa.sweeps import cluster  # needs dask.distributed
 
+        executor = cluster.ClusterChunks(client, workers=workers, chunk=chunk, sweep=sid)
     try:
-        todo = parts.missing(n)
-        done = n - sum(b - a for a, b in todo)
-        report(done, n)
-        with _DeferredInterrupt(enabled=True) as guard:
-            for a, b in chunks(todo):
-                res = _evaluate_chunk(scenarios[a:b], options, transient, workers)
-                parts.write_part(a, b, res.metrics, res.status, res.messages)
+        if out is None:
+            metrics = np.empty((n, n_metrics))
+            status = np.empty(n, dtype=np.int64)
+            messages = [""] * n
+            done = 0
+            report(done, n)
+            for a, b, res in executor.run(scenarios, [(0, n)], options, transient, lambda: False):
+                metrics[a:b], status[a:b], messages[a:b] = res.metrics, res.status, res.messages
                 done += b - a
                 report(done, n)
+            return build(metrics, status, messages, manifest)
+
+        parts, created, complete = _open_store(out, manifest, n, resume=resume, overwrite=overwrite)
+        if parts is None:
+            report(n, n)
+            return complete
+        try:
+            todo = parts.missing(n)
+            done = n - sum(b - a for a, b in todo)
+            report(done, n)
+            with _DeferredInterrupt(enabled=True) as guard:
+                for a, b, res in executor.run(scenarios, todo, options, transient,
+                                              lambda: guard.pending):
+                    parts.write_part(a, b, res.metrics, res.status, res.messages, sid)
+                    done += b - a
+                    report(done, n)
                 if guard.pending:
-                    raise KeyboardInterrupt(
-                        f"sweep interrupted; {done} of {n} points are saved in {str(parts.dir)!r}; "
-                        "call again with resume=True to complete it")
-        metrics, status, messages = parts.assemble(n, n_metrics)
-        ds = build(metrics, status, messages, manifest)
-        store.write_dataset(ds, out)
-        parts.remove()
+                    raise store.SweepInterrupted.say(
+                        "sweep interrupted; {done} of {n} points are saved in {where!r}; run "
+                        "again with {resume} to complete it", done=done, n=n, where=str(parts.dir))
+            metrics, status, messages = parts.assemble(n, n_metrics)
+            ds = build(metrics, status, messages, manifest)
+            store.write_dataset(ds, out, scratch=parts.dir)
+            parts.remove()
+        except BaseException:
+            if created and parts.created_nothing():
+                parts.remove()  # nothing computed yet: leave no trace of this attempt
+            raise
+        finally:
+            parts.release()
+        return ds
     finally:
-        parts.release()
-    return ds
+        executor.close()
 
 
 def _metric_vars(dims: tuple[str, ...], shape: tuple[int, ...], metrics: np.ndarray,

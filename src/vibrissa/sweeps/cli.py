@@ -148,8 +148,11 @@ def add_sweep_parsers(subparsers: Any, cmd_sweep: Callable[[argparse.Namespace],
                    help="noise angular frequency band (rad/s, default 10,100)")
     p.add_argument("--noise-count", type=int, default=3, metavar="N", help="noise components (default 3)")
     p.add_argument("--out", required=True, metavar="FILE", help="output .zarr or .nc")
-    p.add_argument("--resume", action="store_true", help="complete an interrupted sweep of FILE")
-    p.add_argument("--overwrite", action="store_true", help="replace an existing FILE")
+    again = p.add_mutually_exclusive_group()
+    again.add_argument("--resume", action="store_true",
+                       help="complete an interrupted sweep of FILE (computing only the missing points)")
+    again.add_argument("--overwrite", action="store_true",
+                       help="replace an existing FILE and discard its stored parts")
     p.add_argument("--workers", type=int, metavar="N", help="C threads (default: all available cores)")
     p.add_argument("--chunk", type=int, metavar="N",
                    help="points per batch and per saved part (default: about 8 s of work)")
@@ -273,8 +276,8 @@ def run_sweep_command(args: argparse.Namespace) -> int:
     """``vibrissa sweep``: run (or resume) a sweep and write it to ``--out``."""
     import numpy as np
 
-    from vibrissa.sweeps.api import SweepExistsError, sweep
-    from vibrissa.sweeps.store import parts_dir
+    from vibrissa.sweeps.api import sweep
+    from vibrissa.sweeps.store import SweepExistsError, SweepStoreError, cli_message
 
     base, axes, noise = sweep_request(args)
     progress = None if args.quiet else ProgressBar()
@@ -283,15 +286,16 @@ def run_sweep_command(args: argparse.Namespace) -> int:
         ds = sweep(base, workers=args.workers, chunk=args.chunk, out=args.out, resume=args.resume,
                    overwrite=args.overwrite, progress=progress, options=solver_options_from_args(args),
                    transient=args.transient, noise=noise, **axes)
-    except SweepExistsError as exc:
-        print(f"vibrissa sweep: error: {exc} (use --resume or --overwrite)", file=sys.stderr)
+    except (SweepExistsError, SweepStoreError) as exc:
+        print(f"vibrissa sweep: error: {cli_message(exc)}", file=sys.stderr)
         return 2
     except KeyboardInterrupt as exc:
         if progress is not None and progress.tty:
             print(file=sys.stderr)  # end the progress line
-        msg = str(exc) or (f"sweep interrupted; finished chunks are kept in "
-                           f"{str(parts_dir(Path(args.out)))!r}")
-        print(f"vibrissa sweep: {msg}; rerun with --resume to complete it", file=sys.stderr)
+        msg = cli_message(exc) or (f"sweep interrupted before any chunk was saved; run the same "
+                                   f"command again (with --resume if {str(parts_dir(Path(args.out)))!r} "
+                                   "exists)")
+        print(f"vibrissa sweep: {msg}", file=sys.stderr)
         raise
     elapsed = time.perf_counter() - t0
     n = int(np.prod([ds.sizes[d] for d in ds.status.dims])) if ds.status.dims else 1
