@@ -238,3 +238,45 @@ def test_cli_reports_points_stopped_by_a_run_limit(tmp_path, capsys):
     with xr.open_dataset(out, engine="h5netcdf") as ds:
         assert ds.status.values.tolist()[0] == 0 and ds.status.values.tolist()[1] != 0
         assert json.loads(ds.attrs["solver"])["k_max"] == 1.0
+
+
+def _stand_in_sweep(shape=(3, 2, 4)):
+    from vibrissa.sweeps.backend import METRIC_INFO
+
+    dims = ("gamma", "sigma", "t_d")[: len(shape)]
+    coords = dict(zip(dims, ([10.0, 20.0, 30.0], [0.1, 0.2], [0.5, 1.0, 2.0, 4.0])))
+    rng = np.random.default_rng(1)
+    data = {m: (dims, rng.random(shape)) for m in METRIC_INFO}
+    return xr.Dataset({**data, "status": (dims, np.zeros(shape, dtype=np.int64)),
+                       "message": (dims, np.full(shape, "", dtype=object))}, coords=coords)
+
+
+def test_plot_sweep_refuses_to_fix_a_plotted_dimension(tmp_path, capsys):
+    """issue 13: --fix on a dimension on --x or --y was silently ignored."""
+    from vibrissa.sweeps.plot import plot_sweep, select_plane
+
+    ds = _stand_in_sweep()
+    with pytest.raises(ValueError, match=r"--fix gamma=20: gamma is plotted \(--x gamma\)"):
+        select_plane(ds, "gamma", "sigma", {"gamma": ("value", 20.0)})
+    with pytest.raises(ValueError, match=r"--fix sigma=#1: sigma is plotted \(--y sigma\)"):
+        plot_sweep(ds, tmp_path / "p", x="gamma", y="sigma", fix={"sigma": ("index", 1)})
+    assert not (tmp_path / "p").exists()  # refused before any file
+
+    path = tmp_path / "s.nc"
+    ds.to_netcdf(path, engine="h5netcdf")
+    assert main(["plot-sweep", str(path), "--x", "t_d", "--y", "gamma", "--fix", "gamma=10",
+                 "--out", str(tmp_path / "q")]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err == ("vibrissa plot-sweep: error: --fix gamma=10: gamma is plotted (--y gamma); a plotted "
+                   "dimension cannot be held at a value: fix another dimension or plot another one on --y")
+    assert not (tmp_path / "q").exists()
+
+
+def test_plot_sweep_default_axes_skip_the_fixed_dimensions(tmp_path):
+    from vibrissa.sweeps.plot import plot_sweep
+
+    files = plot_sweep(_stand_in_sweep(), tmp_path / "a", metrics=["e_rms"], fix={"sigma": ("index", 0)})
+    assert "heatmap_e_rms_gamma_t_d.png" in {f.name for f in files}
+    files = plot_sweep(_stand_in_sweep((3, 2)), tmp_path / "b", metrics=["e_rms"],
+                       fix={"gamma": ("value", 20.0)})  # one free dimension left: a line plot
+    assert "line_e_rms_sigma.png" in {f.name for f in files}

@@ -69,6 +69,14 @@ def select_plane(ds: Any, x: str, y: str | None, fix: Mapping[str, tuple[str, An
             raise ValueError(f"{d!r} is not a dimension of the sweep (dimensions: {', '.join(dims)})")
     if y is not None and x == y:
         raise ValueError("--x and --y must be different dimensions")
+    for d in keep:
+        if d in fix:
+            how, v = fix[d]
+            shown = f"#{v}" if how == "index" else _fmt(v)
+            axis = "--x" if d == x else "--y"
+            raise ValueError(f"--fix {d}={shown}: {d} is plotted ({axis} {d}); a plotted "
+                             "dimension cannot be held at a value: fix another dimension or "
+                             f"plot another one on {axis}")
     ok = ds["status"] == 0
     numeric = [v for v in ds.data_vars if v != "status" and np.issubdtype(ds[v].dtype, np.number)]
     data = ds[numeric].where(ok)
@@ -277,26 +285,34 @@ def plot_sweep(source: Any, out_dir: str | Path, *, x: str | None = None, y: str
                error: str = "e_rms") -> list[Path]:
     """All figures of a sweep (a path or a Dataset) into ``out_dir``; returns the files.
 
-    Heatmaps of ``metrics`` over ``x`` and ``y`` (default: the first two dimensions; line
-    plots for a one-dimensional sweep; none for a point list), and the trade-off plot.
+    Heatmaps of ``metrics`` over ``x`` and ``y`` (default: the first two dimensions that
+    are not fixed; line plots when only one is left, as in a one-dimensional sweep; none
+    for a point list), and the trade-off plot. A plotted dimension that is also fixed is
+    refused (ValueError).
     """
     ds = load(source) if isinstance(source, (str, Path)) else source
-    out_dir = Path(out_dir)
-    out_dir.mkdir(parents=True, exist_ok=True)
     dims = _dims(ds)
     for m in metrics:
         if m not in ds.data_vars or m in ("status", "message"):
             raise ValueError(f"{m!r} is not a metric of the sweep")
-    files: list[Path] = []
     grid_dims = [d for d in dims if d != "point"]
-    if len(grid_dims) >= 2 or (x and y):
-        x = x or grid_dims[0]
-        y = y or next(d for d in grid_dims if d != x)
+    # Default axes: the first dimensions neither fixed (--fix) nor already plotted; with a
+    # single such dimension, line plots over it.
+    candidates = [d for d in grid_dims if d not in (fix or {}) and d not in (x, y)]
+    if grid_dims:
+        if x is None:
+            x = candidates.pop(0) if candidates else grid_dims[0]
+        if y is None and candidates:
+            y = candidates.pop(0)
+        select_plane(ds, x, y, fix, reduce)  # refuses bad --x/--y/--fix before any file
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    files: list[Path] = []
+    if grid_dims:
         for m in metrics:
-            files += heatmap(ds, m, x, y, out_dir, fix=fix, reduce=reduce)
-    elif len(grid_dims) == 1:
-        x = x or grid_dims[0]
-        for m in metrics:
-            files += line_plot(ds, m, x, out_dir, fix=fix, reduce=reduce)
+            if y is not None:
+                files += heatmap(ds, m, x, y, out_dir, fix=fix, reduce=reduce)
+            else:
+                files += line_plot(ds, m, x, out_dir, fix=fix, reduce=reduce)
     files += tradeoff(ds, out_dir, error=error)
     return files

@@ -365,31 +365,39 @@ class PartsStore:
                require_id: bool = False) -> None:
         """Check every part on disk before any computation: readable, whole (checksums),
         the points its name says, inside the sweep, and written by ``sweep`` (a part
-        without an id passes unless ``require_id``). One SweepStoreError names every
-        file that fails and what to do."""
-        bad = []
+        without an id passes unless ``require_id``, as when the manifest is lost). One
+        SweepStoreError, in one line, names every file that fails and what to do."""
+        damaged, foreign = [], []
         for path in self.part_files():
             m = _PART.match(path.name)
             assert m is not None
             a, b = int(m.group(1)), int(m.group(2))
-            data, why, stored_id = self._load(path, a, b, n_metrics, n_points, sweep)
-            if data is not None and require_id and stored_id != sweep:
-                why = "it records no sweep id" if not stored_id else "it was written by a different sweep"
-            elif data is not None:
-                continue
-            bad.append((path, why, b - a))
-        if not bad:
-            return
-        if len(bad) == 1:
-            path, why, n = bad[0]
+            data, why, stored_id = self._load(path, a, b, n_metrics, n_points,
+                                              None if require_id else sweep)
+            if data is None:
+                damaged.append((path, why, b - a))
+            elif require_id and stored_id != sweep:
+                foreign.append((path, "it records no sweep id" if not stored_id
+                                else "it was written by a different sweep", b - a))
+        if damaged:
+            if len(damaged) == 1:
+                path, why, n = damaged[0]
+                raise SweepStoreError.say(
+                    "sweep part {path!r} is unreadable ({why}); delete it and run again with "
+                    "{resume} to recompute its {n} points", path=str(path), why=why, n=n)
+            listed = ", ".join(f"{p.name} ({why})" for p, why, _ in damaged)
             raise SweepStoreError.say(
-                "sweep part {path!r} is unreadable ({why}); delete it and run again with "
-                "{resume} to recompute its {n} points", path=str(path), why=why, n=n)
-        listed = ", ".join(f"{p.name} ({why})" for p, why, _ in bad)
-        raise SweepStoreError.say(
-            "{k} sweep parts in {dir!r} are unreadable: {listed}; delete them and run again "
-            "with {resume} to recompute their {n} points", k=len(bad), dir=str(self.dir),
-            listed=listed, n=sum(n for _, _, n in bad))
+                "{k} sweep parts in {dir!r} are unreadable: {listed}; delete them and run "
+                "again with {resume} to recompute their {n} points", k=len(damaged),
+                dir=str(self.dir), listed=listed, n=sum(n for _, _, n in damaged))
+        if foreign:
+            listed = ", ".join(f"{p.name} ({why})" for p, why, _ in foreign)
+            k = len(foreign)
+            raise SweepStoreError.say(
+                "{k} sweep part{s} in {dir!r} cannot be shown to belong to this sweep (its "
+                "manifest.json is missing): {listed}; move them away to keep them, or discard "
+                "them with {overwrite}", k=k, s="" if k == 1 else "s", dir=str(self.dir),
+                listed=listed)
 
     def missing(self, n_points: int) -> list[tuple[int, int]]:
         """Maximal [start, stop) ranges of the points not on disk."""
