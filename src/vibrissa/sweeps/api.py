@@ -35,10 +35,11 @@ from vibrissa.options import (T_TRANSIENT, SolverOptions, check_count, check_tra
                               takes_solver_options)
 from vibrissa.scenario import Scenario, scenario_fields
 from vibrissa.sweeps import backend, store
-from vibrissa.sweeps.store import SweepExistsError, SweepInterrupted, SweepStoreError
+from vibrissa.sweeps.store import SweepAborted, SweepExistsError, SweepInterrupted, SweepStoreError
 from vibrissa.sweeps.grid import as_scenario, axis_units, build_grid, check_axes
 
-__all__ = ["sweep", "sweep_points", "SweepExistsError", "SweepStoreError", "SweepInterrupted"]
+__all__ = ["sweep", "sweep_points", "SweepExistsError", "SweepStoreError", "SweepInterrupted",
+           "SweepAborted"]
 
 ProgressCallback = Callable[[int, int], None]
 
@@ -144,6 +145,9 @@ class _LocalChunks:
                 sizer.finished(end - start)
                 yield start, end, res
                 start = end
+
+    #: errors of this runner after which the sweep stops with its chunks saved (none)
+    lost_errors: tuple[type[BaseException], ...] = ()
 
     def close(self) -> None:
         pass
@@ -294,11 +298,17 @@ def _run(scenarios: list[Scenario], manifest: dict[str, Any], build: Callable[..
             done = n - sum(b - a for a, b in todo)
             report(done, n)
             with _DeferredInterrupt(enabled=True) as guard:
-                for a, b, res in executor.run(scenarios, todo, options, transient,
-                                              lambda: guard.pending):
-                    parts.write_part(a, b, res.metrics, res.status, res.messages, sid)
-                    done += b - a
-                    report(done, n)
+                try:
+                    for a, b, res in executor.run(scenarios, todo, options, transient,
+                                                  lambda: guard.pending):
+                        parts.write_part(a, b, res.metrics, res.status, res.messages, sid)
+                        done += b - a
+                        report(done, n)
+                except executor.lost_errors as exc:
+                    raise SweepAborted.say(
+                        "the sweep stopped: {why}; {done} of {n} points are saved in {where!r}; "
+                        "run again with {resume} to complete it", why=exc, done=done, n=n,
+                        where=str(parts.dir)) from None
                 if guard.pending:
                     raise store.SweepInterrupted.say(
                         "sweep interrupted; {done} of {n} points are saved in {where!r}; run "
@@ -349,7 +359,7 @@ def sweep(base: Scenario, *, workers: int | None = None, chunk: int | None = Non
           out: str | Path | None = None, resume: bool = False, overwrite: bool = False,
           progress: ProgressCallback | None = None, options: SolverOptions | None = None,
           transient: float = T_TRANSIENT, noise: Mapping[str, Any] | None = None,
-          **axes_and_options: Any) -> "xarray.Dataset":
+          client: Any = None, **axes_and_options: Any) -> "xarray.Dataset":
     """Evaluate the full grid of ``axes`` around ``base`` and return the metrics.
 
     Parameters
@@ -376,11 +386,22 @@ def sweep(base: Scenario, *, workers: int | None = None, chunk: int | None = Non
         :meth:`vibrissa.Noise.smooth` besides the seed; required with a ``noise_seed`` axis.
     workers
         C threads per chunk (default :func:`vibrissa.options.default_workers`, all
-        available cores).
+        available cores; with ``client``, C threads per task, default 1, since a dask
+        worker runs one task per thread).
     chunk
-        Points per backend call and per stored part (default: adapted to the measured
-        throughput, about 8 s of work per chunk, at least ``2 * workers`` points).
-        Neither ``workers`` nor ``chunk`` changes any result.
+        Points per backend call (or dask task) and per stored part (default: adapted to
+        the measured throughput, about 8 s of work per chunk, at least ``2 * workers``
+        points; with ``client`` about 10 s per task, see :mod:`vibrissa.sweeps.cluster`).
+        Neither ``workers`` nor ``chunk`` nor ``client`` changes any result.
+    client
+        ``None`` (default): the chunks run on this machine's C threads, no dask needed.
+        A ``dask.distributed.Client``, or a scheduler address (``'tcp://host:8786'``,
+        connected for the sweep and closed after it): every chunk is a dask task that calls
+        the extension in a worker (the workers need the same vibrissa installed, no
+        access to ``out``); this process writes the results to the same store as a local
+        sweep as each task completes, so ``resume=True`` works after the loss of the
+        client, a worker or the scheduler, with or without a cluster. Needs
+        ``pip install 'vibrissa[distributed]'``.
     out
         ``*.zarr`` or ``*.nc``: store each finished chunk at once (in ``out + '.parts'``)
         and write the assembled Dataset there when the sweep is complete.
@@ -393,7 +414,8 @@ def sweep(base: Scenario, *, workers: int | None = None, chunk: int | None = Non
     overwrite
         Discard an existing ``out`` (and its parts) instead of refusing.
     progress
-        Called as ``progress(points_done, points_total)`` at the start and after every chunk.
+        Called as ``progress(points_done, points_total)`` at the start and after every chunk
+        (with ``client``: as every task completes).
 
     Returns
     -------
@@ -460,7 +482,8 @@ def sweep(base: Scenario, *, workers: int | None = None, chunk: int | None = Non
         return xr.Dataset(_metric_vars(dims, shape, metrics, status, messages), coords=coords, attrs=attrs)
 
     return _run(scenarios, manifest, build, out=out, resume=resume, overwrite=overwrite,
-                workers=workers, chunk=chunk, progress=progress, options=options, transient=transient)
+                workers=workers, chunk=chunk, progress=progress, options=options, transient=transient,
+                client=client)
 
 
 @takes_solver_options
@@ -468,7 +491,7 @@ def sweep_points(scenarios: Sequence[Scenario], *, workers: int | None = None,
                  chunk: int | None = None, out: str | Path | None = None, resume: bool = False,
                  overwrite: bool = False, progress: ProgressCallback | None = None,
                  options: SolverOptions | None = None, transient: float = T_TRANSIENT,
-                 **option_overrides: Any) -> "xarray.Dataset":
+                 client: Any = None, **option_overrides: Any) -> "xarray.Dataset":
     """Evaluate an arbitrary list of scenarios; the Dataset has a ``point`` dimension.
 
     Parameters are those of :func:`sweep` (without axes; a keyword that is not a solver
@@ -516,4 +539,5 @@ def sweep_points(scenarios: Sequence[Scenario], *, workers: int | None = None,
                           coords=coords, attrs=attrs)
 
     return _run(scenarios, manifest, build, out=out, resume=resume, overwrite=overwrite,
-                workers=workers, chunk=chunk, progress=progress, options=options, transient=transient)
+                workers=workers, chunk=chunk, progress=progress, options=options, transient=transient,
+                client=client)

@@ -59,16 +59,43 @@ def evaluate(scenarios: Sequence[Scenario], options: SolverOptions | None = None
     options = resolve_options(options, option_overrides, "evaluate")
     transient = check_transient(transient)
     workers = check_workers(workers)
-    core = sim._need_core()
+    return evaluate_arrays(*point_arrays(scenarios), options, transient=transient, workers=workers)
+
+
+def point_arrays(scenarios: Sequence[Scenario]) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """The extension's inputs for ``scenarios``: parameter vectors (N x NP), adaptor codes
+    (N,), initial states (N x NX) and stop times (N,). Plain arrays: what a chunk sent to
+    another process (:mod:`vibrissa.sweeps.cluster`) carries."""
     n = len(scenarios)
-    if core.MET_COUNT != len(_MET.OBSERVED):  # pragma: no cover - build mismatch
-        raise RuntimeError(f"the extension computes {core.MET_COUNT} metrics, expected {len(_MET.OBSERVED)}")
     params = np.zeros((n, P.NP))
     codes = np.zeros(n, dtype=np.int32)
     x0 = np.zeros((n, P.NX))
     t_end = np.zeros(n)
     for i, sc in enumerate(scenarios):
         params[i], codes[i], x0[i], t_end[i] = sim._scenario_arrays(sc)
+    return params, codes, x0, t_end
+
+
+def evaluate_arrays(params: np.ndarray, codes: np.ndarray, x0: np.ndarray, t_end: np.ndarray,
+                    options: SolverOptions, *, transient: float = T_TRANSIENT,
+                    workers: int | None = None) -> BatchResult:
+    """:func:`evaluate` on the arrays of :func:`point_arrays`; one extension call."""
+    if not isinstance(options, SolverOptions):
+        raise TypeError(f"options must be a SolverOptions, got {type(options).__name__}")
+    transient = check_transient(transient)
+    workers = check_workers(workers)
+    core = sim._need_core()
+    if core.MET_COUNT != len(_MET.OBSERVED):  # pragma: no cover - build mismatch
+        raise RuntimeError(f"the extension computes {core.MET_COUNT} metrics, expected {len(_MET.OBSERVED)}")
+    params = np.ascontiguousarray(params, dtype=np.float64)
+    codes = np.ascontiguousarray(codes, dtype=np.int32)
+    x0 = np.ascontiguousarray(x0, dtype=np.float64)
+    t_end = np.ascontiguousarray(t_end, dtype=np.float64)
+    n = len(t_end)
+    if params.shape != (n, P.NP) or codes.shape != (n,) or x0.shape != (n, P.NX):
+        raise ValueError(f"point arrays of shapes {params.shape}, {codes.shape}, {x0.shape}, "
+                         f"{t_end.shape} do not describe {n} points of {P.NP} parameters and "
+                         f"{P.NX} states")
     metrics = np.full((n, len(METRICS)), np.nan)
     status = np.zeros(n, dtype=np.int32)
     messages = [""] * n

@@ -13,12 +13,14 @@ Ranges and lists become sweep dimensions in the order they appear on the command
 from __future__ import annotations
 
 import argparse
+import contextlib
+import importlib.util
 import json
 import math
 import sys
 import time
 from pathlib import Path
-from typing import Any, Callable, Sequence, TextIO
+from typing import Any, Callable, Iterator, Sequence, TextIO
 
 from vibrissa.model.parameters import ADAPTORS, UNITS
 from vibrissa.options import T_TRANSIENT, add_solver_arguments, solver_options_from_args
@@ -153,7 +155,16 @@ def add_sweep_parsers(subparsers: Any, cmd_sweep: Callable[[argparse.Namespace],
                        help="complete an interrupted sweep of FILE (computing only the missing points)")
     again.add_argument("--overwrite", action="store_true",
                        help="replace an existing FILE and discard its stored parts")
-    p.add_argument("--workers", type=int, metavar="N", help="C threads (default: all available cores)")
+    p.add_argument("--workers", type=int, metavar="N",
+                   help="C threads (default: all available cores; with --scheduler or --cluster: "
+                        "C threads per task, default 1, as a dask worker runs one task per thread)")
+    dask = p.add_mutually_exclusive_group()
+    dask.add_argument("--scheduler", metavar="tcp://HOST:PORT",
+                      help="run the chunks as tasks on this dask.distributed scheduler's workers "
+                           "(needs vibrissa[distributed]; workers need the same vibrissa)")
+    dask.add_argument("--cluster", metavar="local[:N]",
+                      help="run the chunks on a dask LocalCluster of N worker processes with one "
+                           "thread each (default N: all available cores)")
     p.add_argument("--chunk", type=int, metavar="N",
                    help="points per batch and per saved part (default: about 8 s of work)")
     p.add_argument("--transient", type=float, default=T_TRANSIENT, metavar="SECONDS",
@@ -272,23 +283,100 @@ def sweep_request(args: argparse.Namespace) -> tuple[Scenario, dict[str, list[An
     return base, axes, noise
 
 
+def parse_cluster(text: str) -> int:
+    """Worker processes of ``--cluster local[:N]`` (default: all available cores)."""
+    from vibrissa.options import default_workers
+
+    kind, _, count = text.strip().partition(":")
+    if kind != "local":
+        raise ValueError(f"--cluster {text!r}: only local[:N] (a LocalCluster of N worker processes "
+                         "on this machine) is built in; for other clusters start a dask scheduler "
+                         "and workers and pass --scheduler tcp://HOST:PORT")
+    if not count:
+        return default_workers()
+    try:
+        n = int(count)
+    except ValueError:
+        n = 0
+    if not 1 <= n <= 4096:
+        raise ValueError(f"--cluster {text!r}: N must be an integer from 1 to 4096")
+    return n
+
+
+@contextlib.contextmanager
+def dask_client(args: argparse.Namespace, stream: TextIO | None = None) -> Iterator[Any]:
+    """The dask client of ``--scheduler`` / ``--cluster`` (None without either), with the
+    scheduler, its workers and the dashboard address printed to ``stream`` (stderr)."""
+    stream = stream if stream is not None else sys.stderr
+    scheduler, cluster = getattr(args, "scheduler", None), getattr(args, "cluster", None)
+    if scheduler is None and cluster is None:
+        yield None
+        return
+    n_local = parse_cluster(cluster) if cluster is not None else 0
+    if importlib.util.find_spec("distributed") is None:
+        raise ValueError(f"--{'scheduler' if scheduler is not None else 'cluster'} needs "
+                         "dask.distributed: pip install 'vibrissa[distributed]'")
+    import logging
+
+    from vibrissa.sweeps.cluster import connect
+
+    # The sweep reports a lost scheduler itself, in one line; dask's own tracebacks of its
+    # reconnection attempts would bury it. Warnings of the scheduler and nannies stay.
+    logging.getLogger("distributed").setLevel(logging.CRITICAL)
+    for name in ("distributed.scheduler", "distributed.nanny"):
+        logging.getLogger(name).setLevel(logging.WARNING)
+    local = None
+    if cluster is not None:
+        from distributed import LocalCluster
+
+        local = LocalCluster(n_workers=n_local, threads_per_worker=1, processes=True,
+                             dashboard_address=":8787")
+        client, _ = connect(local.scheduler_address)
+    else:
+        client, _ = connect(scheduler)
+    try:
+        workers = client.nthreads()
+        board = client.dashboard_link
+        if importlib.util.find_spec("bokeh") is None:
+            board += " (install bokeh for it to be served)"
+        what = f"a LocalCluster of {n_local} worker processes" if local is not None else \
+            f"the scheduler {client.scheduler.address}"
+        print(f"vibrissa sweep: dask: {what}, {len(workers)} workers with {sum(workers.values())} "
+              f"threads now; dashboard {board}", file=stream, flush=True)
+        yield client
+    finally:
+        client.close()
+        if local is not None:
+            local.close()
+
+
 def run_sweep_command(args: argparse.Namespace) -> int:
     """``vibrissa sweep``: run (or resume) a sweep and write it to ``--out``."""
     import numpy as np
 
     from vibrissa.sweeps.api import sweep
-    from vibrissa.sweeps.store import SweepExistsError, SweepStoreError, cli_message
+    from vibrissa.sweeps.store import SweepAborted, SweepExistsError, SweepStoreError, cli_message
 
     base, axes, noise = sweep_request(args)
+    if getattr(args, "cluster", None) is not None:
+        parse_cluster(args.cluster)  # a bad --cluster before anything starts
+    options = solver_options_from_args(args)
     progress = None if args.quiet else ProgressBar()
     t0 = time.perf_counter()
     try:
-        ds = sweep(base, workers=args.workers, chunk=args.chunk, out=args.out, resume=args.resume,
-                   overwrite=args.overwrite, progress=progress, options=solver_options_from_args(args),
-                   transient=args.transient, noise=noise, **axes)
+        with dask_client(args) as client:
+            ds = sweep(base, workers=args.workers, chunk=args.chunk, out=args.out,
+                       resume=args.resume, overwrite=args.overwrite, progress=progress,
+                       options=options, transient=args.transient, noise=noise, client=client,
+                       **axes)
     except (SweepExistsError, SweepStoreError) as exc:
         print(f"vibrissa sweep: error: {cli_message(exc)}", file=sys.stderr)
         return 2
+    except SweepAborted as exc:
+        if progress is not None and progress.tty:
+            print(file=sys.stderr)  # end the progress line
+        print(f"vibrissa sweep: error: {cli_message(exc)}", file=sys.stderr)
+        return 1
     except KeyboardInterrupt as exc:
         if progress is not None and progress.tty:
             print(file=sys.stderr)  # end the progress line

@@ -85,6 +85,10 @@ class SweepStoreError(_Worded, ValueError):
     """The stored sweep cannot be used as asked (running elsewhere, damaged, different)."""
 
 
+class SweepAborted(_Worded, RuntimeError):
+    """The sweep could not go on (e.g. its dask scheduler was lost); what is saved stays."""
+
+
 class SweepInterrupted(_Worded, KeyboardInterrupt):
     """Ctrl-C during a sweep with ``out``: what was saved and how to go on."""
 
