@@ -175,13 +175,14 @@ def test_ctrl_c_saves_the_finished_tasks_cancels_the_rest_and_resumes(client, re
     same(sweep(BASE, client=client, out=out, resume=True, **KW, **AXES), reference)
 
 
-def test_a_failing_task_raises_its_own_error_and_keeps_the_saved_chunks(client, tmp_path):
-    out = tmp_path / "f.zarr"
-    with pytest.raises(RuntimeError, match="the client expects .*install the same vibrissa wheel"):
-        from vibrissa.sweeps import cluster
-        res = client.submit(cluster.evaluate_chunk, 0, 0, np.zeros((0, 67)), np.zeros(0), np.zeros((0, 3)),
-                            np.zeros(0), {}, 0.5, 1, ("not", "these"), pure=False)
-        res.result()
+def test_a_worker_with_another_vibrissa_refuses_the_chunk(client):
+    from vibrissa.sweeps import cluster
+
+    fut = client.submit(cluster.evaluate_chunk, 0, 0, np.zeros((0, 67)), np.zeros(0), np.zeros((0, 3)),
+                        np.zeros(0), {}, 0.5, 1, ("other", "metrics"), pure=False)
+    with pytest.raises(RuntimeError, match=r"the client expects \['other', 'metrics'\]: install the same "
+                                           "vibrissa wheel on the workers"):
+        fut.result()
 
 
 # ----------------------------------------------------------------------------- the client dies

@@ -18,8 +18,8 @@ Who does what:
 - Tasks are submitted a few per worker thread at a time, not all at once, so a sweep of
   10^6 points keeps the scheduler's and the client's memory small and a Ctrl-C cancels
   little. The chunk size (``chunk``, default adaptive: about :data:`TARGET_SECONDS` of work
-  per task as measured in the workers, never more than the remaining points spread over all
-  worker threads) changes no result.
+  per task as measured in the workers, never more than a quarter of the remaining points per
+  worker thread, so that the tail is shared) changes no result.
 
 Losing a participant: a worker -> its task is rerun elsewhere (a task that takes down
 ``distributed.scheduler.allowed-failures`` + 1 workers is given up, the sweep raises, the
@@ -152,7 +152,7 @@ class ClusterChunks:
     def _size(self, remaining: int, slots: int) -> int:
         if self.chunk is not None:
             return self.chunk
-        spread = math.ceil(remaining / slots)  # the tail spreads over every worker thread
+        spread = math.ceil(remaining / (4 * slots))  # the tail spreads over every worker thread
         per_point = [s / (b - a) for a, b, s, _ in self.log[-64:] if b > a]
         if not per_point:
             want = min(8, math.ceil(remaining / (4 * slots)))  # a first, short measurement
