@@ -14,7 +14,23 @@ workers. A sampled subset of the same points is integrated
   which is smooth (C^1) and needs no events; for a like-for-like number the sweep backend is
   timed on the same monotone points too.
 
+With ``--distributed`` it measures the dask path instead (vibrissa[distributed]), in one
+run on one grid (default 6 x 6 x 6 = 216 points of the 10-s foveal dual case):
+
+- points/s of the local threaded path (1 and 2 C threads) and of ``sweep(client=...)`` on a
+  LocalCluster of 2 worker processes with one thread each (the same bits are checked);
+- the distributed path's overhead per chunk: ``--probe`` chunks of one trivial point
+  (t_end = 1 ms) run through ``sweep_points(client=..., chunk=1)``; the overhead is the
+  worker-slot time not spent in the task, (slots x wall - sum of task times) / chunks,
+  i.e. scheduling, transfer, result handling and the client's write of the part; also the
+  round-trip latency of one task at a time, the bytes sent per point and the time to
+  write a part;
+- scaling efficiency: the cluster's points/s over 2 x those of 1 local thread.
+
+Medians of ``--repeat`` runs (the machine is shared).
+
 Run:  python benchmarks/bench_sweep.py [--n 10] [--sample 5] [--json FILE]
+      python benchmarks/bench_sweep.py --distributed [--dist-n 6] [--dist-t-end 10] [--repeat 3]
 """
 from __future__ import annotations
 
@@ -23,7 +39,9 @@ import json
 import math
 import os
 import platform
+import statistics
 import sys
+import tempfile
 import time
 from pathlib import Path
 
@@ -112,6 +130,178 @@ def time_cvodes(points, options: dict) -> tuple[float, int, list[str], np.ndarra
     return time.perf_counter() - t0, len(points), failures, k_end
 
 
+# ----------------------------------------------------------------------------- distributed
+def _task_seconds(stream) -> list[float]:
+    """Time each vibrissa chunk task spent computing in its worker (dask task stream)."""
+    out = []
+    for task in stream.data:
+        if str(task["key"]).startswith("vibrissa-chunk-"):
+            out += [s["stop"] - s["start"] for s in task["startstops"] if s["action"] == "compute"]
+    return out
+
+
+def bench_distributed(args) -> int:
+    import pickle
+
+    import distributed
+
+    from vibrissa.scenario import Scenario
+    from vibrissa.sweeps import backend, cluster, store, sweep, sweep_points
+    from vibrissa.sweeps.backend import METRICS
+
+    options = dict(rtol=1e-6, atol=1e-9)
+    base = Scenario.paper("foveal", adaptor="dual", t_end=args.dist_t_end)
+    axes = grid_axes(args.dist_n)
+    n = args.dist_n ** 3
+    res = {"machine": platform.platform(), "cores": os.cpu_count(), "points": n,
+           "t_end": args.dist_t_end, "repeat": args.repeat, "load_average_at_start": os.getloadavg()}
+
+    def median_run(fn):
+        walls, out = [], None
+        for _ in range(args.repeat):
+            t0 = time.perf_counter()
+            out = fn()
+            walls.append(time.perf_counter() - t0)
+        return statistics.median(walls), walls, out
+
+    print(f"{n}-point grid, foveal dual, t_end = {args.dist_t_end:g} s; medians of {args.repeat}",
+          file=sys.stderr)
+    sweep(base.replace(t_end=0.1), workers=1, gamma=[10.0, 20.0])  # imports, extension loaded
+    w1, w1_all, ref = median_run(lambda: sweep(base, workers=1, **options, **axes))
+    print(f"  local, 1 thread: {w1:.2f} s ({n / w1:.2f} points/s)", file=sys.stderr)
+    w2, w2_all, ds2 = median_run(lambda: sweep(base, workers=2, **options, **axes))
+    print(f"  local, 2 threads: {w2:.2f} s ({n / w2:.2f} points/s)", file=sys.stderr)
+
+    def same(a, b):
+        return all(np.array_equal(a[v].values, b[v].values, equal_nan=True) for v in list(METRICS) + ["status"])
+
+    t0 = time.perf_counter()
+    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
+                                  dashboard_address=None) as lc, \
+            distributed.Client(lc, set_as_default=False) as client:
+        client.wait_for_workers(2)
+        res["cluster_start_s"] = time.perf_counter() - t0
+        slots = sum(client.nthreads().values())
+        # warm the workers (imports, the extension loaded) outside the timings
+        sweep_points([base.replace(t_end=1e-3)] * 2, client=client, chunk=1)
+        streams = []
+
+        def on_cluster():
+            with distributed.get_task_stream(client) as ts:
+                out = sweep(base, client=client, **options, **axes)
+            streams.append(ts)
+            return out
+
+        wc, wc_all, dsc = median_run(on_cluster)
+        tasks = _task_seconds(streams[-1])
+        print(f"  LocalCluster, 2 workers x 1 thread: {wc:.2f} s ({n / wc:.2f} points/s), "
+              f"{len(tasks)} tasks", file=sys.stderr)
+        res["bitwise_equal"] = bool(same(ref, ds2) and same(ref, dsc))
+        # real-sweep overhead: worker-slot time not spent computing, per task (includes the
+        # tail where one slot waits for the other's last chunk)
+        res["grid_tasks"] = len(tasks)
+        res["grid_idle_slot_s_per_task"] = (slots * wc_all[-1] - sum(tasks)) / max(1, len(tasks))
+
+        # per-chunk overhead: K chunks of one trivial point against one chunk of all K, both
+        # with the store (as a real sweep); the difference over K - 1 is what a chunk costs
+        # beyond its computation, in wall time of the whole pipeline on this machine
+        trivial = [Scenario.paper("passive", adaptor="monotone", t_end=1e-3, gamma=1.0 + i)
+                   for i in range(args.probe)]
+
+        def probe(chunk, where):
+            t0 = time.perf_counter()
+            with tempfile.TemporaryDirectory() as tmp:
+                sweep_points(trivial, chunk=chunk, out=Path(tmp) / "p.zarr", **where)
+            return time.perf_counter() - t0
+
+        over_c, over_l, busy_c = [], [], []
+        for _ in range(args.repeat):
+            with distributed.get_task_stream(client) as ts:
+                t_many = probe(1, dict(client=client))
+            busy_c.append(statistics.median(_task_seconds(ts)))
+            over_c.append((t_many - probe(args.probe, dict(client=client))) / (args.probe - 1))
+            over_l.append((probe(1, dict(workers=1)) - probe(args.probe, dict(workers=1))) / (args.probe - 1))
+        # one task at a time: the round trip of a single chunk
+        params, codes, x0, t_end = backend.point_arrays(trivial[:1])
+        args_task = (0, 1, params, codes, x0, t_end, {**options}, 0.5, 1, tuple(METRICS))
+        lat = []
+        for i in range(max(10, args.probe // 10)):
+            t0 = time.perf_counter()
+            client.submit(cluster.evaluate_chunk, *args_task, pure=False).result()
+            lat.append(time.perf_counter() - t0)
+        big = backend.point_arrays(trivial[:100])
+        res["bytes_in_per_point"] = len(pickle.dumps(big)) / 100
+        out_one = cluster.evaluate_chunk(0, 100, *big, {**options}, 0.5, 1, tuple(METRICS))
+        res["bytes_out_per_point"] = len(pickle.dumps(out_one)) / 100
+    # the store's work per chunk in the client: writing the part (atomic, fsynced) as the
+    # chunk completes, and checking + reading it when the sweep is assembled
+    with tempfile.TemporaryDirectory() as tmp:
+        ps = store.PartsStore(Path(tmp) / "w.zarr")
+        ps.dir.mkdir()
+        m = np.zeros((64, len(METRICS)))
+        wt, rt = [], []
+        for i in range(50):
+            t0 = time.perf_counter()
+            ps.write_part(64 * i, 64 * (i + 1), m, np.zeros(64, dtype=np.int64), [""] * 64, "x")
+            wt.append(time.perf_counter() - t0)
+        for i in range(50):
+            t0 = time.perf_counter()
+            ps.read_part(64 * i, 64 * (i + 1), len(METRICS))
+            rt.append(time.perf_counter() - t0)
+
+    rate1, rate2, ratec = n / w1, n / w2, n / wc
+    res.update({
+        "local_1_thread": {"wall_s": w1, "walls": w1_all, "points_per_s": rate1},
+        "local_2_threads": {"wall_s": w2, "walls": w2_all, "points_per_s": rate2},
+        "cluster_2x1": {"wall_s": wc, "walls": wc_all, "points_per_s": ratec},
+        "point_cost_s": w1 / n,
+        "efficiency_vs_2x_local_1_thread": ratec / (2 * rate1),
+        "cluster_over_local_2_threads": ratec / rate2,
+        "local_2_threads_over_1": rate2 / rate1,
+        "chunk_overhead_s": statistics.median(over_c),
+        "chunk_overhead_runs_s": over_c,
+        "local_chunk_overhead_s": statistics.median(over_l),
+        "local_chunk_overhead_runs_s": over_l,
+        "probe_chunks": args.probe,
+        "probe_task_compute_s": statistics.median(busy_c),
+        "task_round_trip_s": statistics.median(lat),
+        "part_write_s": statistics.median(wt),
+        "part_read_s": statistics.median(rt),
+    })
+    print()
+    print(f"{n}-point gamma x sigma x t_d sweep (foveal, dual, t_end = {args.dist_t_end:g} s, rtol 1e-6), "
+          f"{res['cores']} cores, medians of {args.repeat} runs\n")
+    print("| path | wall (s) | points/s | runs (s) |")
+    print("|---|---:|---:|---|")
+    for name, key in [("local threaded, 1 thread", "local_1_thread"),
+                      ("local threaded, 2 threads", "local_2_threads"),
+                      ("dask LocalCluster, 2 workers x 1 thread", "cluster_2x1")]:
+        r = res[key]
+        print(f"| {name} | {r['wall_s']:.2f} | {r['points_per_s']:.2f} | "
+              f"{', '.join(f'{w:.2f}' for w in r['walls'])} |")
+    print(f"\nbitwise equal (local 1 thread, 2 threads, cluster): {res['bitwise_equal']}")
+    print(f"per-point cost (1 thread): {1e3 * res['point_cost_s']:.1f} ms")
+    print(f"scaling efficiency, cluster / (2 x local 1 thread): {res['efficiency_vs_2x_local_1_thread']:.2f}; "
+          f"cluster / local 2 threads: {res['cluster_over_local_2_threads']:.2f}; "
+          f"local 2 threads / 1 thread: {res['local_2_threads_over_1']:.2f}")
+    print(f"grid sweep on the cluster: {res['grid_tasks']} tasks, idle worker-slot time "
+          f"{1e3 * res['grid_idle_slot_s_per_task']:.1f} ms per task (overhead + tail)")
+    print(f"per-chunk overhead ({args.probe} one-point chunks vs one chunk of {args.probe}, with the store): "
+          f"cluster {1e3 * res['chunk_overhead_s']:.2f} ms (runs: "
+          f"{', '.join(f'{1e3 * o:.2f}' for o in over_c)}), local {1e3 * res['local_chunk_overhead_s']:.2f} ms "
+          f"(runs: {', '.join(f'{1e3 * o:.2f}' for o in over_l)}); a one-point task computes for "
+          f"{1e3 * res['probe_task_compute_s']:.2f} ms")
+    print(f"one task at a time: round trip {1e3 * res['task_round_trip_s']:.2f} ms; "
+          f"sent {res['bytes_in_per_point']:.0f} B/point, returned {res['bytes_out_per_point']:.0f} B/point; "
+          f"the store per chunk: writing a part {1e3 * res['part_write_s']:.2f} ms, reading it back "
+          f"{1e3 * res['part_read_s']:.2f} ms")
+    print(f"LocalCluster start: {res['cluster_start_s']:.2f} s; load average at start: "
+          f"{', '.join(f'{v:.2f}' for v in res['load_average_at_start'])}")
+    if args.json:
+        Path(args.json).write_text(json.dumps(res, indent=2))
+    return 0
+
+
 def main(argv=None) -> int:
     from vibrissa.options import SolverOptions, default_workers
 
@@ -128,7 +318,16 @@ def main(argv=None) -> int:
     ap.add_argument("--no-reference", action="store_true", help="skip the scipy Radau reference")
     ap.add_argument("--no-casadi", action="store_true", help="skip CasADi CVODES")
     ap.add_argument("--json", metavar="FILE", help="also write the results as JSON")
+    ap.add_argument("--distributed", action="store_true",
+                    help="measure the dask path instead (local vs a 2-worker LocalCluster, overheads)")
+    ap.add_argument("--dist-n", type=int, default=6, help="--distributed: values per axis (default 6)")
+    ap.add_argument("--dist-t-end", type=float, default=10.0, help="--distributed: horizon (s, default 10)")
+    ap.add_argument("--probe", type=int, default=200,
+                    help="--distributed: one-point chunks for the overhead (default 200)")
     args = ap.parse_args(argv)
+    if args.distributed:
+        args.repeat = max(args.repeat, 1) if "--repeat" in (argv or sys.argv) else 3
+        return bench_distributed(args)
 
     from vibrissa.scenario import Scenario
     from vibrissa.sweeps import grid_scenarios, sweep_points

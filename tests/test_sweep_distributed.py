@@ -88,7 +88,7 @@ def computed_ranges(stream) -> list[tuple[int, int]]:
     """The point ranges of the vibrissa chunk tasks in a dask task stream."""
     out = []
     for task in stream.data:
-        m = re.fullmatch(r"vibrissa-chunk-[0-9a-f]{16}-(\d+)-(\d+)", str(task["key"]))
+        m = re.fullmatch(r"vibrissa-chunk-[0-9a-f]{12}-[0-9a-f]{8}-(\d+)-(\d+)", str(task["key"]))
         if m:
             out.append((int(m.group(1)), int(m.group(2))))
     return out

@@ -12,9 +12,10 @@ Who does what:
   and returns the metrics, status codes and messages (~0.2 kB per point).
 - A task is a pure function of its inputs, and the extension is bitwise deterministic for
   any thread count and batch split, so a chunk recomputed after the loss of a worker (dask
-  reschedules it) gives the same bits. Its key is derived from the sweep id and the point
-  range, so submitting it twice (two clients, a resumed sweep on a cluster that still
-  holds it) computes it once.
+  reschedules it) gives the same bits. Its key names the sweep (the first digits of its
+  id), the run and the point range (``vibrissa-chunk-<sweep>-<run>-<start>-<stop>``, as
+  shown on the dashboard); a new run never reuses a result or an error that the scheduler
+  still holds from an earlier one.
 - Tasks are submitted a few per worker thread at a time, not all at once, so a sweep of
   10^6 points keeps the scheduler's and the client's memory small and a Ctrl-C cancels
   little. The chunk size (``chunk``, default adaptive: about :data:`TARGET_SECONDS` of work
@@ -36,6 +37,7 @@ import os
 import socket
 import statistics
 import time
+import uuid
 from typing import Any, Callable, Iterator
 
 import numpy as np
@@ -140,14 +142,23 @@ class ClusterChunks:
         self.lost_errors = (ClusterLost,)
         #: per finished task: (start, stop, seconds in the extension, worker)
         self.log: list[tuple[int, int, float, str]] = []
+        self._slots, self._slots_at = 1, -math.inf
+        #: part of every task key: this run's tasks never pick up a result (or an error)
+        #: that the scheduler still holds from an earlier run of the same sweep
+        self.token = uuid.uuid4().hex[:8]
 
     # ------------------------------------------------------------------ sizing
     def worker_threads(self) -> int:
-        """Threads of the workers connected now (at least 1, for sizing)."""
-        try:
-            return max(1, sum(self.client.nthreads().values()))
-        except Exception:  # noqa: BLE001 - sizing only; the scheduler's loss shows elsewhere
-            return 1
+        """Threads of the connected workers (at least 1; for sizing, asked of the scheduler
+        at most every 2 s)."""
+        now = time.monotonic()
+        if now - self._slots_at > 2.0:
+            try:
+                self._slots = max(1, sum(self.client.nthreads().values()))
+            except Exception:  # noqa: BLE001 - sizing only; the scheduler's loss shows elsewhere
+                pass
+            self._slots_at = now
+        return self._slots
 
     def _size(self, remaining: int, slots: int) -> int:
         if self.chunk is not None:
@@ -182,7 +193,7 @@ class ClusterChunks:
                 if first[0] >= first[1]:
                     todo.pop(0)
                 params, codes, x0, t_end = backend.point_arrays(scenarios[a:b])
-                key = f"vibrissa-chunk-{self.sweep[:16]}-{a}-{b}"
+                key = f"vibrissa-chunk-{self.sweep[:12]}-{self.token}-{a}-{b}"
                 fut = self.client.submit(evaluate_chunk, a, b, params, codes, x0, t_end, opts,
                                          transient, self.threads, tuple(backend.METRICS), key=key)
                 pending[fut] = (a, b)
@@ -190,40 +201,49 @@ class ClusterChunks:
         cancelled = (distributed.client.FutureCancelledError, distributed.client.FuturesCancelledError)
         gone = (distributed.comm.CommClosedError, OSError)
 
-        def result(fut: Any) -> tuple[int, int, backend.BatchResult]:
-            a, b = pending.pop(fut)
-            if fut.status == "error":
-                fut.result()  # the task's own exception, raised here as in a local sweep
+        def lost() -> ClusterLost:
+            return ClusterLost(f"the connection to the dask scheduler {self.address} was lost")
+
+        def collect(done: list[Any]) -> Iterator[tuple[int, int, backend.BatchResult]]:
+            """The results of finished futures, fetched in one call, in point order."""
+            done = sorted(done, key=lambda f: pending[f])
+            for fut in done:
+                if fut.status == "error":
+                    a, b = pending.pop(fut)
+                    try:
+                        fut.result()  # the task's own exception, raised as in a local sweep
+                    except distributed.KilledWorker:
+                        raise ClusterLost(f"the points {a}..{b} took down every worker that ran "
+                                          "them (dask gave them up after "
+                                          "distributed.scheduler.allowed-failures retries)") from None
+                if fut.status != "finished":
+                    raise lost()  # cancelled: the scheduler forgot it
             try:
-                out = fut.result()
+                outs = self.client.gather(done)
             except cancelled + gone:
-                raise ClusterLost(f"the connection to the dask scheduler {self.address} was "
-                                  "lost") from None
-            except distributed.KilledWorker:
-                raise ClusterLost(f"the points {a}..{b} took down every worker that ran them "
-                                  "(dask gave them up after distributed.scheduler.allowed-failures "
-                                  "retries)") from None
-            n = b - a
-            res = backend.BatchResult(np.asarray(out["metrics"], dtype=np.float64),
-                                      np.asarray(out["status"]).astype(np.int64),
-                                      [str(m) for m in out["messages"]])
-            if (out["start"], out["stop"]) != (a, b) or res.metrics.shape != (n, len(backend.METRICS)) \
-                    or res.status.shape != (n,) or len(res.messages) != n:
-                raise RuntimeError(f"the worker {out.get('worker')} returned a result of the wrong "
-                                   f"shape for the points {a}..{b}")
-            self.log.append((a, b, float(out["seconds"]), str(out["worker"])))
-            return a, b, res
+                raise lost() from None
+            for fut, out in zip(done, outs):
+                a, b = pending.pop(fut)
+                n = b - a
+                res = backend.BatchResult(np.asarray(out["metrics"], dtype=np.float64),
+                                          np.asarray(out["status"]).astype(np.int64),
+                                          [str(m) for m in out["messages"]])
+                if ((out["start"], out["stop"]) != (a, b) or res.status.shape != (n,)
+                        or res.metrics.shape != (n, len(backend.METRICS)) or len(res.messages) != n):
+                    raise RuntimeError(f"the worker {out.get('worker')} returned a result of the "
+                                       f"wrong shape for the points {a}..{b}")
+                self.log.append((a, b, float(out["seconds"]), str(out["worker"])))
+                yield a, b, res
 
         try:
             try:
                 submit_more()
             except gone:
-                raise ClusterLost(f"the dask scheduler {self.address} cannot be reached") from None
+                raise lost() from None
             while pending:
                 if stop():
-                    for fut in [f for f in pending if f.status == "finished"]:
-                        yield result(fut)  # finished already: save it too
-                    return
+                    yield from collect([f for f in pending if f.status in ("finished", "error")])
+                    return  # the rest is cancelled below
                 try:
                     with self.client.as_current():
                         done, _ = distributed.wait(list(pending), timeout=0.25,
@@ -231,16 +251,13 @@ class ClusterChunks:
                 except TimeoutError:
                     continue
                 except cancelled + gone:
-                    raise ClusterLost(f"the connection to the dask scheduler {self.address} was "
-                                      "lost") from None
-                for fut in sorted(done, key=lambda f: pending[f]):
-                    yield result(fut)
+                    raise lost() from None
+                yield from collect(list(done))
                 if not stop():
                     try:
                         submit_more()
                     except gone:
-                        raise ClusterLost(f"the dask scheduler {self.address} cannot be "
-                                          "reached") from None
+                        raise lost() from None
         finally:
             if pending:
                 try:
