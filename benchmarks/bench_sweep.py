@@ -15,7 +15,8 @@ workers. A sampled subset of the same points is integrated
   timed on the same monotone points too.
 
 With ``--distributed`` it measures the dask path instead (vibrissa[distributed]), in one
-run on one grid (default 6 x 6 x 6 = 216 points of the 10-s foveal dual case):
+run on one grid (default 6 x 6 x 6 = 216 points of the 10-s foveal dual case), the three
+paths taking turns ``--repeat`` times:
 
 - points/s of the local threaded path (1 and 2 C threads) and of ``sweep(client=...)`` on a
   LocalCluster of 2 worker processes with one thread each (the same bits are checked);
@@ -156,52 +157,62 @@ def bench_distributed(args) -> int:
     res = {"machine": platform.platform(), "cores": os.cpu_count(), "points": n,
            "t_end": args.dist_t_end, "repeat": args.repeat, "load_average_at_start": os.getloadavg()}
 
-    def median_run(fn):
-        walls, out = [], None
-        for _ in range(args.repeat):
-            t0 = time.perf_counter()
-            out = fn()
-            walls.append(time.perf_counter() - t0)
-        return statistics.median(walls), walls, out
-
-    print(f"{n}-point grid, foveal dual, t_end = {args.dist_t_end:g} s; medians of {args.repeat}",
-          file=sys.stderr)
-    sweep(base.replace(t_end=0.1), workers=1, gamma=[10.0, 20.0])  # imports, extension loaded
-    w1, w1_all, ref = median_run(lambda: sweep(base, workers=1, **options, **axes))
-    print(f"  local, 1 thread: {w1:.2f} s ({n / w1:.2f} points/s)", file=sys.stderr)
-    w2, w2_all, ds2 = median_run(lambda: sweep(base, workers=2, **options, **axes))
-    print(f"  local, 2 threads: {w2:.2f} s ({n / w2:.2f} points/s)", file=sys.stderr)
-
     def same(a, b):
         return all(np.array_equal(a[v].values, b[v].values, equal_nan=True) for v in list(METRICS) + ["status"])
 
-    t0 = time.perf_counter()
-    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
-                                  dashboard_address=None) as lc, \
-            distributed.Client(lc, set_as_default=False) as client:
+    def new_cluster():
+        lc = distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
+                                      dashboard_address=None)
+        client = distributed.Client(lc, set_as_default=False)
         client.wait_for_workers(2)
-        res["cluster_start_s"] = time.perf_counter() - t0
-        slots = sum(client.nthreads().values())
         # warm the workers (imports, the extension loaded) outside the timings
         sweep_points([base.replace(t_end=1e-3)] * 2, client=client, chunk=1)
-        streams = []
+        return lc, client
 
-        def on_cluster():
-            with distributed.get_task_stream(client) as ts:
-                out = sweep(base, client=client, **options, **axes)
-            streams.append(ts)
-            return out
+    def timed(fn):
+        t0 = time.perf_counter()
+        out = fn()
+        return time.perf_counter() - t0, out
 
-        wc, wc_all, dsc = median_run(on_cluster)
-        tasks = _task_seconds(streams[-1])
-        print(f"  LocalCluster, 2 workers x 1 thread: {wc:.2f} s ({n / wc:.2f} points/s), "
-              f"{len(tasks)} tasks", file=sys.stderr)
-        res["bitwise_equal"] = bool(same(ref, ds2) and same(ref, dsc))
-        # real-sweep overhead: worker-slot time not spent computing, per task (includes the
-        # tail where one slot waits for the other's last chunk)
-        res["grid_tasks"] = len(tasks)
-        res["grid_idle_slot_s_per_task"] = (slots * wc_all[-1] - sum(tasks)) / max(1, len(tasks))
+    print(f"{n}-point grid, foveal dual, t_end = {args.dist_t_end:g} s; medians of {args.repeat} "
+          "interleaved runs", file=sys.stderr)
+    sweep(base.replace(t_end=0.1), workers=1, gamma=[10.0, 20.0])  # imports, extension loaded
+    # The three paths take turns, so that the machine's varying load (it is shared) falls on
+    # all of them alike; the cluster is started before and stopped after its own run only,
+    # so that its idle processes do not slow the local runs.
+    w1_all, w2_all, wc_all, comp_all, tasks_all, idle_all, start_all = [], [], [], [], [], [], []
+    equal = True
+    for r in range(args.repeat):
+        w1, ref = timed(lambda: sweep(base, workers=1, **options, **axes))
+        w2, ds2 = timed(lambda: sweep(base, workers=2, **options, **axes))
+        t0 = time.perf_counter()
+        lc, client = new_cluster()
+        start_all.append(time.perf_counter() - t0)
+        slots = sum(client.nthreads().values())
+        with distributed.get_task_stream(client) as ts:
+            wc, dsc = timed(lambda: sweep(base, client=client, **options, **axes))
+        client.close()
+        lc.close()
+        busy = _task_seconds(ts)
+        equal = equal and same(ref, ds2) and same(ref, dsc)
+        w1_all.append(w1), w2_all.append(w2), wc_all.append(wc)
+        comp_all.append(sum(busy))
+        tasks_all.append(len(busy))
+        idle_all.append((slots * wc - sum(busy)) / max(1, len(busy)))
+        print(f"  run {r + 1}: local 1 thread {w1:.2f} s, 2 threads {w2:.2f} s, LocalCluster "
+              f"{wc:.2f} s ({len(busy)} tasks, {sum(busy):.2f} s computing)", file=sys.stderr)
+    w1, w2, wc = (statistics.median(x) for x in (w1_all, w2_all, wc_all))
+    res["bitwise_equal"] = bool(equal)
+    res["cluster_start_s"] = statistics.median(start_all)
+    # the real sweep's overhead: worker-slot time not spent computing, per task (includes
+    # the tail where one slot waits for the other's last chunk)
+    res["grid_tasks"] = statistics.median(tasks_all)
+    res["grid_idle_slot_s_per_task"] = statistics.median(idle_all)
+    res["grid_task_compute_per_point_s"] = statistics.median(comp_all) / n
 
+    lc, client = new_cluster()
+    slots = sum(client.nthreads().values())
+    with lc, client:
         # per-chunk overhead: K chunks of one trivial point against one chunk of all K, both
         # with the store (as a real sweep); the difference over K - 1 is what a chunk costs
         # beyond its computation, in wall time of the whole pipeline on this machine
@@ -255,6 +266,7 @@ def bench_distributed(args) -> int:
         "local_2_threads": {"wall_s": w2, "walls": w2_all, "points_per_s": rate2},
         "cluster_2x1": {"wall_s": wc, "walls": wc_all, "points_per_s": ratec},
         "point_cost_s": w1 / n,
+        "grid_task_compute_runs_s": comp_all,
         "efficiency_vs_2x_local_1_thread": ratec / (2 * rate1),
         "cluster_over_local_2_threads": ratec / rate2,
         "local_2_threads_over_1": rate2 / rate1,
@@ -284,8 +296,9 @@ def bench_distributed(args) -> int:
     print(f"scaling efficiency, cluster / (2 x local 1 thread): {res['efficiency_vs_2x_local_1_thread']:.2f}; "
           f"cluster / local 2 threads: {res['cluster_over_local_2_threads']:.2f}; "
           f"local 2 threads / 1 thread: {res['local_2_threads_over_1']:.2f}")
-    print(f"grid sweep on the cluster: {res['grid_tasks']} tasks, idle worker-slot time "
-          f"{1e3 * res['grid_idle_slot_s_per_task']:.1f} ms per task (overhead + tail)")
+    print(f"grid sweep on the cluster: {res['grid_tasks']:g} tasks, computing "
+          f"{1e3 * res['grid_task_compute_per_point_s']:.1f} ms per point in the workers; idle "
+          f"worker-slot time {1e3 * res['grid_idle_slot_s_per_task']:.1f} ms per task (overhead + tail)")
     print(f"per-chunk overhead ({args.probe} one-point chunks vs one chunk of {args.probe}, with the store): "
           f"cluster {1e3 * res['chunk_overhead_s']:.2f} ms (runs: "
           f"{', '.join(f'{1e3 * o:.2f}' for o in over_c)}), local {1e3 * res['local_chunk_overhead_s']:.2f} ms "

@@ -408,9 +408,10 @@ def sweep(base: Scenario, *, workers: int | None = None, chunk: int | None = Non
     resume
         Complete an interrupted sweep stored at ``out``, computing only the missing points
         (the stored sweep must have the same base, axes, noise, solver options and
-        transient; a different chunk size or worker count is fine). A complete ``out`` of
-        the same sweep is returned without any computation; with nothing stored the sweep
-        starts afresh.
+        transient; a different chunk size, worker count or ``client`` is fine). Every
+        stored part is checked first. A complete ``out`` of the same sweep is returned
+        without any computation; parts whose manifest was lost are used only if each one
+        records this sweep's id; with nothing stored the sweep starts afresh.
     overwrite
         Discard an existing ``out`` (and its parts) instead of refusing.
     progress
@@ -433,12 +434,27 @@ def sweep(base: Scenario, *, workers: int | None = None, chunk: int | None = Non
         repeated value, a value (or a grid point) that fails Scenario validation, invalid
         options; also a resume whose stored sweep differs (naming what differs).
     TypeError
-        ``options`` is not a SolverOptions.
+        ``options`` is not a SolverOptions, ``progress`` is not callable, ``out`` is not a
+        path, ``client`` is neither a Client nor an address.
     SweepExistsError
-        ``out`` (or its parts) exists and neither ``resume`` nor ``overwrite`` is set.
+        ``out`` (or its parts) exists and neither ``resume`` nor ``overwrite`` is set; the
+        message says what is stored (an interrupted sweep, a different one, a computed one
+        whose final write was interrupted, parts without a manifest).
+    SweepStoreError
+        (a ValueError) The store cannot be used as asked: another process runs this sweep
+        (named by pid and host), a stored part is damaged (named, to delete), the stored
+        sweep differs (``resume``), parts without a manifest are not this sweep's. Checked
+        before anything is computed; ``exc.cli`` is the message in the CLI's flags.
+    SweepAborted
+        (a RuntimeError) With ``client``: the scheduler was lost, or a chunk took down every
+        worker that ran it; the saved chunks stay, ``resume=True`` completes the sweep.
+    ConnectionError
+        ``client`` is an address no scheduler answers at.
     KeyboardInterrupt
-        On Ctrl-C with ``out``: the chunk being computed is finished and saved first (a second
-        Ctrl-C stops at once, losing that chunk only). Without ``out`` nothing is kept.
+        On Ctrl-C with ``out`` (a :class:`SweepInterrupted`): the chunk being computed is
+        finished and saved first (with ``client``: the finished tasks are saved, the others
+        cancelled); a second Ctrl-C stops at once, losing that chunk only. Without ``out``
+        nothing is kept.
 
     Notes
     -----
