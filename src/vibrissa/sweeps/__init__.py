@@ -7,6 +7,7 @@ Modules, in the direction of their dependencies::
     store     crash-safe parts folder while a sweep runs, the finished .zarr/.nc
     conventions  CF names, units and attributes of the Dataset; figure labels
     api       sweep, sweep_points: the run loop over chunks (uses grid, backend, store)
+    cluster   the chunks as dask.distributed tasks (``client=``; imported only then)
     cli       ``vibrissa sweep`` / ``vibrissa plot-sweep`` (argparse, tqdm progress bar)
     plot      heatmaps and the error/gain/detectability trade-off of a stored sweep
 
@@ -15,8 +16,10 @@ The package is named ``sweeps`` (not ``sweep``) so that it does not shadow the f
 """
 from __future__ import annotations
 
-from vibrissa.sweeps.api import SweepExistsError, sweep, sweep_points
+from vibrissa.sweeps.api import (SweepAborted, SweepExistsError, SweepInterrupted, SweepStoreError,
+                                 sweep, sweep_points)
 from vibrissa.sweeps.backend import METRIC_INFO, METRICS
 from vibrissa.sweeps.grid import grid_scenarios
 
-__all__ = ["sweep", "sweep_points", "grid_scenarios", "SweepExistsError", "METRIC_INFO", "METRICS"]
+__all__ = ["sweep", "sweep_points", "grid_scenarios", "SweepExistsError", "SweepStoreError",
+           "SweepInterrupted", "SweepAborted", "METRIC_INFO", "METRICS"]

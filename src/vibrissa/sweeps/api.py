@@ -21,12 +21,13 @@ from __future__ import annotations
 import hashlib
 import json
 import logging
+import os
 import signal
 import sys
 import threading
 import time
 from pathlib import Path
-from typing import TYPE_CHECKING, Any, Callable, Mapping, Sequence
+from typing import TYPE_CHECKING, Any, Callable, Iterator, Mapping, Sequence
 
 import numpy as np
 
@@ -39,15 +40,13 @@ from vibrissa.options import (T_TRANSIENT, SolverOptions, check_count, check_tra
                               takes_solver_options)
 from vibrissa.scenario import Scenario, scenario_fields
 from vibrissa.sweeps import backend, conventions, store
+from vibrissa.sweeps.store import SweepAborted, SweepExistsError, SweepInterrupted, SweepStoreError
 from vibrissa.sweeps.grid import as_scenario, axis_units, build_grid, check_axes
 
-__all__ = ["sweep", "sweep_points", "SweepExistsError"]
+__all__ = ["sweep", "sweep_points", "SweepExistsError", "SweepStoreError", "SweepInterrupted",
+           "SweepAborted"]
 
 ProgressCallback = Callable[[int, int], None]
-
-
-class SweepExistsError(FileExistsError):
-    """The sweep output (or an interrupted sweep's parts) exists and may not be replaced."""
 
 
 # ----------------------------------------------------------------------------- running
@@ -125,106 +124,214 @@ class _ChunkSizer:
 
 def _identity(manifest: dict[str, Any]) -> dict[str, Any]:
     """The manifest entries that determine the results (the chunk size does not)."""
-    return {k: v for k, v in manifest.items() if k != "chunk"}
+    return store.identity(manifest)
+
+
+Chunk = tuple[int, int, backend.BatchResult]
+
+
+class _LocalChunks:
+    """Chunks evaluated one after the other in this process, each on ``workers`` C threads."""
+
+    def __init__(self, workers: int, chunk: int | None):
+        self.workers = workers
+        self.sizer = _ChunkSizer(chunk, workers)
+
+    def run(self, scenarios: list[Scenario], ranges: list[tuple[int, int]], options: SolverOptions,
+            transient: float, stop: Callable[[], bool]) -> Iterator[Chunk]:
+        sizer = self.sizer
+        for a, b in ranges:
+            start = a
+            while start < b:
+                if stop():
+                    return
+                end = min(start + sizer.size(), b)
+                sizer.start()
+                res = _evaluate_chunk(scenarios[start:end], options, transient, self.workers)
+                sizer.finished(end - start)
+                yield start, end, res
+                start = end
+
+    #: errors of this runner after which the sweep stops with its chunks saved (none)
+    lost_errors: tuple[type[BaseException], ...] = ()
+
+    def close(self) -> None:
+        pass
+
+
+def _check_flag(name: str, value: Any) -> bool:
+    if not isinstance(value, bool):
+        raise ValueError(f"{name} must be True or False, got {value!r}")
+    return value
+
+
+def _check_run_arguments(out: Any, resume: Any, overwrite: Any, chunk: Any,
+                         progress: Any) -> tuple[Path | None, int | None]:
+    """Every check of the run's own arguments, before anything is created or computed."""
+    chunk = None if chunk is None else check_count("chunk", chunk)
+    if progress is not None and not callable(progress):
+        raise TypeError(f"progress must be None or a function progress(done, total), "
+                        f"got {type(progress).__name__}")
+    _check_flag("resume", resume)
+    _check_flag("overwrite", overwrite)
+    if resume and overwrite:
+        raise store.SweepStoreError.say("{resume} and {overwrite} exclude each other")
+    if out is None:
+        return None, chunk
+    if not isinstance(out, (str, os.PathLike)):
+        raise TypeError(f"out must be a path (str or os.PathLike) ending in .zarr or .nc, "
+                        f"got {type(out).__name__}")
+    out = Path(out)
+    store.output_format(out)
+    return out, chunk
+
+
+def _open_store(out: Path, manifest: dict[str, Any], n: int, *, resume: bool,
+                overwrite: bool) -> tuple[store.PartsStore | None, bool, Any]:
+    """Take the parts folder of ``out`` for this sweep: ``(parts, created, None)`` to run,
+    or ``(None, False, dataset)`` when ``out`` holds this sweep complete (``resume``).
+
+    Refuses (SweepExistsError / SweepStoreError, worded for API and CLI) what would
+    discard or mix up stored work: another process running the sweep, a stored sweep
+    without ``resume``/``overwrite``, a different stored sweep, damaged parts, parts
+    without a manifest that cannot be shown to belong to this sweep."""
+    n_metrics = len(backend.METRICS)
+    sid = store.sweep_id(manifest)
+    parts = store.PartsStore(out)
+    if overwrite:
+        parts.create(manifest)
+        return parts, True, None
+    if parts.dir.is_dir() and (parts.exists() or parts.part_files()):
+        parts.acquire()  # refuses naming the other process, if one runs this sweep
+        try:
+            where = str(parts.dir)
+            if parts.exists():
+                diff = store.describe_differences(_identity(parts.manifest()), _identity(manifest))
+                if diff and not resume:
+                    raise store.SweepExistsError.say(
+                        "{where!r} holds an interrupted sweep that differs from this one (in "
+                        "{diff}); discard it with {overwrite} or write this sweep elsewhere",
+                        where=where, diff="; ".join(diff))
+                if diff:
+                    raise store.SweepStoreError.say(
+                        "refusing to resume {out!r}: the stored sweep differs in {diff}; discard "
+                        "it with {overwrite} or write this sweep elsewhere",
+                        out=str(out), diff="; ".join(diff))
+                parts.verify(n, n_metrics, sid)
+                if not resume:
+                    done = n - sum(b - a for a, b in parts.missing(n))
+                    if done == n:
+                        raise store.SweepExistsError.say(
+                            "the sweep is computed (all {n} points are stored in {where!r}) but "
+                            "writing {out!r} was interrupted; pass {resume} to write it without "
+                            "computing anything, or {overwrite} to discard it",
+                            n=n, where=where, out=str(out))
+                    raise store.SweepExistsError.say(
+                        "an interrupted sweep is stored in {where!r} ({done} of {n} points "
+                        "done); pass {resume} to complete it or {overwrite} to discard it",
+                        where=where, done=done, n=n)
+            else:
+                k = len(parts.part_files())
+                if not resume:
+                    raise store.SweepExistsError.say(
+                        "{where!r} holds {k} finished part(s) of a sweep but no manifest.json; "
+                        "pass {resume} to check that they belong to this sweep and complete it, "
+                        "or {overwrite} to discard them", where=where, k=k)
+                parts.verify(n, n_metrics, sid, require_id=True)
+                parts.write_manifest(manifest)  # every part is proven to be this sweep's
+            parts.clean_temporaries()
+        except BaseException:
+            parts.release()
+            raise
+        return parts, False, None
+    if out.exists():
+        if not resume:
+            raise store.SweepExistsError.say(
+                "sweep output {out!r} exists; pass {resume} to reuse it or {overwrite} to "
+                "replace it", out=str(out))
+        try:
+            ds = store.open_dataset(out)
+            stored = json.loads(ds.attrs["sweep_manifest"])
+        except Exception:  # noqa: BLE001 - any file that is not a readable sweep
+            raise store.SweepStoreError.say(
+                "{out!r} is not a readable vibrissa sweep (no sweep_manifest attribute); "
+                "replace it with {overwrite} or write this sweep elsewhere", out=str(out)) from None
+        diff = store.describe_differences(_identity(stored), _identity(manifest))
+        if diff:
+            raise store.SweepStoreError.say(
+                "refusing to resume {out!r}: the stored sweep differs in {diff}; replace it "
+                "with {overwrite} or write this sweep elsewhere", out=str(out), diff="; ".join(diff))
+        return None, False, ds
+    parts.create(manifest)
+    return parts, True, None
 
 
 def _run(scenarios: list[Scenario], manifest: dict[str, Any], build: Callable[..., Any], *,
          out: str | Path | None, resume: bool, overwrite: bool, workers: int | None,
          chunk: int | None, progress: ProgressCallback | None, options: SolverOptions,
-         transient: float) -> Any:
+         transient: float, client: Any = None) -> Any:
     n = len(scenarios)
     n_metrics = len(backend.METRICS)
-    workers = check_workers(workers)
-    chunk = None if chunk is None else check_count("chunk", chunk)
+    out, chunk = _check_run_arguments(out, resume, overwrite, chunk, progress)
     manifest = json.loads(json.dumps({**manifest, "chunk": chunk or "auto"}))  # JSON-normal form
+    sid = store.sweep_id(manifest)
     report = progress or (lambda done, total: None)
-    sizer = _ChunkSizer(chunk, workers)
-
-    def chunks(ranges: list[tuple[int, int]]):
-        for a, b in ranges:
-            start = a
-            while start < b:
-                stop = min(start + sizer.size(), b)
-                sizer.start()
-                yield start, stop
-                sizer.finished(stop - start)
-                start = stop
-
-    if out is None:
-        metrics = np.empty((n, n_metrics))
-        status = np.empty(n, dtype=np.int64)
-        messages = [""] * n
-        done = 0
-        report(done, n)
-        for a, b in chunks([(0, n)]):
-            res = _evaluate_chunk(scenarios[a:b], options, transient, workers)
-            metrics[a:b], status[a:b], messages[a:b] = res.metrics, res.status, res.messages
-            done += b - a
-            report(done, n)
-        return build(metrics, status, messages, manifest)
-
-    out = Path(out)
-    store.output_format(out)
-    parts = store.PartsStore(out)
-    if not isinstance(resume, bool) or not isinstance(overwrite, bool):
-        raise ValueError("resume and overwrite must be True or False")
-    if resume and overwrite:
-        raise ValueError("resume=True and overwrite=True exclude each other")
-
-    if parts.exists() and not overwrite:
-        if not resume:
-            raise SweepExistsError(
-                f"an interrupted sweep is stored in {str(parts.dir)!r}; pass resume=True to complete "
-                "it or overwrite=True to discard it")
-        parts.acquire()
-        try:
-            diff = store.describe_differences(_identity(parts.manifest()), _identity(manifest))
-            if diff:
-                raise ValueError(f"refusing to resume {str(out)!r}: the stored sweep differs in "
-                                 + "; ".join(diff))
-            parts.clean_temporaries()
-        except BaseException:
-            parts.release()
-            raise
-    elif out.exists() and not overwrite:
-        if not resume:
-            raise SweepExistsError(f"sweep output {str(out)!r} exists; pass resume=True to reuse "
-                                   "it or overwrite=True to replace it")
-        ds = store.open_dataset(out)
-        try:
-            stored = json.loads(ds.attrs["sweep_manifest"])
-        except (KeyError, ValueError):
-            raise ValueError(f"{str(out)!r} is not a vibrissa sweep (no sweep_manifest attribute)") from None
-        diff = store.describe_differences(_identity(stored), _identity(manifest))
-        if diff:
-            raise ValueError(f"refusing to resume {str(out)!r}: the stored sweep differs in "
-                             + "; ".join(diff))
-        report(n, n)
-        return ds  # complete already
+    if client is None:
+        executor: Any = _LocalChunks(check_workers(workers), chunk)
     else:
-        parts.create(manifest)
+        from vibrissa.sweeps import cluster  # needs dask.distributed
 
+        executor = cluster.ClusterChunks(client, workers=workers, chunk=chunk, sweep=sid)
     try:
-        todo = parts.missing(n)
-        done = n - sum(b - a for a, b in todo)
-        report(done, n)
-        with _DeferredInterrupt(enabled=True) as guard:
-            for a, b in chunks(todo):
-                res = _evaluate_chunk(scenarios[a:b], options, transient, workers)
-                parts.write_part(a, b, res.metrics, res.status, res.messages)
+        if out is None:
+            metrics = np.empty((n, n_metrics))
+            status = np.empty(n, dtype=np.int64)
+            messages = [""] * n
+            done = 0
+            report(done, n)
+            for a, b, res in executor.run(scenarios, [(0, n)], options, transient, lambda: False):
+                metrics[a:b], status[a:b], messages[a:b] = res.metrics, res.status, res.messages
                 done += b - a
                 report(done, n)
+            return build(metrics, status, messages, manifest)
+
+        parts, created, complete = _open_store(out, manifest, n, resume=resume, overwrite=overwrite)
+        if parts is None:
+            report(n, n)
+            return complete
+        try:
+            todo = parts.missing(n)
+            done = n - sum(b - a for a, b in todo)
+            report(done, n)
+            with _DeferredInterrupt(enabled=True) as guard:
+                try:
+                    for a, b, res in executor.run(scenarios, todo, options, transient,
+                                                  lambda: guard.pending):
+                        parts.write_part(a, b, res.metrics, res.status, res.messages, sid)
+                        done += b - a
+                        report(done, n)
+                except executor.lost_errors as exc:
+                    raise SweepAborted.say(
+                        "the sweep stopped: {why}; {done} of {n} points are saved in {where!r}; "
+                        "run again with {resume} to complete it", why=exc, done=done, n=n,
+                        where=str(parts.dir)) from None
                 if guard.pending:
-                    raise KeyboardInterrupt(
-                        f"sweep interrupted; {done} of {n} points are saved in {str(parts.dir)!r}; "
-                        "call again with resume=True to complete it")
-        metrics, status, messages = parts.assemble(n, n_metrics)
-        ds = build(metrics, status, messages, manifest)
-        store.write_dataset(ds, out)
-        parts.remove()
+                    raise store.SweepInterrupted.say(
+                        "sweep interrupted; {done} of {n} points are saved in {where!r}; run "
+                        "again with {resume} to complete it", done=done, n=n, where=str(parts.dir))
+            metrics, status, messages = parts.assemble(n, n_metrics)
+            ds = build(metrics, status, messages, manifest)
+            store.write_dataset(ds, out, scratch=parts.dir)
+            parts.remove()
+        except BaseException:
+            if created and parts.created_nothing():
+                parts.remove()  # nothing computed yet: leave no trace of this attempt
+            raise
+        finally:
+            parts.release()
+        return ds
     finally:
-        parts.release()
-    return ds
+        executor.close()
 
 
 def _metric_vars(dims: tuple[str, ...], shape: tuple[int, ...], metrics: np.ndarray,
@@ -250,7 +357,7 @@ def sweep(base: Scenario, *, workers: int | None = None, chunk: int | None = Non
           out: str | Path | None = None, resume: bool = False, overwrite: bool = False,
           progress: ProgressCallback | None = None, options: SolverOptions | None = None,
           transient: float = T_TRANSIENT, noise: Mapping[str, Any] | None = None,
-          **axes_and_options: Any) -> "xarray.Dataset":
+          client: Any = None, **axes_and_options: Any) -> "xarray.Dataset":
     """Evaluate the full grid of ``axes`` around ``base`` and return the metrics.
 
     Parameters
@@ -277,25 +384,38 @@ def sweep(base: Scenario, *, workers: int | None = None, chunk: int | None = Non
         :meth:`vibrissa.Noise.smooth` besides the seed; required with a ``noise_seed`` axis.
     workers
         C threads per chunk (default :func:`vibrissa.options.default_workers`, all
-        available cores).
+        available cores; with ``client``, C threads per task, default 1, since a dask
+        worker runs one task per thread).
     chunk
-        Points per backend call and per stored part (default: adapted to the measured
-        throughput, about 8 s of work per chunk, at least ``2 * workers`` points).
-        Neither ``workers`` nor ``chunk`` changes any result.
+        Points per backend call (or dask task) and per stored part (default: adapted to
+        the measured throughput, about 8 s of work per chunk, at least ``2 * workers``
+        points; with ``client`` about 10 s per task, see :mod:`vibrissa.sweeps.cluster`).
+        Neither ``workers`` nor ``chunk`` nor ``client`` changes any result.
+    client
+        ``None`` (default): the chunks run on this machine's C threads, no dask needed.
+        A ``dask.distributed.Client``, or a scheduler address (``'tcp://host:8786'``,
+        connected for the sweep and closed after it): every chunk is a dask task that calls
+        the extension in a worker (the workers need the same vibrissa installed, no
+        access to ``out``); this process writes the results to the same store as a local
+        sweep as each task completes, so ``resume=True`` works after the loss of the
+        client, a worker or the scheduler, with or without a cluster. Needs
+        ``pip install 'vibrissa[distributed]'``.
     out
         ``*.zarr`` or ``*.nc``: store each finished chunk at once (in ``out + '.parts'``)
         and write the assembled Dataset there when the sweep is complete.
     resume
         Complete an interrupted sweep stored at ``out``, computing only the missing points
         (the stored sweep must have the same base, axes, noise, solver options and
-        transient; a different chunk size or worker count is fine). A complete ``out`` of
-        the same sweep is returned without any computation; with nothing stored the sweep
-        starts afresh.
+        transient; a different chunk size, worker count or ``client`` is fine). Every
+        stored part is checked first. A complete ``out`` of the same sweep is returned
+        without any computation; parts whose manifest was lost are used only if each one
+        records this sweep's id; with nothing stored the sweep starts afresh.
     overwrite
         Discard an existing ``out`` (and its parts) instead of refusing.
     progress
         Called as ``progress(points_done, points_total)`` at the start and after every chunk
-        (opt-in; ``vibrissa.sweeps.cli.ProgressBar()`` is the command line's tqdm bar).
+        (opt-in; ``vibrissa.sweeps.cli.ProgressBar()`` is the command line's tqdm bar;
+        with ``client``: as every task completes).
 
     Returns
     -------
@@ -317,12 +437,27 @@ def sweep(base: Scenario, *, workers: int | None = None, chunk: int | None = Non
         repeated value, a value (or a grid point) that fails Scenario validation, invalid
         options; also a resume whose stored sweep differs (naming what differs).
     TypeError
-        ``options`` is not a SolverOptions.
+        ``options`` is not a SolverOptions, ``progress`` is not callable, ``out`` is not a
+        path, ``client`` is neither a Client nor an address.
     SweepExistsError
-        ``out`` (or its parts) exists and neither ``resume`` nor ``overwrite`` is set.
+        ``out`` (or its parts) exists and neither ``resume`` nor ``overwrite`` is set; the
+        message says what is stored (an interrupted sweep, a different one, a computed one
+        whose final write was interrupted, parts without a manifest).
+    SweepStoreError
+        (a ValueError) The store cannot be used as asked: another process runs this sweep
+        (named by pid and host), a stored part is damaged (named, to delete), the stored
+        sweep differs (``resume``), parts without a manifest are not this sweep's. Checked
+        before anything is computed; ``exc.cli`` is the message in the CLI's flags.
+    SweepAborted
+        (a RuntimeError) With ``client``: the scheduler was lost, or a chunk took down every
+        worker that ran it; the saved chunks stay, ``resume=True`` completes the sweep.
+    ConnectionError
+        ``client`` is an address no scheduler answers at.
     KeyboardInterrupt
-        On Ctrl-C with ``out``: the chunk being computed is finished and saved first (a second
-        Ctrl-C stops at once, losing that chunk only). Without ``out`` nothing is kept.
+        On Ctrl-C with ``out`` (a :class:`SweepInterrupted`): the chunk being computed is
+        finished and saved first (with ``client``: the finished tasks are saved, the others
+        cancelled); a second Ctrl-C stops at once, losing that chunk only. Without ``out``
+        nothing is kept.
 
     Notes
     -----
@@ -363,7 +498,8 @@ def sweep(base: Scenario, *, workers: int | None = None, chunk: int | None = Non
         return xr.Dataset(_metric_vars(dims, shape, metrics, status, messages), coords=coords, attrs=attrs)
 
     return _run(scenarios, manifest, build, out=out, resume=resume, overwrite=overwrite,
-                workers=workers, chunk=chunk, progress=progress, options=options, transient=transient)
+                workers=workers, chunk=chunk, progress=progress, options=options, transient=transient,
+                client=client)
 
 
 @takes_solver_options
@@ -371,7 +507,7 @@ def sweep_points(scenarios: Sequence[Scenario], *, workers: int | None = None,
                  chunk: int | None = None, out: str | Path | None = None, resume: bool = False,
                  overwrite: bool = False, progress: ProgressCallback | None = None,
                  options: SolverOptions | None = None, transient: float = T_TRANSIENT,
-                 **option_overrides: Any) -> "xarray.Dataset":
+                 client: Any = None, **option_overrides: Any) -> "xarray.Dataset":
     """Evaluate an arbitrary list of scenarios; the Dataset has a ``point`` dimension.
 
     Parameters are those of :func:`sweep` (without axes; a keyword that is not a solver
@@ -422,4 +558,5 @@ def sweep_points(scenarios: Sequence[Scenario], *, workers: int | None = None,
                           coords=coords, attrs=attrs)
 
     return _run(scenarios, manifest, build, out=out, resume=resume, overwrite=overwrite,
-                workers=workers, chunk=chunk, progress=progress, options=options, transient=transient)
+                workers=workers, chunk=chunk, progress=progress, options=options, transient=transient,
+                client=client)
