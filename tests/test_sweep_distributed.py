@@ -71,7 +71,9 @@ def same(a, b) -> None:
     for v in list(METRICS) + ["status"]:
         assert np.array_equal(a[v].values, b[v].values, equal_nan=True), v
     assert a.message.values.tolist() == b.message.values.tolist()
-    assert a.attrs == b.attrs
+    # everything but the provenance of the run itself (when and by which call it was made)
+    when = {"date_created", "history"}
+    assert {k: v for k, v in a.attrs.items() if k not in when} == {k: v for k, v in b.attrs.items() if k not in when}
 
 
 def part_ranges(out: Path) -> dict[tuple[int, int], tuple[int, int]]:

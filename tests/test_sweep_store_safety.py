@@ -128,7 +128,7 @@ def test_a_failure_before_the_first_saved_chunk_leaves_no_parts_folder(backend, 
 @pytest.mark.parametrize("argv,match", [
     (["--rtol", "5"], "rtol must be in"),
     (["--rtol", "1e-20"], "rtol must be in"),
-    (["--max-steps", "9223372036854775808"], "max_steps must be a positive integer"),
+    (["--max-steps", "9223372036854775808"], "--max-steps must be a positive integer"),
     (["--workers", "2147483648"], "workers must be a positive integer"),
     (["--chunk", "0"], "chunk must be a positive integer"),
 ])
