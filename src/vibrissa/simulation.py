@@ -113,6 +113,19 @@ def _scenario_list(scenarios: Any) -> list[Scenario]:
     return out
 
 
+def batch_arrays(scenarios: Sequence[Any]) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """The extension's inputs for ``scenarios``: parameter vectors (N x NP), adaptor codes
+    (N,), initial states (N x NX) and stop times (N,)."""
+    n = len(scenarios)
+    params = np.zeros((n, P.NP))
+    codes = np.zeros(n, dtype=np.int32)
+    x0 = np.zeros((n, P.NX))
+    t_end = np.zeros(n)
+    for i, sc in enumerate(scenarios):
+        params[i], codes[i], x0[i], t_end[i] = _scenario_arrays(sc)
+    return params, codes, x0, t_end
+
+
 def metrics_of(rec: dict) -> dict[str, float] | None:
     """The run metrics of one extension record, in the order of
     :data:`vibrissa.model.metrics.METRICS` (observer metrics and solver counters; the
@@ -176,12 +189,7 @@ def simulate_many(scenarios: Sequence[Any], t_eval: ArrayLike | None = None,
     scenarios = _scenario_list(scenarios)
     core = _need_core()
     n = len(scenarios)
-    params = np.zeros((n, P.NP))
-    codes = np.zeros(n, dtype=np.int32)
-    x0 = np.zeros((n, P.NX))
-    t_end = np.zeros(n)
-    for i, sc in enumerate(scenarios):
-        params[i], codes[i], x0[i], t_end[i] = _scenario_arrays(sc)
+    params, codes, x0, t_end = batch_arrays(scenarios)
     tev = _check_t_eval(t_eval, float(t_end.min()) if n else math.inf)
     records = core.simulate_batch(params, codes, x0, t_end, tev, *core_options(options), workers,
                                   transient=transient if metrics else None)

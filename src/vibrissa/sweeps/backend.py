@@ -66,14 +66,7 @@ def point_arrays(scenarios: Sequence[Scenario]) -> tuple[np.ndarray, np.ndarray,
     """The extension's inputs for ``scenarios``: parameter vectors (N x NP), adaptor codes
     (N,), initial states (N x NX) and stop times (N,). Plain arrays: what a chunk sent to
     another process (:mod:`vibrissa.sweeps.cluster`) carries."""
-    n = len(scenarios)
-    params = np.zeros((n, P.NP))
-    codes = np.zeros(n, dtype=np.int32)
-    x0 = np.zeros((n, P.NX))
-    t_end = np.zeros(n)
-    for i, sc in enumerate(scenarios):
-        params[i], codes[i], x0[i], t_end[i] = sim._scenario_arrays(sc)
-    return params, codes, x0, t_end
+    return sim.batch_arrays(scenarios)
 
 
 def evaluate_arrays(params: np.ndarray, codes: np.ndarray, x0: np.ndarray, t_end: np.ndarray,
