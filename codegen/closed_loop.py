@@ -39,15 +39,12 @@ def symbols() -> Symbols:
     p = ca.SX.sym("p", P.NP)
     T = ca.SX.sym("T", NT)
     clocks = ca.SX.sym("clk", len(A.CLOCKS))
-    par = {name: p[i] for i, name in enumerate(P.SCALAR_NAMES)}
+    par, _ = P.unpack(p)
     return Symbols(t, x, p, T, clocks, par)
 
 
 def _noise_blocks(sym: Symbols):
-    p = sym.p
-    return (p[P.NOISE_AMP:P.NOISE_AMP + P.NOISE_MAX],
-            p[P.NOISE_OMEGA:P.NOISE_OMEGA + P.NOISE_MAX],
-            p[P.NOISE_PHASE:P.NOISE_PHASE + P.NOISE_MAX])
+    return P.unpack(sym.p)[1]
 
 
 def time_signals(sym: Symbols, noisy: bool = True) -> ca.SX:

@@ -58,3 +58,11 @@ STATE_NAMES: tuple[str, ...] = tuple(s.name for s in _A.STATE)
 NX = len(STATE_NAMES)
 MODES: tuple[str, ...] = tuple(m.name for m in _A.MODES)
 ADAPTORS: tuple[str, ...] = tuple(a.name for a in _A.AUTOMATA)
+
+
+def unpack(p):
+    """The named scalars of a (symbolic or numeric) parameter vector ``p`` as a dict, and
+    its noise blocks (amplitudes rad, angular frequencies rad/s, phases rad)."""
+    par = {name: p[i] for i, name in enumerate(SCALAR_NAMES)}
+    return par, (p[NOISE_AMP:NOISE_AMP + NOISE_MAX], p[NOISE_OMEGA:NOISE_OMEGA + NOISE_MAX],
+                 p[NOISE_PHASE:NOISE_PHASE + NOISE_MAX])

@@ -54,10 +54,7 @@ def analysis() -> SlidingAnalysis:
     """Derive k̇_eq for the closed loop (cached)."""
     t, k, sigma, u = ca.SX.sym("t"), ca.SX.sym("k"), ca.SX.sym("sigma"), ca.SX.sym("u")
     p = ca.SX.sym("p", P.NP)
-    par = {name: p[i] for i, name in enumerate(P.SCALAR_NAMES)}
-    amp = p[P.NOISE_AMP:P.NOISE_AMP + P.NOISE_MAX]
-    omega = p[P.NOISE_OMEGA:P.NOISE_OMEGA + P.NOISE_MAX]
-    phase = p[P.NOISE_PHASE:P.NOISE_PHASE + P.NOISE_MAX]
+    par, (amp, omega, phase) = P.unpack(p)
     y_ref, dy_ref = signals.reference(t, par)
     n, dn = signals.noise(t, amp, omega, phase)
     ddy_ref, ddn = ca.jacobian(dy_ref, t), ca.jacobian(dn, t)
