@@ -24,6 +24,7 @@ import casadi as ca
 from .. import model as _model_pkg
 from . import closed_loop, tables
 from ..model import automaton as A
+from ..model import charts
 from ..model import parameters as P
 
 GENERATOR = "vibrissa.codegen"
@@ -33,7 +34,7 @@ FILES = ("vib_casadi.c", "vib_casadi.h", "vib_model.c", "vib_model.h", "vib_tabl
 #: The sources the generated code is built from (model/ and codegen/ modules).
 INPUTS = {
     "model": ("parameters.py", "signals.py", "controller.py", "plant.py", "mechanics.py",
-              "automaton.py", "metrics.py"),
+              "automaton.py", "charts.py", "metrics.py"),
     "codegen": ("closed_loop.py", "emit.py", "tables.py"),
 }
 
@@ -80,23 +81,32 @@ def _model_header(functions: list[ca.Function]) -> str:
               "/* The time signals T at t: they depend on t only, so a caller may compute them",
               " * once per time and pass them to the _T variants below. */",
               "int vib_time(double t, const double *p, double *T);",
-              "int vib_rhs_T(int mode, const double *T, const double *x, const double *p, double *xdot);",
+              "/* chart: index into VIB_CHARTS; x in its coordinates, sigma its side (+1/-1) */",
+              "int vib_rhs_T(int chart, int mode, const double *T, const double *x, const double *p,",
+              "              double sigma, double *xdot);",
               "/* column-major VIB_NX x VIB_NX: J[i + VIB_NX*j] = d xdot_i / d x_j; for grow_sqrt the",
               " * Jacobian of sqrt(s + offset) (finite at s = 0), used by Newton only */",
-              "int vib_jac_T(int mode, const double *T, const double *x, const double *p, double *J);",
+              "int vib_jac_T(int chart, int mode, const double *T, const double *x, const double *p,",
+              "              double sigma, double *J);",
+              "/* outputs at a physical state x */",
               "int vib_out_T(int mode, const double *T, const double *x, const double *p, double *y);",
               "/* clk: the VIB_NCLOCKS clocks of the automaton */",
-              "int vib_switch_T(double t, const double *T, const double *x, const double *p,",
-              "                 const double *clk, double *g);",
+              "int vib_switch_T(int chart, double t, const double *T, const double *x, const double *p,",
+              "                 const double *clk, double sigma, double *g);",
+              "/* the physical state xp of the chart's x, and the chart's x of a physical xp */",
+              "int vib_phys_T(int chart, const double *T, const double *x, const double *p, double sigma,",
+              "               double *xp);",
+              "int vib_chart_T(int chart, const double *T, const double *xp, const double *p, double sigma,",
+              "                double *x);",
+              "/* the side function: the runtime flips sigma where it is < 0 */",
+              "int vib_side_T(int chart, const double *T, const double *x, const double *p, double sigma,",
+              "               double *side);",
               "/* At t: tau, the shortest time scale of the time signals that act at t (s; inf if",
               " * none does), t_next > t, from where a shorter one may act (inf: nowhere), and",
               " * t_valid: both are the same for every t' in [t, t_valid). */",
               "int vib_time_scale(double t, const double *p, double *tau, double *t_next, double *t_valid);",
-              "/* The same, computing T from t. */",
-              "int vib_rhs(int mode, double t, const double *x, const double *p, double *xdot);",
-              "int vib_jac(int mode, double t, const double *x, const double *p, double *J);",
+              "/* vib_out_T, computing T from t. */",
               "int vib_out(int mode, double t, const double *x, const double *p, double *y);",
-              "int vib_switch(double t, const double *x, const double *p, const double *clk, double *g);",
               "", "#endif", ""]
     return "\n".join(lines)
 
@@ -109,17 +119,17 @@ def _work_size(fs: list[ca.Function]) -> tuple[int, int, int, int]:
 def _model_source(functions: list[ca.Function]) -> str:
     n_arg, n_res, n_iw, n_w = _work_size(functions)
     body = ['#include "vib_model.h"', '#include "vib_casadi.h"', "",
-            f"#define VIB_SZ_ARG {max(n_arg, 5)}", f"#define VIB_SZ_RES {max(n_res, 1)}",
+            f"#define VIB_SZ_ARG {max(n_arg, 6)}", f"#define VIB_SZ_RES {max(n_res, 1)}",
             f"#define VIB_SZ_IW {max(n_iw, 1)}", f"#define VIB_SZ_W {max(n_w, 1)}", "",
             "typedef int (*vib_casadi_fn)(const casadi_real **, casadi_real **, casadi_int *, casadi_real *, int);",
             "",
             "static int call(vib_casadi_fn f, const double *a0, const double *a1, const double *a2,",
-            "                const double *a3, const double *a4, double *r0) {",
+            "                const double *a3, const double *a4, const double *a5, double *r0) {",
             "  const casadi_real *arg[VIB_SZ_ARG] = {0};",
             "  casadi_real *res[VIB_SZ_RES] = {0};",
             "  casadi_int iw[VIB_SZ_IW];",
             "  casadi_real w[VIB_SZ_W];",
-            "  arg[0] = a0; arg[1] = a1; arg[2] = a2; arg[3] = a3; arg[4] = a4;",
+            "  arg[0] = a0; arg[1] = a1; arg[2] = a2; arg[3] = a3; arg[4] = a4; arg[5] = a5;",
             "  res[0] = r0;",
             "  return f(arg, res, iw, w, 0);",
             "}", "",
@@ -129,29 +139,41 @@ def _model_source(functions: list[ca.Function]) -> str:
             "    if (p[VIB_P_NOISE_AMP + i] != 0.0) return 1;",
             "  return 0;", "}", "",
             "int vib_time(double t, const double *p, double *T) {",
-            "  return call(noisy(p) ? vib_casadi_time : vib_casadi_time_clean, &t, p, 0, 0, 0, T);",
+            "  return call(noisy(p) ? vib_casadi_time : vib_casadi_time_clean, &t, p, 0, 0, 0, 0, T);",
             "}", ""]
-    for kind in ("rhs", "jac", "out"):
-        table = ", ".join(f"vib_casadi_{kind}_{m}" for m in P.MODES)
-        body += [f"static const vib_casadi_fn {kind}_table[VIB_NMODES] = {{{table}}};", ""]
-    for kind, res in (("rhs", "xdot"), ("jac", "J"), ("out", "y")):
-        body += [f"int vib_{kind}_T(int mode, const double *T, const double *x, const double *p, double *{res}) {{",
-                 "  if (mode < 0 || mode >= VIB_NMODES) return -1;",
-                 f"  return call({kind}_table[mode], T, x, p, 0, 0, {res});", "}", "",
-                 f"int vib_{kind}(int mode, double t, const double *x, const double *p, double *{res}) {{",
-                 "  double T[VIB_NT];",
-                 "  if (vib_time(t, p, T) != 0) return -1;",
-                 f"  return vib_{kind}_T(mode, T, x, p, {res});", "}", ""]
-    body += ["int vib_switch_T(double t, const double *T, const double *x, const double *p,",
-             "                 const double *clk, double *g) {",
-             "  return call(vib_casadi_switch, &t, T, x, p, clk, g);", "}", "",
-             "int vib_switch(double t, const double *x, const double *p, const double *clk, double *g) {",
+    for kind in ("rhs", "jac"):
+        rows = ",\n".join("  {" + ", ".join(f"vib_casadi_{kind}_{c.name}_{m}" for m in P.MODES) + "}"
+                           for c in charts.CHARTS)
+        body += [f"static const vib_casadi_fn {kind}_table[VIB_NCHARTS][VIB_NMODES] = {{\n{rows}}};", ""]
+    body += ["static const vib_casadi_fn out_table[VIB_NMODES] = {"
+             + ", ".join(f"vib_casadi_out_{m}" for m in P.MODES) + "};", ""]
+    for kind in ("switch", "phys", "chart", "side"):
+        body += [f"static const vib_casadi_fn {kind}_table[VIB_NCHARTS] = {{"
+                 + ", ".join(f"vib_casadi_{kind}_{c.name}" for c in charts.CHARTS) + "};", ""]
+    for kind, res in (("rhs", "xdot"), ("jac", "J")):
+        body += [f"int vib_{kind}_T(int chart, int mode, const double *T, const double *x, const double *p,",
+                 f"              double sigma, double *{res}) {{",
+                 "  if (chart < 0 || chart >= VIB_NCHARTS || mode < 0 || mode >= VIB_NMODES) return -1;",
+                 f"  return call({kind}_table[chart][mode], T, x, p, &sigma, 0, 0, {res});", "}", ""]
+    body += ["int vib_out_T(int mode, const double *T, const double *x, const double *p, double *y) {",
+             "  if (mode < 0 || mode >= VIB_NMODES) return -1;",
+             "  return call(out_table[mode], T, x, p, 0, 0, 0, y);", "}", "",
+             "int vib_out(int mode, double t, const double *x, const double *p, double *y) {",
              "  double T[VIB_NT];",
              "  if (vib_time(t, p, T) != 0) return -1;",
-             "  return vib_switch_T(t, T, x, p, clk, g);", "}", "",
-             "int vib_time_scale(double t, const double *p, double *tau, double *t_next, double *t_valid) {",
+             "  return vib_out_T(mode, T, x, p, y);", "}", "",
+             "int vib_switch_T(int chart, double t, const double *T, const double *x, const double *p,",
+             "                 const double *clk, double sigma, double *g) {",
+             "  if (chart < 0 || chart >= VIB_NCHARTS) return -1;",
+             "  return call(switch_table[chart], &t, T, x, p, clk, &sigma, g);", "}", ""]
+    for kind, xin, res in (("phys", "x", "xp"), ("chart", "xp", "x"), ("side", "x", "side")):
+        body += [f"int vib_{kind}_T(int chart, const double *T, const double *{xin}, const double *p, double sigma,",
+                 f"    double *{res}) {{",
+                 "  if (chart < 0 || chart >= VIB_NCHARTS) return -1;",
+                 f"  return call({kind}_table[chart], T, {xin}, p, &sigma, 0, 0, {res});", "}", ""]
+    body += ["int vib_time_scale(double t, const double *p, double *tau, double *t_next, double *t_valid) {",
              "  double r[3];",
-             "  int rc = call(vib_casadi_time_scale, &t, p, 0, 0, 0, r);",
+             "  int rc = call(vib_casadi_time_scale, &t, p, 0, 0, 0, 0, r);",
              "  *tau = r[0];",
              "  *t_next = r[1];",
              "  *t_valid = r[2];",

@@ -7,6 +7,7 @@ from :mod:`vibrissa.model.automaton` and :mod:`vibrissa.model.metrics` only.
 from __future__ import annotations
 
 from ..model import automaton as A
+from ..model import charts as CH
 from ..model import metrics as MET
 from ..model import parameters as P
 
@@ -17,7 +18,9 @@ def c_name(prefix: str, name: str) -> str:
 
 def header_lines() -> list[str]:
     """Enums and indices of the declarations, for vib_model.h."""
-    out = [f"#define VIB_NMODES {len(A.MODES)}",
+    out = [f"#define VIB_NCHARTS {len(CH.CHARTS)}  /* state coordinates: {', '.join(c.name for c in CH.CHARTS)} */",
+           "enum { " + ", ".join(f"{c_name('VIB_CHART', c.name)} = {i}" for i, c in enumerate(CH.CHARTS)) + " };",
+           f"#define VIB_NMODES {len(A.MODES)}",
            "enum { " + ", ".join(f"{c_name('VIB_MODE', m.name)} = {i}" for i, m in enumerate(A.MODES)) + " };",
            f"#define VIB_NAUTOMATA {len(A.AUTOMATA)}  /* adaptors: {', '.join(a.name for a in A.AUTOMATA)} */",
            f"#define VIB_NEVENTS {len(A.EVENTS)}",
@@ -87,10 +90,16 @@ def source() -> str:
            'const char *const VIB_EVENT_RECORDS[VIB_NEVENTS + 1] = {""'
            + "".join(f', "{ev.record}"' for ev in A.EVENTS) + "};",
            "const char *const VIB_STATE_NAMES[VIB_NX] = {" + ", ".join(f'"{s.name}"' for s in A.STATE) + "};",
+           "", "const hyb_chart VIB_CHARTS[VIB_NCHARTS] = {"]
+    for c in CH.CHARTS:
+        out.append(f'    {{"{c.name}", {int(c.sided)}, {{' + ", ".join(repr(v) for v in c.atol_scale)
+                   + f"}}}}, /* x = {c.coordinates} */")
+    out += ["};",
            "", "const hyb_automaton VIB_AUTOMATA[VIB_NAUTOMATA] = {"]
     for a in A.AUTOMATA:
         out.append(f"    {{ /* {a.description} */")
         out.append(f'        .name = "{a.name}",')
+        out.append(f"        .chart = {c_name('VIB_CHART', a.chart)},")
         out.append(f"        .n_initial = {len(a.initial)},")
         out.append("        .initial = {" + ", ".join(_choice(i.choice, i.event) for i in a.initial) + "},")
         out.append("        .mode = {")

@@ -65,13 +65,24 @@ typedef struct {
     hyb_target on[VIB_NEVENTS + 1]; /* indexed by event code */
 } hyb_mode_spec;
 
+/* A coordinate chart of the state (vibrissa.model.charts): the integrator integrates x
+ * in these coordinates; observers see the physical state. A sided chart carries a
+ * side sigma = +1/-1, which the runtime flips where the chart's side function is < 0. */
 typedef struct {
     const char *name;
+    int sided;
+    double atol_scale[VIB_NX];      /* absolute tolerance per component / the run's atol */
+} hyb_chart;
+
+typedef struct {
+    const char *name;
+    int chart;                      /* index into VIB_CHARTS */
     int n_initial;
     hyb_choice initial[HYB_MAX_CHOICE];
     hyb_mode_spec mode[VIB_NMODES]; /* modes the automaton does not use: all empty */
 } hyb_automaton;
 
+extern const hyb_chart VIB_CHARTS[VIB_NCHARTS];
 extern const hyb_automaton VIB_AUTOMATA[VIB_NAUTOMATA];
 extern const int VIB_MODE_INSIDE[VIB_NMODES];               /* 1: the mode counts as inside */
 extern const char *const VIB_MODE_NAMES[VIB_NMODES];

@@ -24,6 +24,7 @@ const char *const HYB_COUNTER_NAMES[HYB_NCOUNTERS] = {
     [HYB_C_REDO_FALLBACK] = "event_redo_fallbacks",
     [HYB_C_GRAZE_SEARCH] = "graze_searches",
     [HYB_C_IMMEDIATE] = "immediate_events",
+    [HYB_C_SIDE_FLIP] = "side_flips",
 };
 
 static const char *const STATUS_NAMES[HYB_NSTATUS] = {
@@ -81,12 +82,6 @@ void hyb_result_free(hyb_result *r) {
     r->modes = (hyb_modelog){0};
 }
 
-void hyb_dense(const hyb_view *v, double t, double *x) {
-    if (t >= v->t1) { memcpy(x, v->x1, sizeof(double) * VIB_NX); return; }
-    if (t <= v->t0) { memcpy(x, v->x0, sizeof(double) * VIB_NX); return; }
-    r5_dense(v->solver, t, x);
-}
-
 /* ------------------------------------------------------------------ vector field */
 
 /* The time signals depend on t only; Radau evaluates f repeatedly at the same stage
@@ -94,14 +89,18 @@ void hyb_dense(const hyb_view *v, double t, double *x) {
  * A cached vector is the one vib_time returns: results are unchanged bit for bit. */
 typedef struct {
     const double *p;
+    int chart;           /* index into VIB_CHARTS: the coordinates of x */
+    double sigma;        /* the chart's side (+1/-1; 1 for an unsided chart) */
     int mode;
     double tc[HYB_FIELD_TCACHE];
     double Tc[HYB_FIELD_TCACHE][VIB_NT];
     int next;
 } field_ctx;
 
-static void field_init(field_ctx *c, const double *p, int mode) {
+static void field_init(field_ctx *c, const double *p, int chart, int mode) {
     c->p = p;
+    c->chart = chart;
+    c->sigma = 1.0;
     c->mode = mode;
     for (int i = 0; i < HYB_FIELD_TCACHE; ++i) c->tc[i] = NAN; /* matches no t */
     c->next = 0;
@@ -120,19 +119,46 @@ static const double *field_time(field_ctx *c, double t) {
 static int field_rhs(void *ctx, double t, const double *x, double *f) {
     field_ctx *c = ctx;
     const double *T = field_time(c, t);
-    return T ? vib_rhs_T(c->mode, T, x, c->p, f) : -1;
+    return T ? vib_rhs_T(c->chart, c->mode, T, x, c->p, c->sigma, f) : -1;
 }
 
 static int field_jac(void *ctx, double t, const double *x, double *J) {
     field_ctx *c = ctx;
     const double *T = field_time(c, t);
-    return T ? vib_jac_T(c->mode, T, x, c->p, J) : -1;
+    return T ? vib_jac_T(c->chart, c->mode, T, x, c->p, c->sigma, J) : -1;
 }
 
 /* Switching functions at (t, x) with the clocks, from the cached time signals. */
 static int field_switch(field_ctx *c, double t, const double *x, const double *clk, double *g) {
     const double *T = field_time(c, t);
-    return T ? vib_switch_T(t, T, x, c->p, clk, g) : -1;
+    return T ? vib_switch_T(c->chart, t, T, x, c->p, clk, c->sigma, g) : -1;
+}
+
+/* The physical state of the chart's x at t. */
+static int field_phys(field_ctx *c, double t, const double *x, double *xp) {
+    const double *T = field_time(c, t);
+    return T ? vib_phys_T(c->chart, T, x, c->p, c->sigma, xp) : -1;
+}
+
+/* The chart's coordinates (side sigma) of a physical state xp at t. */
+static int field_chart(field_ctx *c, double t, const double *xp, double sigma, double *x) {
+    const double *T = field_time(c, t);
+    return T ? vib_chart_T(c->chart, T, xp, c->p, sigma, x) : -1;
+}
+
+/* The chart's side function at (t, x) for the side sigma. */
+static int field_side(field_ctx *c, double t, const double *x, double sigma, double *side) {
+    const double *T = field_time(c, t);
+    return T ? vib_side_T(c->chart, T, x, c->p, sigma, side) : -1;
+}
+
+void hyb_dense(const hyb_view *v, double t, double *x) {
+    if (t >= v->t1) { memcpy(x, v->x1, sizeof(double) * VIB_NX); return; }
+    if (t <= v->t0) { memcpy(x, v->x0, sizeof(double) * VIB_NX); return; }
+    double xc[VIB_NX];
+    r5_dense(v->solver, t, xc);
+    if (field_phys(v->field, t, xc, x) != 0)
+        for (int i = 0; i < VIB_NX; ++i) x[i] = NAN;
 }
 
 static int all_finite(const double *g) {
@@ -362,12 +388,32 @@ static int next_timer(const run *R, double *t_fire) {
     return best;
 }
 
+/* The chart's coordinates of the physical start state x0; a sided chart takes the side
+ * with the larger side function (the nearer tube boundary; +1 on a tie). */
+static int start_chart(run *R, const double *x0, double *xc) {
+    double alt[VIB_NX], side_p, side_m;
+    R->fc.sigma = 1.0;
+    if (field_chart(&R->fc, 0.0, x0, 1.0, xc) != 0) return -1;
+    if (!VIB_CHARTS[R->fc.chart].sided) return 0;
+    if (field_chart(&R->fc, 0.0, x0, -1.0, alt) != 0 || field_side(&R->fc, 0.0, xc, 1.0, &side_p) != 0 ||
+        field_side(&R->fc, 0.0, alt, -1.0, &side_m) != 0)
+        return -1;
+    if (side_m > side_p) {
+        R->fc.sigma = -1.0;
+        memcpy(xc, alt, sizeof alt);
+    }
+    return 0;
+}
+
 /* run_start: validate, choose the initial mode, start the solver and the observer.
  * Returns HYB_OK or the status to stop with (res->message set). */
 static int run_start(run *R, const double *x0, const r5_options *opt) {
     hyb_result *res = R->res;
     for (int i = 0; i < VIB_NCLOCKS; ++i) R->clk[i] = 0.0;
-    if (vib_switch(0.0, x0, R->p, R->clk, R->g) != 0 || !all_finite(R->g)) {
+    field_init(&R->fc, R->p, R->A->chart, 0);
+    double xc[VIB_NX];
+    if (start_chart(R, x0, xc) != 0 || field_switch(&R->fc, 0.0, xc, R->clk, R->g) != 0 ||
+        !all_finite(R->g)) {
         set_msg(res, "switching functions not finite at t = 0", 0, 0);
         return HYB_MODEL_ERROR;
     }
@@ -377,16 +423,17 @@ static int run_start(run *R, const double *x0, const r5_options *opt) {
     res->mode = R->mode;
     if (R->A->initial[i].event && record_event(res, R->A->initial[i].event, 0.0)) goto nomem;
     if (modelog_push(&res->modes, 0.0, R->mode)) goto nomem;
-    field_init(&R->fc, R->p, R->mode);
+    R->fc.mode = R->mode;
     R->s = malloc(sizeof *R->s);
     if (!R->s) goto nomem;
-    if (r5_init(R->s, VIB_NX, field_rhs, field_jac, &R->fc, opt, 0.0, x0) != R5_OK) {
+    if (r5_init(R->s, VIB_NX, field_rhs, field_jac, &R->fc, opt, 0.0, xc) != R5_OK) {
         set_msg(res, "invalid tolerances, or the vector field is not finite at t = 0", 0, 0);
         return HYB_BAD_INPUT;
     }
     if (R->obs) {
         hyb_view v = {.kind = HYB_OBS_START, .t0 = 0.0, .t1 = 0.0, .mode = R->mode, .x0 = x0,
-                      .x1 = x0, .event = 0, .new_mode = R->mode, .p = R->p, .solver = R->s};
+                      .x1 = x0, .event = 0, .new_mode = R->mode, .p = R->p, .solver = R->s,
+                      .field = &R->fc};
         int rc = R->obs(R->obs_ctx, &v);
         if (rc) {
             set_msg(res, "stopped by the observer at t = %.17g", 0.0, 0);
@@ -549,8 +596,12 @@ static int transition(run *R, const pass *P) {
         new_mode = tr->choice[i].mode;
     }
     if (R->obs) {
-        hyb_view v = {.kind = HYB_OBS_STEP, .t0 = P->t0, .t1 = s->t, .mode = R->mode, .x0 = P->x0,
-                      .x1 = s->y, .event = P->event, .new_mode = new_mode, .p = R->p, .solver = s};
+        double xp0[VIB_NX], xp1[VIB_NX];
+        if (field_phys(&R->fc, P->t0, P->x0, xp0) != 0 || field_phys(&R->fc, s->t, s->y, xp1) != 0)
+            return HYB_MODEL_ERROR;
+        hyb_view v = {.kind = HYB_OBS_STEP, .t0 = P->t0, .t1 = s->t, .mode = R->mode, .x0 = xp0,
+                      .x1 = xp1, .event = P->event, .new_mode = new_mode, .p = R->p, .solver = s,
+                      .field = &R->fc};
         int rc = R->obs(R->obs_ctx, &v);
         if (rc) return rc < 0 ? HYB_NO_MEMORY : HYB_OBSERVER_STOP;
     }
@@ -575,6 +626,26 @@ static int transition(run *R, const pass *P) {
     return HYB_OK;
 }
 
+/* rechart: where a sided chart's side function is < 0 (the error has moved far across
+ * e = 0 inside the tube), the chart flips its side: the state is mapped through the
+ * physical coordinates to the other side's and the solver restarted with its step
+ * proposal. A change of coordinates, not an event. Returns HYB_OK or a status. */
+static int rechart(run *R) {
+    if (!VIB_CHARTS[R->fc.chart].sided) return HYB_OK;
+    r5_solver *s = R->s;
+    double side, xp[VIB_NX], xc[VIB_NX];
+    if (field_side(&R->fc, s->t, s->y, R->fc.sigma, &side) != 0 || isnan(side)) return HYB_MODEL_ERROR;
+    if (side >= 0.0) return HYB_OK;
+    if (field_phys(&R->fc, s->t, s->y, xp) != 0 || field_chart(&R->fc, s->t, xp, -R->fc.sigma, xc) != 0)
+        return HYB_MODEL_ERROR;
+    R->fc.sigma = -R->fc.sigma;
+    memcpy(s->y, xc, sizeof xc);
+    R->res->counter[HYB_C_SIDE_FLIP]++;
+    if (r5_reset(s) != R5_OK) return map_r5(s->status);
+    if (field_switch(&R->fc, s->t, s->y, R->clk, R->g) != 0) return HYB_MODEL_ERROR;
+    return HYB_OK;
+}
+
 /* run_finish: the result's end point, counters and message for `status`. */
 static void run_finish(run *R, int status) {
     hyb_result *res = R->res;
@@ -582,7 +653,8 @@ static void run_finish(run *R, int status) {
     const hyb_config *cfg = R->cfg;
     res->status = status;
     res->t = s->t;
-    for (int i = 0; i < VIB_NX; ++i) res->x[i] = s->y[i];
+    if (field_phys(&R->fc, s->t, s->y, res->x) != 0)
+        for (int i = 0; i < VIB_NX; ++i) res->x[i] = s->y[i];
     res->mode = R->mode;
     res->st = s->st;
     switch (status) {
@@ -659,7 +731,7 @@ int hyb_run(const hyb_config *cfg, const double *p, int automaton, const double 
     r5_options opt;
     r5_default_options(&opt, VIB_NX);
     opt.rtol = cfg->rtol;
-    for (int i = 0; i < VIB_NX; ++i) opt.atol[i] = cfg->atol;
+    for (int i = 0; i < VIB_NX; ++i) opt.atol[i] = cfg->atol * VIB_CHARTS[VIB_AUTOMATA[automaton].chart].atol_scale[i];
     opt.max_steps = cfg->max_steps;
     opt.h_init = cfg->h_init;
     double t_cap;
@@ -696,6 +768,7 @@ int hyb_run(const hyb_config *cfg, const double *p, int automaton, const double 
         if (P.event) res->counter[HYB_C_IMMEDIATE]++;
         else status = take_step(&R, t_stop, timer, t_timer, &P);
         if (status == HYB_OK) status = transition(&R, &P);
+        if (status == HYB_OK) status = rechart(&R);
     }
     run_finish(&R, status);
     free(R.s);

@@ -30,6 +30,8 @@
  *   transition       observer report of the substep, the new mode, clock resets, the
  *                    event record, solver reset (the step proposal kept, bounded by the
  *                    starting-step estimate of the new field)
+ *   rechart          a sided chart whose side function is < 0 flips its side (a change
+ *                    of coordinates, not an event)
  *   run_finish       status and message
  *
  * Steps are at most HYB_HMAX_FRACTION of the shortest time scale of the time signals
@@ -42,6 +44,11 @@
  * Exit hysteresis h (hyb_config.hysteresis, rad): the offset of conditions marked
  * `hysteresis` (the tube exit). Its default and the measurements behind it are in
  * vibrissa.options and docs/hybrid.md.
+ *
+ * Coordinates: the integrator integrates x in the automaton's chart (automaton.h,
+ * vibrissa.model.charts), with per-component absolute tolerances atol * the chart's
+ * atol_scale; the switching functions are evaluated in it (the tube chart carries
+ * s = |e| - lam itself). Observers, hyb_dense and the result see the physical state.
  *
  * Per-step observers: hyb_run calls an optional observer once at the start and once per
  * accepted (sub)step [t0, t1] (a step that ends in an event is cut at the event), with the
@@ -113,6 +120,7 @@ enum {
     HYB_C_REDO_FALLBACK,     /* ... of which the state was taken from the dense output */
     HYB_C_GRAZE_SEARCH,      /* golden-section searches for grazes */
     HYB_C_IMMEDIATE,         /* events that fired at the start of a step */
+    HYB_C_SIDE_FLIP,         /* side changes of a sided chart (rechart) */
     HYB_NCOUNTERS
 };
 extern const char *const HYB_COUNTER_NAMES[HYB_NCOUNTERS];
@@ -121,7 +129,7 @@ typedef struct {
     int status;           /* enum hyb_status */
     char message[200];
     double t;             /* where the run ended (t_end on success) */
-    double x[VIB_NX];     /* state there */
+    double x[VIB_NX];     /* physical state there */
     int mode;             /* mode there */
     r5_stats st;
     long counter[HYB_NCOUNTERS];
@@ -138,18 +146,20 @@ typedef struct {
     int kind;               /* HYB_OBS_START (t0 = t1 = 0) or HYB_OBS_STEP */
     double t0, t1;          /* the (sub)step */
     int mode;               /* mode on [t0, t1] */
-    const double *x0, *x1;  /* states at t0 and t1 */
+    const double *x0, *x1;  /* physical states at t0 and t1 */
     int event;              /* event code ending the substep at t1, or 0 */
     int new_mode;           /* mode after t1 */
     const double *p;        /* parameter vector */
-    const r5_solver *solver;/* dense output on [t0, t1]; use hyb_dense */
+    const r5_solver *solver;/* dense output on [t0, t1] in the chart's coordinates */
+    void *field;            /* the run's vector field (chart, side); used by hyb_dense */
 } hyb_view;
 
 /* Return nonzero to stop the run (status HYB_OBSERVER_STOP; HYB_NO_MEMORY if it is
  * negative). */
 typedef int (*hyb_observer)(void *ctx, const hyb_view *v);
 
-/* State at t in [v->t0, v->t1] from the substep's dense output (exact at the ends). */
+/* Physical state at t in [v->t0, v->t1] from the substep's dense output (exact at the
+ * ends). */
 void hyb_dense(const hyb_view *v, double t, double *x);
 
 /* Integrate one scenario on [0, t_end]. p: VIB_NP parameters; automaton: index into

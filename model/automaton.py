@@ -23,14 +23,11 @@ from typing import Callable, Mapping
 
 import casadi as ca
 
+from .charts import CHART_INDEX, tube_distance
+
 #: Offset added under the square root of the grow_sqrt law in the Jacobian used by
 #: Newton iterations only (keeps it finite on the tube boundary s = 0); rad.
 SQRT_JACOBIAN_OFFSET = 1e-20
-
-
-def tube_distance(e, par: Mapping):
-    """s = |e| - lam (rad): negative inside the tube."""
-    return ca.fabs(e) - par["lam"]
 
 
 # ----------------------------------------------------------------------------- layout
@@ -111,7 +108,8 @@ def mode(name: str) -> Mode:
 # ----------------------------------------------------------------------------- switching
 @dataclass(frozen=True)
 class SwitchingFunction:
-    """g(t, e, clocks, par): its zero crossings are events."""
+    """g(t, s, clocks, par), s = |e| - lam as the chart knows it (rad): its zero
+    crossings are events."""
 
     name: str
     expr: Callable
@@ -120,10 +118,9 @@ class SwitchingFunction:
 
 #: The switching functions, in vector order (generated as one function g).
 SWITCHING: tuple[SwitchingFunction, ...] = (
-    SwitchingFunction("tube", lambda t, e, clk, par: tube_distance(e, par), "|e| - lam"),
-    SwitchingFunction("dual", lambda t, e, clk, par: tube_distance(e, par) - par["dual_switch"],
-                      "|e| - lam - dual_switch"),
-    SwitchingFunction("dwell", lambda t, e, clk, par: t - clk["t_E"] - par["t_d"], "t - t_E - t_d"),
+    SwitchingFunction("tube", lambda t, s, clk, par: s, "|e| - lam"),
+    SwitchingFunction("dual", lambda t, s, clk, par: s - par["dual_switch"], "|e| - lam - dual_switch"),
+    SwitchingFunction("dwell", lambda t, s, clk, par: t - clk["t_E"] - par["t_d"], "t - t_E - t_d"),
 )
 SWITCH_INDEX: dict[str, int] = {g.name: i for i, g in enumerate(SWITCHING)}
 
@@ -215,10 +212,12 @@ class Automaton:
     """The hybrid automaton of one adaptor.
 
     ``watches`` and ``timers`` map a mode to what it watches, in priority order (earlier
-    wins when two events fall at the same time); modes not listed watch nothing."""
+    wins when two events fall at the same time); modes not listed watch nothing.
+    ``chart`` names the coordinates the integrator uses (:mod:`vibrissa.model.charts`)."""
 
     name: str
     description: str
+    chart: str
     modes: tuple[str, ...]
     initial: tuple[Initial, ...]
     watches: Mapping[str, tuple[Watch, ...]]
@@ -243,14 +242,14 @@ _ENTRY = Transition("entry", ("grow_sq", "grow_sqrt"), (Choice("hold"),), resets
 #: The adaptors, in the order of their integer codes.
 AUTOMATA: tuple[Automaton, ...] = (
     Automaton(
-        "monotone", "adaptor (3): kdot = gamma max(0, s)^2; k never decays",
+        "monotone", "adaptor (3): kdot = gamma max(0, s)^2; k never decays", "physical",
         modes=("grow_sq", "hold"),
         initial=(Initial(Choice("hold", INSIDE_NOW), "entry"), Initial(Choice("grow_sq"))),
         watches={"grow_sq": (Watch("entry", INSIDE_NOW),), "hold": (Watch("exit", EXITED),)},
         transitions=(_ENTRY, Transition("exit", ("hold",), (Choice("grow_sq"),))),
     ),
     Automaton(
-        "decay", "adaptor (9): grow gamma s^2 outside, hold for t_d after an entry, then decay",
+        "decay", "adaptor (9): grow gamma s^2 outside, hold for t_d after an entry, then decay", "physical",
         modes=("grow_sq", "hold", "decay"),
         initial=(Initial(Choice("hold", INSIDE_NOW), "entry"), Initial(Choice("grow_sq"))),
         watches={"grow_sq": (Watch("entry", INSIDE_NOW),), "hold": (Watch("exit", EXITED),),
@@ -260,7 +259,7 @@ AUTOMATA: tuple[Automaton, ...] = (
                      Transition("dwell", ("hold",), (Choice("decay"),))),
     ),
     Automaton(
-        "dual", "two-exponent adaptor: as (9), with gamma sqrt(s) for s < dual_switch",
+        "dual", "two-exponent adaptor: as (9), with gamma sqrt(s) for s < dual_switch", "tube",
         modes=("grow_sq", "grow_sqrt", "hold", "decay"),
         initial=(Initial(Choice("hold", INSIDE_NOW), "entry"),
                  Initial(Choice("grow_sqrt", BELOW_SWITCH)), Initial(Choice("grow_sq"))),
@@ -297,6 +296,7 @@ def check(a: Automaton) -> None:
 
     for m in a.modes:
         need(m in MODE_INDEX, f"unknown mode {m!r}")
+    need(a.chart in CHART_INDEX, f"unknown chart {a.chart!r}")
 
     def check_choices(choices, where):
         need(len(choices) > 0 and choices[-1].when is None, f"{where}: the last choice must be unconditional")

@@ -17,18 +17,21 @@ from .automaton import SQRT_JACOBIAN_OFFSET, tube_distance
 __all__ = ["SQRT_JACOBIAN_OFFSET", "tube_distance", "gain_rate", "control", "switching_functions"]
 
 
-def gain_rate(mode: str, e, k, par: Mapping, *, jacobian_form: bool = False):
-    """kdot of one adaptor mode (N m/(rad s)).
+def gain_rate(mode: str, s, k, par: Mapping, *, jacobian_form: bool = False):
+    """kdot of one adaptor mode (N m/(rad s)) at the tube distance s = |e| - lam (rad).
 
     Parameters
     ----------
     mode
         The name of one of :data:`vibrissa.model.automaton.MODES`.
+    s
+        The tube distance, as exactly as the state's chart knows it
+        (:attr:`vibrissa.model.charts.Point.s`).
     jacobian_form
         Ask for the expression whose derivative the Newton Jacobian uses (for
         ``grow_sqrt``: gamma sqrt(s + SQRT_JACOBIAN_OFFSET), finite at s = 0).
     """
-    return A.mode(mode).law(tube_distance(e, par), k, par, jacobian_form)
+    return A.mode(mode).law(s, k, par, jacobian_form)
 
 
 def control(e, de, k, kdot, par: Mapping):
@@ -36,7 +39,8 @@ def control(e, de, k, kdot, par: Mapping):
     return -(k * e + par["kappa"] * (kdot * e + k * de))
 
 
-def switching_functions(t, e, clocks: Mapping, par: Mapping):
-    """The vector of :data:`vibrissa.model.automaton.SWITCHING` at (t, e) with the
-    automaton's clocks (a mapping name -> value): its zero crossings are the events."""
-    return ca.vertcat(*[g.expr(t, e, clocks, par) for g in A.SWITCHING])
+def switching_functions(t, s, clocks: Mapping, par: Mapping):
+    """The vector of :data:`vibrissa.model.automaton.SWITCHING` at time t and tube
+    distance s = |e| - lam with the automaton's clocks (a mapping name -> value): its
+    zero crossings are the events."""
+    return ca.vertcat(*[g.expr(t, s, clocks, par) for g in A.SWITCHING])

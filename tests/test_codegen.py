@@ -71,10 +71,53 @@ def test_generated_functions_equal_hand_written_closed_loop(noisy):
         T = time_fn(t, p)
         for mode in P.MODES:
             xdot_ref, e_ref, u_ref = _closed_loop_by_hand(mode, t, x, s)
-            xdot = np.array(funcs[f"vib_casadi_rhs_{mode}"](T, x, p)).ravel()
+            xdot = np.array(funcs[f"vib_casadi_rhs_physical_{mode}"](T, x, p, 1.0)).ravel()
             y = np.array(funcs[f"vib_casadi_out_{mode}"](T, x, p)).ravel()
             np.testing.assert_allclose(xdot, xdot_ref, rtol=1e-11, atol=1e-9)
             np.testing.assert_allclose(y, [e_ref, u_ref], rtol=1e-11, atol=1e-12)
+
+
+def _tube_state_by_hand(t, x, s: Scenario, sigma):
+    """(s, s', k) of a physical state, s = sigma e - lam, and the second derivatives of
+    the reference and the noise (by hand)."""
+    w = 2 * np.pi * s.ref_freq
+    n, dn, ddn = Noise.evaluate(s.noise, t)
+    e = x[0] - s.ref_amp * np.sin(w * t) + n
+    de = x[1] - s.ref_amp * w * np.cos(w * t) + dn
+    ddy_ref = -s.ref_amp * w * w * np.sin(w * t)
+    return np.array([sigma * e - s.lam, sigma * de, x[2]]), ddy_ref, ddn
+
+
+@pytest.mark.parametrize("noisy", [False, True])
+def test_tube_chart_equals_the_hand_written_closed_loop_in_tube_coordinates(noisy):
+    """In the tube chart x = (s, s', k): the maps to and from the physical state invert
+    each other, the switching function g_tube is s itself on the chart's side, and the
+    rates are (s', sigma (phi'' - y_ref'' + n''), k') of the hand-written closed loop."""
+    funcs = {f.name(): f for f in closed_loop.functions()}
+    rng = np.random.default_rng(11)
+    time_fn = funcs["vib_casadi_time" + ("" if noisy else "_clean")]
+    for trial in range(100):
+        s = Scenario.paper(["passive", "exploratory", "foveal"][trial % 3], gamma=rng.uniform(1, 100),
+                           noise=Noise.smooth(0.05, (5.0, 50.0), 3, trial) if noisy else ())
+        p = s.to_vector()
+        t = rng.uniform(0, 40)
+        xp = np.array([rng.uniform(-1, 1), rng.uniform(-10, 10), rng.uniform(0, 500)])
+        T = time_fn(t, p)
+        for sigma in (1.0, -1.0):
+            xt_ref, ddy_ref, ddn = _tube_state_by_hand(t, xp, s, sigma)
+            xt = np.array(funcs["vib_casadi_chart_tube"](T, xp, p, sigma)).ravel()
+            np.testing.assert_allclose(xt, xt_ref, rtol=1e-12, atol=1e-12)
+            back = np.array(funcs["vib_casadi_phys_tube"](T, xt, p, sigma)).ravel()
+            np.testing.assert_allclose(back, xp, rtol=1e-12, atol=1e-12)
+            g = np.array(funcs["vib_casadi_switch_tube"](t, T, xt, p, [0.0], sigma)).ravel()
+            if s.lam + xt[0] >= 0:
+                assert g[0] == xt[0]
+            for mode in P.MODES:
+                # the hand-written loop at the physical point, with the law at the chart's s
+                xdot_ref, _, _ = _closed_loop_by_hand(mode, t, xp, s)
+                want = [xt[1], sigma * (xdot_ref[1] - ddy_ref + ddn), xdot_ref[2]]
+                got = np.array(funcs[f"vib_casadi_rhs_tube_{mode}"](T, xt, p, sigma)).ravel()
+                np.testing.assert_allclose(got, want, rtol=1e-10, atol=1e-9 * max(1.0, abs(want[1])))
 
 
 def test_jacobian_matches_finite_differences():
@@ -83,12 +126,15 @@ def test_jacobian_matches_finite_differences():
     p = s.to_vector()
     x = np.array([0.7, 3.0, 120.0])  # outside the tube: |e| - lam > 0 for grow_sqrt
     T = funcs["vib_casadi_time"](0.3, p)
-    for mode in P.MODES:
-        J = np.array(funcs[f"vib_casadi_jac_{mode}"](T, x, p))
-        f = funcs[f"vib_casadi_rhs_{mode}"]
-        fd = np.empty((3, 3))
-        for j in range(3):
-            dx = np.zeros(3)
-            dx[j] = 1e-6 * max(1.0, abs(x[j]))
-            fd[:, j] = (np.array(f(T, x + dx, p)).ravel() - np.array(f(T, x - dx, p)).ravel()) / (2 * dx[j])
-        np.testing.assert_allclose(J, fd, rtol=1e-6, atol=1e-6 * np.abs(fd).max())
+    charts = {"physical": (x, 1.0), "tube": (np.array(funcs["vib_casadi_chart_tube"](T, x, p, -1.0)).ravel(), -1.0)}
+    for chart, (xc, sigma) in charts.items():
+        for mode in P.MODES:
+            J = np.array(funcs[f"vib_casadi_jac_{chart}_{mode}"](T, xc, p, sigma))
+            f = funcs[f"vib_casadi_rhs_{chart}_{mode}"]
+            fd = np.empty((3, 3))
+            for j in range(3):
+                dx = np.zeros(3)
+                dx[j] = 1e-6 * max(1.0, abs(xc[j]))
+                fd[:, j] = (np.array(f(T, xc + dx, p, sigma)).ravel()
+                            - np.array(f(T, xc - dx, p, sigma)).ravel()) / (2 * dx[j])
+            np.testing.assert_allclose(J, fd, rtol=1e-6, atol=1e-6 * np.abs(fd).max())

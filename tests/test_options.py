@@ -31,7 +31,7 @@ SHORT = Scenario.paper("exploratory", adaptor="dual", t_end=1.0)
 # ----------------------------------------------------------------------------- defaults
 def test_fields_and_defaults():
     assert tuple(FIELDS) == NAMES
-    assert SolverOptions().to_dict() == {"rtol": 1e-6, "atol": 1e-9, "hysteresis": 1e-10,
+    assert SolverOptions().to_dict() == {"rtol": 1e-6, "atol": 1e-9, "hysteresis": 1e-15,
                                          "max_steps": 10_000_000, "k_max": 1e12,
                                          "max_events": 1_000_000}
     # the C core has no defaults of its own (they would be a second declaration)
@@ -64,12 +64,12 @@ def test_what_reaches_the_core_is_todays_numbers():
     x0 = SHORT.x0[None, :]
     t_end = np.array([SHORT.t_end])
     t = np.linspace(0.0, 1.0, 51)
-    rec = _core.simulate_batch(p, code, x0, t_end, t, 1e-6, 1e-9, 1e-10, 10_000_000, 1e12,
+    rec = _core.simulate_batch(p, code, x0, t_end, t, 1e-6, 1e-9, 1e-15, 10_000_000, 1e12,
                                1_000_000, 1)[0]
     tr = simulate(SHORT, t)
     assert np.frombuffer(rec["x"], dtype=float).reshape(-1, 3)[:, 2].tobytes() == tr.k.tobytes()
     assert rec["stats"] == tr.stats
-    met = _core.simulate_batch(p, code, x0, t_end, np.empty(0), 1e-8, 1e-9, 1e-10, 10_000_000,
+    met = _core.simulate_batch(p, code, x0, t_end, np.empty(0), 1e-8, 1e-9, 1e-15, 10_000_000,
                                1e12, 1_000_000, 1, transient=0.5)[0]
     res = backend.evaluate([SHORT], rtol=1e-8, transient=0.5, workers=1)
     from vibrissa.model import metrics as MET
@@ -226,7 +226,7 @@ def test_sweep_records_the_options(tmp_path):
     assert SolverOptions.from_dict(json.loads(ds.attrs["solver"])) == want
     manifest = json.loads(ds.attrs["sweep_manifest"])
     assert manifest["options"] == want.to_dict() and manifest["transient"] == 0.25
-    assert (ds.attrs["rtol"], ds.attrs["hysteresis"], ds.attrs["transient"]) == (1e-7, 1e-10, 0.25)
+    assert (ds.attrs["rtol"], ds.attrs["hysteresis"], ds.attrs["transient"]) == (1e-7, 1e-15, 0.25)
     again = sweep(SHORT, gamma=[10.0, 20.0], options=want, transient=0.25, workers=2,
                   out=tmp_path / "s.nc", resume=True)   # the same sweep: nothing to compute
     assert again.e_rms.values.tobytes() == ds.e_rms.values.tobytes()

@@ -29,9 +29,9 @@ def test_step_floor_does_not_depend_on_the_horizon():
     of the square-root law's sliding), while t_end = 1e5 worked. The floor is now
     16 eps |t|: over the same first second the three horizons take the same steps."""
     short = _steps_until(Scenario.paper("passive", "dual", t_end=1.0), 1.0)
-    long5 = _steps_until(Scenario.paper("passive", "dual", t_end=1e5), 1.0, max_steps=25_000)
-    long6 = _steps_until(Scenario.paper("passive", "dual", t_end=1e6), 1.0, max_steps=25_000)
-    assert len(short) > 10_000  # the sliding phases: ~17 700 steps in the first second
+    long5 = _steps_until(Scenario.paper("passive", "dual", t_end=1e5), 1.0, max_steps=100_000)
+    long6 = _steps_until(Scenario.paper("passive", "dual", t_end=1e6), 1.0, max_steps=100_000)
+    assert len(short) > 10_000  # the sliding phases: ~33 600 steps in the first second
     for t in (long5, long6):
         assert 0.5 * len(short) <= len(t) <= 2.0 * len(short)
     # nothing but the horizon differs, and it does not enter the step control

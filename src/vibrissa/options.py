@@ -222,7 +222,7 @@ class SolverOptions:
     # Measured (benchmarks/hysteresis.py, docs/hybrid.md); the C core has no default of
     # its own: every caller passes all options.
     hysteresis: float = _real(
-        1e-10, "rad", "tube-exit hysteresis h: an exit counts once |e| - lam reaches h",
+        1e-15, "rad", "tube-exit hysteresis h: an exit counts once |e| - lam reaches h",
         "finite and >= 0", lambda x: math.isfinite(x) and x >= 0.0)
     max_steps: int = _count(10_000_000, "steps", "step attempts allowed per run")
     k_max: float = _real(
