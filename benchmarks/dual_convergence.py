@@ -1,0 +1,61 @@
+"""Event counts, steps and time of the two-exponent adaptor against rtol, beside decay.
+
+    python benchmarks/dual_convergence.py [--horizon 40] [--repeat 3] [--rtol 1e-6,1e-8,1e-10]
+
+For each paper mode, the decay adaptor (9) and the two-exponent adaptor ('dual', tube
+chart) over the horizon at each rtol (defaults for everything else): entries / exits /
+decay starts, accepted steps, wall time (median of --repeat runs), k(t_end) relative to
+the tightest rtol, and the ratio of dual to decay steps and time at the same rtol,
+measured in the same run.
+"""
+from __future__ import annotations
+
+import argparse
+import statistics
+import time
+
+import vibrissa
+
+
+def run(sc, rtol, repeat):
+    times, tr = [], None
+    for _ in range(repeat):
+        t0 = time.perf_counter()
+        tr = vibrissa.simulate(sc, rtol=rtol, max_steps=10**9)
+        times.append(time.perf_counter() - t0)
+    return tr, statistics.median(times)
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--horizon", type=float, default=40.0)
+    ap.add_argument("--repeat", type=int, default=3)
+    ap.add_argument("--rtol", default="1e-6,1e-8,1e-10")
+    a = ap.parse_args()
+    rtols = [float(r) for r in a.rtol.split(",")]
+    print(f"horizon {a.horizon:g} s, medians of {a.repeat}; hysteresis {vibrissa.SolverOptions().hysteresis:g} rad")
+    print("| mode | adaptor | rtol | entries/exits/decays | steps | ms | k rel. to tightest | dual/decay steps | dual/decay time |")
+    print("|---|---|---|---|---:|---:|---:|---:|---:|")
+    for mode in ("passive", "exploratory", "foveal"):
+        res = {}
+        for ad in ("decay", "dual"):
+            sc = vibrissa.Scenario.paper(mode, ad, t_end=a.horizon)
+            for r in rtols:
+                res[ad, r] = run(sc, r, a.repeat)
+        for ad in ("decay", "dual"):
+            k_ref = res[ad, rtols[-1]][0].k[-1]
+            for r in rtols:
+                tr, wall = res[ad, r]
+                ratio = ""
+                if ad == "dual":
+                    d, w = res["decay", r]
+                    ratio = f"{tr.stats['accepted'] / d.stats['accepted']:.1f} | {wall / w:.1f}"
+                else:
+                    ratio = " | "
+                print(f"| {mode} | {ad} | {r:g} | {len(tr.entries)}/{len(tr.exits)}/{len(tr.decay_starts)} | "
+                      f"{tr.stats['accepted']} | {1e3 * wall:.1f} | {abs(tr.k[-1] - k_ref) / k_ref:.1e} | {ratio} |",
+                      flush=True)
+
+
+if __name__ == "__main__":
+    main()
