@@ -10,6 +10,7 @@ import re
 from pathlib import Path
 
 from ..model import automaton as A
+from ..model import charts as CH
 from ..model import metrics as MET
 
 BEGIN = "<!-- generated: {} -->"
@@ -32,7 +33,9 @@ def automaton_tables() -> str:
             _row(["event", "listed in", "meaning"]), _row(["---"] * 3)]
     out += [_row([ev.name, f"`{ev.record}`", ev.description]) for ev in A.EVENTS]
     for a in A.AUTOMATA:
+        c = CH.chart(a.chart)
         out += ["", f"### Adaptor `{a.name}`", "", a.description + ".", "",
+                f"Integrated in the `{c.name}` chart: x = {c.coordinates}.", "",
                 "Initial mode (first rule that holds at t = 0): "
                 + "; ".join(f"{i.choice.mode}" + (f" if g_{i.choice.when.text()}" if i.choice.when else " otherwise")
                             + (f" (recorded as {i.event} at t = 0)" if i.event else "") for i in a.initial) + ".",

@@ -5,6 +5,11 @@ is :func:`handwritten.eq1_acceleration` (eq. (1) typed by hand); the signals, th
 lambda-tracker (7), the four adaptor modes, the switching logic of ``docs/hybrid.md``
 and the analytic Jacobian are written out below from the paper and that contract.
 
+Coordinates: the two-exponent adaptor is integrated in tube coordinates (s, s', k),
+s = sg e - lam (:class:`TubeChart`), the others in (phi, dphi, k); the square-root law
+slides at offsets |e| - lam of 1e-16 ... 1e-6 rad, which (phi, dphi) resolve only to
+~rtol |phi|.
+
 Integration is piecewise: inside one mode the vector field is smooth, so
 ``scipy.integrate.solve_ivp(method='Radau')`` runs with the switching functions of
 that mode as terminal, directed events; at the first event the mode changes and a
@@ -109,6 +114,20 @@ def noise_signal(P, t):
     return float(np.dot(P.noise_amp, np.sin(arg))), float(np.dot(P.noise_amp * P.noise_omega, np.cos(arg)))
 
 
+def reference_accel(P, t):
+    """y_ref''(t) = -ref_amp w^2 sin(w t)."""
+    w = P.w_ref
+    return -P.ref_amp * w * w * math.sin(w * t)
+
+
+def noise_accel(P, t):
+    """n''(t) = -sum a_i omega_i^2 sin(omega_i t + psi_i)."""
+    if P.noise_amp.size == 0:
+        return 0.0
+    arg = P.noise_omega * t + P.noise_phase
+    return float(-np.dot(P.noise_amp * P.noise_omega ** 2, np.sin(arg)))
+
+
 def error_signal(P, t, phi, dphi):
     """(e, de) of (7): e = phi - y_ref + n."""
     yr, dyr = reference_signal(P, t)
@@ -167,30 +186,141 @@ def jacobian(P, mode):
     A = [(L/2) m g sin phi - a^2 c sin phi cos phi - a^2 d cos^2 phi dphi + L cos phi F] / J0,
     u = -(k e + kappa (f e + k de)), f = kdot(s, k), s = |e| - lam, de/dphi = 0."""
     def jac(t, y):
-        phi, dphi, k = y
-        e, de = error_signal(P, t, phi, dphi)
-        sgn = 1.0 if e >= 0.0 else -1.0
-        f, f_s, f_k = kdot_law(P, mode, abs(e) - P.lam, k)
-        f_phi = f_s * sgn
-        sp, cp = math.sin(phi), math.cos(phi)
-        F = force(P, t)
-        A_phi = (0.5 * P.L * P.m * P.g * cp - P.S * P.c * (cp * cp - sp * sp)
-                 + 2.0 * P.S * P.d * sp * cp * dphi - P.L * sp * F) / P.J0
-        A_dphi = -P.S * P.d * cp * cp / P.J0
-        u_phi = -(k + P.kappa * (f_phi * e + f))
-        u_dphi = -P.kappa * k
-        u_k = -(e + P.kappa * (f_k * e + de))
-        return np.array([
-            [0.0, 1.0, 0.0],
-            [A_phi + u_phi / P.J0, A_dphi + u_dphi / P.J0, u_k / P.J0],
-            [f_phi, 0.0, f_k],
-        ])
+        return _jac_at(P, mode, t, y[0], y[1], y[2], None)
     return jac
+
+
+def _jac_at(P, mode, t, phi, dphi, k, s):
+    """The physical Jacobian at (t, phi, dphi, k); the law's derivative at the tube
+    distance ``s`` if given (the tube chart knows it exactly), else at |e| - lam."""
+    e, de = error_signal(P, t, phi, dphi)
+    sgn = 1.0 if e >= 0.0 else -1.0
+    f, f_s, f_k = kdot_law(P, mode, abs(e) - P.lam if s is None else s, k)
+    f_phi = f_s * sgn
+    sp, cp = math.sin(phi), math.cos(phi)
+    F = force(P, t)
+    A_phi = (0.5 * P.L * P.m * P.g * cp - P.S * P.c * (cp * cp - sp * sp)
+             + 2.0 * P.S * P.d * sp * cp * dphi - P.L * sp * F) / P.J0
+    A_dphi = -P.S * P.d * cp * cp / P.J0
+    u_phi = -(k + P.kappa * (f_phi * e + f))
+    u_dphi = -P.kappa * k
+    u_k = -(e + P.kappa * (f_k * e + de))
+    return np.array([
+        [0.0, 1.0, 0.0],
+        [A_phi + u_phi / P.J0, A_dphi + u_dphi / P.J0, u_k / P.J0],
+        [f_phi, 0.0, f_k],
+    ])
 
 
 def s_of(P, t, y):
     e, _ = error_signal(P, t, y[0], y[1])
     return abs(e) - P.lam
+
+
+# ----------------------------------------------------------------------------- charts
+class PhysicalChart:
+    """The state as y = (phi, dphi, k)."""
+
+    sided = False
+
+    def __init__(self, P):
+        self.P = P
+
+    def to_phys(self, t, y):
+        return np.asarray(y, dtype=float)
+
+    def from_phys(self, t, y):
+        return np.asarray(y, dtype=float)
+
+    def s(self, t, y):
+        return s_of(self.P, t, y)
+
+    def ds(self, t, y):
+        return _ds_dt(self.P, t, y)
+
+    def rhs(self, mode):
+        return rhs(self.P, mode)
+
+    def jac(self, mode):
+        return jacobian(self.P, mode)
+
+    def atol(self, atol):
+        return atol
+
+
+class TubeChart:
+    """The state as y = (s, s', k) with s = sg e - lam (sg = +1 or -1 the side): the
+    tube distance is a state component, so it keeps its relative accuracy down to
+    offsets far below |phi| rtol. Written from the definition: phi = y_ref - n +
+    sg (lam + s), phi' = y_ref' - n' + sg s', and s'' = sg (phi'' - y_ref'' + n'');
+    the Jacobian is A J_phys A with A = diag(sg, sg, 1), the law's derivative taken at
+    the chart's s. Inside the tube the side changes (a restart, not an event) once
+    sg e < -lam / 2."""
+
+    sided = True
+    #: absolute tolerance of (s, s', k) relative to the run's atol
+    ATOL = (1e-9, 1e-6, 1.0)
+
+    def __init__(self, P, sg):
+        self.P, self.sg = P, float(sg)
+
+    def to_phys(self, t, y):
+        P, sg = self.P, self.sg
+        yr, dyr = reference_signal(P, t)
+        n, dn = noise_signal(P, t)
+        return np.array([yr - n + sg * (P.lam + y[0]), dyr - dn + sg * y[1], y[2]])
+
+    def from_phys(self, t, y):
+        e, de = error_signal(self.P, t, y[0], y[1])
+        return np.array([self.sg * e - self.P.lam, self.sg * de, y[2]])
+
+    def s(self, t, y):
+        lam = self.P.lam
+        return y[0] if lam + y[0] >= 0.0 else -2.0 * lam - y[0]
+
+    def ds(self, t, y):
+        return y[1] if self.P.lam + y[0] >= 0.0 else -y[1]
+
+    def rhs(self, mode):
+        P, sg = self.P, self.sg
+
+        def f(t, y):
+            s, ds, k = y
+            phi, dphi, _ = self.to_phys(t, y)
+            e, de = sg * (P.lam + s), sg * ds
+            kd, _, _ = kdot_law(P, mode, self.s(t, y), k)
+            u = -(k * e + P.kappa * (kd * e + k * de))
+            ddphi = eq1_acceleration(phi, dphi, force(P, t), u, P.m, P.c, P.d, P.L, P.a, P.g)
+            return np.array([ds, sg * (ddphi - reference_accel(P, t) + noise_accel(P, t)), kd])
+        return f
+
+    def jac(self, mode):
+        A = np.diag([self.sg, self.sg, 1.0])
+
+        def j(t, y):
+            phi, dphi, k = self.to_phys(t, y)
+            return A @ _jac_at(self.P, mode, t, phi, dphi, k, self.s(t, y)) @ A
+        return j
+
+    def atol(self, atol):
+        return np.asarray(self.ATOL) * atol
+
+    def flip_due(self, t, y):
+        return y[0] + 1.5 * self.P.lam   # < 0: nearer the other side
+
+    def flipped(self, t, y):
+        other = TubeChart(self.P, -self.sg)
+        return other, other.from_phys(t, self.to_phys(t, y))
+
+
+def start_chart(P, t, y):
+    """The chart the reference integrates in, and the state in it: the tube chart on
+    the side of e for the two-exponent adaptor, physical coordinates otherwise."""
+    if P.adaptor != "dual":
+        return PhysicalChart(P), np.asarray(y, dtype=float)
+    e, _ = error_signal(P, t, y[0], y[1])
+    c = TubeChart(P, 1.0 if e >= 0.0 else -1.0)
+    return c, c.from_phys(t, y)
 
 
 # ----------------------------------------------------------------------------- automaton
@@ -206,24 +336,27 @@ def _ds_dt(P, t, y):
     return de if e >= 0.0 else -de
 
 
-def _events(P, mode, t0, t_entry, h, guard):
-    """Switching functions of ``mode``: (kinds, functions, terminal flags).
+def _events(P, C, mode, t0, t_entry, h, guard):
+    """Switching functions of ``mode`` in the chart ``C``: (kinds, functions).
 
     The switching functions are terminal and directed.  One more, non-terminal
     function watches the extrema of s that could hide a crossing inside a single
-    step (a graze): minima of s while outside, maxima while inside."""
+    step (a graze): minima of s while outside, maxima while inside.  A sided chart
+    inside the tube also stops where it should change side ("flip", not an event)."""
     specs = []
     if mode in OUTSIDE:
-        specs.append(("entry", lambda t, y: s_of(P, t, y), -1.0, True))
+        specs.append(("entry", lambda t, y: C.s(t, y), -1.0, True))
         if P.adaptor == "dual":
             d = +1.0 if mode == GROW_SQRT else -1.0
-            specs.append(("exponent", lambda t, y: s_of(P, t, y) - P.dual_switch, d, True))
-        specs.append(("s_min", lambda t, y: _ds_dt(P, t, y), +1.0, False))
+            specs.append(("exponent", lambda t, y: C.s(t, y) - P.dual_switch, d, True))
+        specs.append(("s_min", lambda t, y: C.ds(t, y), +1.0, False))
     else:
-        specs.append(("exit", lambda t, y: s_of(P, t, y) - h, +1.0, True))
+        specs.append(("exit", lambda t, y: C.s(t, y) - h, +1.0, True))
         if mode == HOLD and P.adaptor in ("decay", "dual"):
             specs.append(("dwell", lambda t, y: t - t_entry - P.t_d, +1.0, True))
-        specs.append(("s_max", lambda t, y: _ds_dt(P, t, y), -1.0, False))
+        if C.sided:
+            specs.append(("flip", C.flip_due, -1.0, True))
+        specs.append(("s_max", lambda t, y: C.ds(t, y), -1.0, False))
     kinds, funs = [], []
     for kind, g, direction, terminal in specs:
         def ev(t, y, g=g, direction=direction, terminal=terminal):
@@ -246,7 +379,8 @@ class Segment:
     t1: float
     mode: str
     ts: np.ndarray      # accepted step points, last one the (exact) segment end
-    ys: np.ndarray      # states at ts, shape (3, len(ts))
+    ys: np.ndarray      # states at ts in the chart's coordinates, shape (3, len(ts))
+    chart: object = None
 
 
 @dataclass
@@ -285,11 +419,9 @@ def simulate_reference(p, t_eval=None, *, rtol=1e-10, atol=None, hysteresis=0.0,
     h = float(hysteresis)
     if h < 0:
         raise ValueError("hysteresis must be >= 0")
-    opts = dict(method="Radau", rtol=rtol, atol=atol)
-
     t = 0.0
-    y = np.array([P.phi0, P.dphi0, P.k0], dtype=float)
-    s0 = s_of(P, t, y)
+    C, y = start_chart(P, t, np.array([P.phi0, P.dphi0, P.k0], dtype=float))
+    s0 = C.s(t, y)
     entries, exits, decay_starts, expo = [], [], [], []
     log = []
     t_entry = -math.inf
@@ -309,9 +441,11 @@ def simulate_reference(p, t_eval=None, *, rtol=1e-10, atol=None, hysteresis=0.0,
         stats["nlu"] += res.nlu
         stats["solves"] += 1
 
+    n_flips = 0
     while t < t_end:
-        kinds, funs = _events(P, mode, t, t_entry, h, guard)
-        f, jac = rhs(P, mode), jacobian(P, mode)
+        opts = dict(method="Radau", rtol=rtol, atol=C.atol(atol))
+        kinds, funs = _events(P, C, mode, t, t_entry, h, guard)
+        f, jac = C.rhs(mode), C.jac(mode)
         res = solve_ivp(f, (t, t_end), y, jac=jac, events=funs, **opts)
         account(res)
         if res.status < 0:
@@ -327,7 +461,7 @@ def simulate_reference(p, t_eval=None, *, rtol=1e-10, atol=None, hysteresis=0.0,
         # A graze inside one step: an extremum of s beyond the surface before the
         # terminal event (or the end) means a crossing pair the step endpoints missed.
         ix = [i for i, kd in enumerate(kinds) if kd in ("s_min", "s_max")][0]
-        graze = _first_graze(P, mode, h, f, jac, ts, ys, res.t_events[ix], t_ev, opts, account)
+        graze = _first_graze(C, mode, h, f, jac, ts, ys, res.t_events[ix], t_ev, opts, account)
         if graze is not None:
             kind, t_ev, y_ev, jstep = graze
             ts, ys = np.append(ts[:jstep + 1], t_ev), np.hstack([ys[:, :jstep + 1], y_ev[:, None]])
@@ -335,22 +469,27 @@ def simulate_reference(p, t_eval=None, *, rtol=1e-10, atol=None, hysteresis=0.0,
         elif kind is not None:
             # State at the event from the accurate start of the last step, not the interpolant.
             if len(ts) >= 2 and t_ev > ts[-2]:
-                t_ev, y_ev = _refine_event(P, kind, h, f, jac, ts[-2], ys[:, -2], t_ev, opts, account)
+                t_ev, y_ev = _refine_event(C, kind, h, f, jac, ts[-2], ys[:, -2], t_ev, opts, account)
             else:
                 y_ev = ys[:, -1].copy()
             ts[-1], ys[:, -1] = t_ev, y_ev
         if kind is None:
-            segments.append(Segment(t, float(ts[-1]), mode, ts, ys))
+            segments.append(Segment(t, float(ts[-1]), mode, ts, ys, C))
             t, y = float(ts[-1]), ys[:, -1].copy()
             break
-        segments.append(Segment(t, t_ev, mode, ts, ys))
+        segments.append(Segment(t, t_ev, mode, ts, ys, C))
+        if kind == "flip":
+            C, y = C.flipped(t_ev, y_ev)
+            t = t_ev
+            n_flips += 1
+            continue
         n_events += 1
         if n_events > max_events:
             raise TooManyEvents(
                 f"reference: more than {max_events} events by t = {t_ev:.6g} s "
                 f"(adaptor {P.adaptor!r}, last event {kind!r}); the solution chatters along "
                 f"|e| = lam. Shorten t_end, raise max_events or use hysteresis > 0.")
-        s_ev = s_of(P, t_ev, y_ev)
+        s_ev = C.s(t_ev, y_ev)
         if kind == "entry":
             mode, t_entry = HOLD, t_ev
             entries.append(t_ev)
@@ -363,9 +502,10 @@ def simulate_reference(p, t_eval=None, *, rtol=1e-10, atol=None, hysteresis=0.0,
         elif kind == "exponent":
             mode = GROW_SQ if mode == GROW_SQRT else GROW_SQRT
             expo.append(t_ev)
-        log.append((t_ev, kind, y_ev.copy()))
+        log.append((t_ev, kind, C.to_phys(t_ev, y_ev)))
         t, y = t_ev, y_ev
 
+    stats["side_flips"] = n_flips
     if t_eval is None:
         t_eval = np.linspace(0.0, t_end, 401)
     t_eval = np.asarray(t_eval, dtype=float)
@@ -380,7 +520,7 @@ def simulate_reference(p, t_eval=None, *, rtol=1e-10, atol=None, hysteresis=0.0,
         si = max(si, 0)
         sg = segments[si]
         modes[j] = sg.mode
-        Y[:, j] = _value_in_segment(P, sg, tq, opts, exact_eval, stats)
+        Y[:, j] = sg.chart.to_phys(tq, _value_in_segment(P, sg, tq, rtol, atol, exact_eval, stats))
 
     e = np.empty(t_eval.size)
     u = np.empty(t_eval.size)
@@ -394,7 +534,7 @@ def simulate_reference(p, t_eval=None, *, rtol=1e-10, atol=None, hysteresis=0.0,
         segments=segments if keep_segments else [], stats=stats)
 
 
-def _first_graze(P, mode, h, f, jac, ts, ys, t_extrema, t_stop, opts, account):
+def _first_graze(C, mode, h, f, jac, ts, ys, t_extrema, t_stop, opts, account):
     """First crossing hidden between two step points, or None.
 
     ``t_extrema`` are the times scipy found for the extrema of s (minima while
@@ -425,12 +565,12 @@ def _first_graze(P, mode, h, f, jac, ts, ys, t_extrema, t_stop, opts, account):
             return r.y[:, -1].copy()
 
         def g_at(t):
-            return s_of(P, t, state_at(t)) - offset
+            return C.s(t, state_at(t)) - offset
 
         gx = g_at(tx)
         if not beyond(gx):
             continue
-        ga = s_of(P, ta, ya) - offset
+        ga = C.s(ta, ya) - offset
         if beyond(ga) or ga == 0.0:
             continue  # crossing at a step point: scipy's own detection handles it
         tr = brentq(g_at, ta, tx, xtol=1e-16, rtol=4 * np.finfo(float).eps, maxiter=200)
@@ -438,7 +578,7 @@ def _first_graze(P, mode, h, f, jac, ts, ys, t_extrema, t_stop, opts, account):
     return None
 
 
-def _refine_event(P, kind, h, f, jac, ta, ya, t_ev, opts, account):
+def _refine_event(C, kind, h, f, jac, ta, ya, t_ev, opts, account):
     """Event time and state with step-point accuracy.
 
     scipy locates the root on the dense output; the state there, integrated from the
@@ -457,11 +597,12 @@ def _refine_event(P, kind, h, f, jac, ta, ya, t_ev, opts, account):
     y = state_at(t_ev)
     if kind == "dwell":
         return t_ev, y
-    offset = {"entry": 0.0, "exit": h, "exponent": P.dual_switch}[kind]
+    if kind == "flip":   # a change of coordinates: its time need not be exact
+        return t_ev, y
+    offset = {"entry": 0.0, "exit": h, "exponent": C.P.dual_switch}[kind]
     for _ in range(6):
-        e, de = error_signal(P, t_ev, y[0], y[1])
-        g = abs(e) - P.lam - offset
-        dg = (1.0 if e >= 0 else -1.0) * de
+        g = C.s(t_ev, y) - offset
+        dg = C.ds(t_ev, y)
         if dg == 0.0:
             break
         dt = -g / dg
@@ -478,7 +619,8 @@ def _refine_event(P, kind, h, f, jac, ta, ya, t_ev, opts, account):
     return t_ev, y
 
 
-def _value_in_segment(P, sg, tq, opts, exact, stats):
+def _value_in_segment(P, sg, tq, rtol, atol, exact, stats):
+    opts = dict(method="Radau", rtol=rtol, atol=sg.chart.atol(atol))
     ts, ys = sg.ts, sg.ys
     j = int(np.searchsorted(ts, tq, side="right") - 1)
     j = min(max(j, 0), len(ts) - 1)
@@ -486,7 +628,7 @@ def _value_in_segment(P, sg, tq, opts, exact, stats):
         return ys[:, j]
     if j == len(ts) - 1:  # at most roundoff beyond the end
         return ys[:, j]
-    f, jac = rhs(P, sg.mode), jacobian(P, sg.mode)
+    f, jac = sg.chart.rhs(sg.mode), sg.chart.jac(sg.mode)
     if exact:
         r = solve_ivp(f, (ts[j], tq), ys[:, j], jac=jac, first_step=tq - ts[j], **opts)
         stats["nfev"] += r.nfev

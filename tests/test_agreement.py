@@ -38,9 +38,10 @@ SHORT = {
     ("foveal", "monotone"): 0.5, ("foveal", "decay"): 0.5, ("foveal", "dual"): 0.04,
 }
 # Exit hysteresis used on both sides. h = 0 is the paper's law; for the dual adaptor
-# the extension's default (1e-10 rad) is used, below the sliding offset of the
-# square-root law, so the automaton is the same one on both sides.
-HYST = {"monotone": 0.0, "decay": 0.0, "dual": 1e-10}
+# the extension's default (1e-15 rad, the resolution floor of the tube chart: see
+# docs/hybrid.md) is used, so the automaton is the same one on both sides. Both sides
+# integrate the dual adaptor in tube coordinates, each with its own implementation.
+HYST = {"monotone": 0.0, "decay": 0.0, "dual": vibrissa.SolverOptions().hysteresis}
 
 _REF_CACHE: dict = {}
 
