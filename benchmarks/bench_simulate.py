@@ -99,7 +99,8 @@ def main(argv=None):
     ap.add_argument("--scipy-repeat", type=int, default=1, help="scipy runs per case (median)")
     ap.add_argument("--rtol", type=float, default=1e-6)
     ap.add_argument("--atol", type=float, default=None, help="default rtol * 1e-3")
-    ap.add_argument("--hysteresis", type=float, default=1e-10, help="exit hysteresis on all sides (rad)")
+    ap.add_argument("--hysteresis", type=float, default=vibrissa.SolverOptions().hysteresis,
+                    help="exit hysteresis on all sides (rad; default: SolverOptions)")
     ap.add_argument("--dual-horizon", type=float, default=1.0, help="scipy horizon for the dual adaptor (s)")
     ap.add_argument("--quick", action="store_true", help="5-s horizons, 3 repeats, dual scipy 0.2 s")
     ap.add_argument("--tight", action="store_true", help="also compare against scipy at rtol 1e-9 (slow)")

@@ -7,8 +7,8 @@ workers. A sampled subset of the same points is integrated
 - by the independent scipy reference of the closed loop (``tests/reference.py``:
   ``solve_ivp(method='Radau')`` per smooth mode, the automaton in Python, same
   adaptor, same tolerances; both it and the sweep backend use the exit hysteresis
-  ``--ref-hysteresis`` there, because with the backend's default of 1e-10 rad the dual law
-  chatters along |e| = lam far faster than a Python automaton can follow), and
+  ``--ref-hysteresis`` there, because at the default hysteresis the dual law's bounce
+  sequences and sliding oscillation take the Python automaton minutes per point), and
 - by CasADi's CVODES called once per point from Python. CVODES has no switching
   logic here, so it integrates the model's *monotone* law kdot = gamma max(0, |e| - lam)^2,
   which is smooth (C^1) and needs no events; for a like-for-like number the sweep backend is
@@ -383,9 +383,9 @@ def main(argv=None) -> int:
     sample = [flat[i] for i in pick]
 
     if not args.no_reference:
-        # With the backend's default hysteresis (1e-10 rad) the dual law chatters along
-        # |e| = lam with thousands of events per second, which the Python automaton cannot
-        # afford; both sides of this comparison therefore use --ref-hysteresis.
+        # At the default hysteresis the dual law's bounce sequences and its oscillation
+        # about the sliding offset take the Python automaton minutes per point; both
+        # sides of this comparison therefore use --ref-hysteresis.
         h = args.ref_hysteresis
         c0 = _cpu()
         seconds, n, failures = time_reference(sample, options, h)

@@ -206,17 +206,14 @@ DUAL_LONG = {"passive": 0.07, "exploratory": 0.3, "foveal": 0.3}
 @pytest.mark.slow
 @pytest.mark.parametrize("mode", ["passive", "exploratory", "foveal"])
 def test_paper_modes_dual_longer(mode, request):
-    """Dual adaptor on longer horizons than the default run."""
-    # Measured, extension at rtol 1e-9 vs the reference at rtol 1e-10, h = 1e-10:
-    # passive 0.07 s: M_u deviates by 2.3e-6 relative; exploratory 0.3 s: M_u by 1.1e-5
-    # (109/109 entries, times within 1.1e-8 s, k within 2.4e-8); foveal 0.3 s: 195/195
-    # entries but grazing entry times differ by 5.2e-6 s (2.5e-5 s at rtol 1e-8: they
-    # shrink with rtol; k within 2e-7). The allowance is 1e3 rtol = 1e-6. The square-root
-    # law amplifies state errors near the tube (dM_u/ds = kappa gamma e / (2 sqrt s)) and
-    # near-tangential crossings make event times ill-conditioned (a state error eps moves
-    # a crossing by eps/|ds/dt|). Kept visible as strict expected failures.
-    request.applymarker(pytest.mark.xfail(
-        strict=True, reason=f"dual {mode}: M_u / grazing event times beyond 1e3 rtol (see comment)"))
+    """Dual adaptor on longer horizons than the default run: both sides integrate it in
+    tube coordinates (docs/hybrid.md, "Coordinates"), and the extension at rtol 1e-9
+    agrees with the reference at rtol 1e-10 within 1e3 rtol in the exploratory and
+    foveal cases (in physical coordinates M_u deviated by 1.1e-5 and grazing entry
+    times by 5.2e-6 s there). The passive case is still a strict expected failure."""
+    if mode == "passive":
+        request.applymarker(pytest.mark.xfail(
+            strict=True, reason="passive dual: beyond 1e3 rtol near the ends of sliding phases"))
     T = DUAL_LONG[mode]
     sc = Scenario.paper(mode, adaptor="dual").replace(t_end=T)
     t = np.linspace(0.0, T, 201)

@@ -30,9 +30,8 @@ def test_dual_adaptor_converges_as_hysteresis_shrinks(mode):
 @pytest.mark.parametrize("mode", ["passive", "exploratory"])
 def test_dual_adaptor_converges_as_rtol_shrinks(mode):
     """At a fixed h above the sliding offset (1e-6 rad) the automaton is well posed and
-    the solution converges cleanly in rtol. (At the default 1e-10 rad, of the order of
-    the sliding offset, the tolerance study plateaus near 1e-4 relative until rtol
-    resolves the sliding state; see the README.)"""
+    the solution converges cleanly in rtol. (At the default h the dual adaptor's
+    convergence in rtol is tests/test_tube_chart.py's.)"""
     h = 1e-6
     sc = Scenario.paper(mode, adaptor="dual", t_end=T)
     t = np.linspace(0.0, T, 3001)

@@ -246,15 +246,14 @@ def simulate(scenario: Scenario, t_eval: ArrayLike | None = None, options: Solve
         component in its own unit). The global error comes out near rtol.
     hysteresis
         Exit hysteresis h >= 0 (rad): inside the tube, an exit is recognised once
-        |e| - lam reaches h. The default, 1e-10 rad, was chosen by measurement
-        (``python benchmarks/hysteresis.py``; passive dual, 40 s, rtol 1e-6): the
-        square-root law keeps the error in a quasi-steady sliding state just outside
-        the tube. With h above that offset every exit overshoots back in and the loop
-        chatters (h = 1e-7: ~54 000 entries, ~3 s); at or below it the sliding is one
-        excursion (h = 1e-10: 559 entries, ~0.05 s). k(40 s) and max k agree between
-        h = 1e-8, 1e-10 and 0 to ~1e-4 relative; the results converge as h -> 0
-        (tests/test_hysteresis.py). h = 0 is the paper's adaptor exactly but produces
-        numerically induced exit/entry pairs. See docs/hybrid.md.
+        |e| - lam reaches h. The default, 1e-15 rad, is a resolution floor chosen by
+        measurement (``python benchmarks/hysteresis.py MODE``; docs/hybrid.md): the
+        two-exponent adaptor is integrated with |e| - lam as a state resolved to
+        1e-18 rad, and with h = 0 the ends of its sliding phases touch the boundary
+        by rounding (exploratory, 40 s: 720 / 717 entries at rtol 1e-6 / 1e-8,
+        against 708 / 708 at h = 1e-15). An h above the sliding offsets (1e-8) makes
+        every sliding phase chatter. The monotone and decay adaptors have the same
+        events for every h from 0 to 1e-10.
     max_steps, k_max, max_events
         Limits: step attempts, |k| (N m/rad, may be inf), number of events.
     metrics
