@@ -135,9 +135,10 @@ def decisions(results: Sequence[CaseResult], sim_defaults: dict[str, Any]) -> li
         f"- **Horizon {fmt(HORIZON)} s** (quick runs: {fmt(QUICK_HORIZON)} s): the paper gives none; its gust "
         f"is centred at t = {fmt(base.gust_time)} s. This run: t_end = {fmt(base.t_end)} s.",
         f"- **Event logic:** integrator defaults " + ", ".join(f"{k} = {v!r}" for k, v in sim_defaults.items())
-        + ". A hysteresis h > 0 recognises an exit only once |e| - lambda reaches h (docs/hybrid.md); it bounds "
-        "the number of events where the solution slides along |e| = lambda (the square-root law is not "
-        "Lipschitz there) and the results converge as h -> 0.",
+        + ". A hysteresis h > 0 recognises an exit only once |e| - lambda reaches h (docs/hybrid.md); the "
+        "default is a resolution floor, far below the square-root law's sliding offsets. The two-exponent "
+        "adaptor is integrated with |e| - lambda itself as a state (tube coordinates), so its entries and "
+        "exits are the law's own and do not depend on the tolerance (docs/hybrid.md, Coordinates).",
         f"- **Metrics** (docs/metrics.md): transient T_tr = {fmt(M.T_TRANSIENT)} s; gust window G = "
         f"[{fmt(M.gust_window(base.gust_time, base.gust_width)[0])}, "
         f"{fmt(M.gust_window(base.gust_time, base.gust_width)[1])}] s; D_q = ptp(q on G) / max ptp(q) on the "
