@@ -220,3 +220,29 @@ def test_paper_modes_dual_longer(mode, request):
     ref = R.simulate_reference(sc, t, rtol=1e-10, atol=1e-13, hysteresis=HYST["dual"], max_events=20000)
     dev = deviations(ext(sc, t, 1e-9, HYST["dual"]), ref)
     assert_agrees(dev, STATE_TOL_1E9, TIME_TOL_1E9, f"{mode}/dual {T} s")
+
+
+@pytest.mark.parametrize("seed", [11, 12, 13])
+def test_randomised_dual_scenarios_with_noise_converge_to_the_reference(seed):
+    """Seeded random dual scenarios with output noise, from k0 = 0 (so the first 0.06 s
+    hold 9-26 entries: the onset of sliding): the same events as the reference at every
+    rtol from 1e-6 to 1e-10, k and phi errors shrinking with rtol (no plateau), k within
+    1e-6 relative and phi within 1e-6 rad from rtol 1e-8 on. Measured: k 4e-6 / 1e-7 /
+    4e-10, phi 5e-8 / 2e-9 / 5e-12 (seed 13)."""
+    rng = np.random.default_rng(seed)
+    sc = _random_scenario(rng, ["passive", "exploratory", "foveal"][seed % 3]).replace(
+        adaptor="dual", t_end=0.06, k0=0.0)
+    assert sc.noise
+    t = np.linspace(0.0, sc.t_end, 101)
+    ref = R.simulate_reference(sc, t, rtol=1e-10, atol=1e-13, hysteresis=HYST["dual"], max_events=100000)
+    assert len(ref.entries) >= 5
+    err_k, err_phi = {}, {}
+    for rtol in (1e-6, 1e-8, 1e-10):
+        tr = simulate(sc, t, rtol=rtol, atol=rtol * 1e-3)
+        for name in EVENTS:
+            assert len(getattr(tr, name)) == len(getattr(ref, name)), (rtol, name)
+        err_k[rtol] = np.abs(tr.k - ref.k).max() / np.abs(ref.k).max()
+        err_phi[rtol] = np.abs(tr.phi - ref.phi).max()
+    assert err_k[1e-6] > err_k[1e-8] > err_k[1e-10], err_k
+    assert err_phi[1e-6] > err_phi[1e-8] > err_phi[1e-10], err_phi
+    assert err_k[1e-8] < 1e-6 and err_phi[1e-8] < 1e-6, (err_k, err_phi)
