@@ -334,6 +334,7 @@ typedef struct {
     const hyb_config *cfg;
     const double *p;
     const hyb_automaton *A;
+    int chart;              /* the coordinates integrated in */
     double t_end;
     hyb_observer obs;
     void *obs_ctx;
@@ -410,7 +411,7 @@ static int start_chart(run *R, const double *x0, double *xc) {
 static int run_start(run *R, const double *x0, const r5_options *opt) {
     hyb_result *res = R->res;
     for (int i = 0; i < VIB_NCLOCKS; ++i) R->clk[i] = 0.0;
-    field_init(&R->fc, R->p, R->A->chart, 0);
+    field_init(&R->fc, R->p, R->chart, 0);
     double xc[VIB_NX];
     if (start_chart(R, x0, xc) != 0 || field_switch(&R->fc, 0.0, xc, R->clk, R->g) != 0 ||
         !all_finite(R->g)) {
@@ -731,7 +732,12 @@ int hyb_run(const hyb_config *cfg, const double *p, int automaton, const double 
     r5_options opt;
     r5_default_options(&opt, VIB_NX);
     opt.rtol = cfg->rtol;
-    for (int i = 0; i < VIB_NX; ++i) opt.atol[i] = cfg->atol * VIB_CHARTS[VIB_AUTOMATA[automaton].chart].atol_scale[i];
+    if (cfg->chart < -1 || cfg->chart >= VIB_NCHARTS) {
+        set_msg(res, "unknown chart code", 0, 0);
+        return res->status;
+    }
+    const int chart = cfg->chart >= 0 ? cfg->chart : VIB_AUTOMATA[automaton].chart;
+    for (int i = 0; i < VIB_NX; ++i) opt.atol[i] = cfg->atol * VIB_CHARTS[chart].atol_scale[i];
     opt.max_steps = cfg->max_steps;
     opt.h_init = cfg->h_init;
     double t_cap;
@@ -741,8 +747,8 @@ int hyb_run(const hyb_config *cfg, const double *p, int automaton, const double 
         return res->status = HYB_MODEL_ERROR;
     }
 
-    run R = {.cfg = cfg, .p = p, .A = &VIB_AUTOMATA[automaton], .t_end = t_end, .obs = obs,
-             .obs_ctx = obs_ctx, .res = res};
+    run R = {.cfg = cfg, .p = p, .A = &VIB_AUTOMATA[automaton], .chart = chart, .t_end = t_end,
+             .obs = obs, .obs_ctx = obs_ctx, .res = res};
     int status = run_start(&R, x0, &opt);
     if (status != HYB_OK) {
         res->status = status;

@@ -99,6 +99,7 @@ typedef struct {
     long max_steps;      /* step attempts */
     long max_events;     /* located or timed events */
     double h_init;       /* first step, <= 0: automatic */
+    int chart;           /* coordinates: index into VIB_CHARTS, or -1 for the automaton's own */
 } hyb_config;
 
 /* A growable list of event times. */

@@ -362,22 +362,28 @@ PyDoc_STRVAR(simulate_batch_doc,
 "name in EVENT_RECORDS, mode_t/mode_seq (bytes of float64 / native int: the mode sequence),\n"
 "t (bytes, step points only, else None), x (bytes, rows x NX), y (bytes, rows x NOUT). With\n"
 "transient (s, >= 0) given, each dict has metrics (bytes of MET_COUNT float64, the observer\n"
-"metrics of vibrissa.model.metrics, accumulated during the run).\n"
+"metrics of vibrissa.model.metrics, accumulated during the run). chart (default -1): the\n"
+"coordinates every run integrates in, a code of VIB_CHARTS (-1: each automaton's own).\n"
 "Results do not depend on nthreads.");
 
 static PyObject *simulate_batch(PyObject *self, PyObject *args, PyObject *kw) {
     static char *kwlist[] = {"params", "adaptors", "x0", "t_end", "t_eval", "rtol", "atol",
                              "hysteresis", "max_steps", "k_max", "max_events", "nthreads",
-                             "transient", NULL};
+                             "transient", "chart", NULL};
     PyObject *o_params, *o_adapt, *o_x0, *o_teval, *o_tend;
     double rtol, atol, hyst, k_max;
     long long max_steps, max_events;
     int nthreads;
     PyObject *o_transient = Py_None;
-    if (!PyArg_ParseTupleAndKeywords(args, kw, "OOOOOdddLdLi|O", kwlist, &o_params, &o_adapt, &o_x0,
+    int chart = -1;
+    if (!PyArg_ParseTupleAndKeywords(args, kw, "OOOOOdddLdLi|Oi", kwlist, &o_params, &o_adapt, &o_x0,
                                      &o_tend, &o_teval, &rtol, &atol, &hyst, &max_steps, &k_max,
-                                     &max_events, &nthreads, &o_transient))
+                                     &max_events, &nthreads, &o_transient, &chart))
         return NULL;
+    if (chart < -1 || chart >= VIB_NCHARTS) {
+        raise_fmt(PyExc_ValueError, "chart must be -1 (each automaton's own) or a code in [0, %d)", VIB_NCHARTS);
+        return NULL;
+    }
     /* transient None: no metrics; a number >= 0 (s): accumulate them */
     const int with_metrics = o_transient != Py_None;
     double transient = 0.0;
@@ -465,7 +471,7 @@ static PyObject *simulate_batch(PyObject *self, PyObject *args, PyObject *kw) {
     b.transient = transient;
     b.cfg = (hyb_config){.rtol = rtol, .atol = atol, .hysteresis = hyst, .k_max = k_max,
                          .max_steps = (long)max_steps, .max_events = (long)max_events,
-                         .h_init = 0.0};
+                         .h_init = 0.0, .chart = chart};
     b.n_points = N;
     b.out = calloc(N > 0 ? (size_t)N : 1, sizeof(point_out));
     if (!b.out) { PyErr_NoMemory(); goto done; }

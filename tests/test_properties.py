@@ -209,6 +209,7 @@ OPTION_PLAUSIBLE = {
     "max_steps": st.integers(1, SMALL_STEPS) | st.integers(1, SMALL_STEPS).map(np.int64),
     "k_max": st.floats(1e-3, 1e12) | st.just(math.inf),
     "max_events": st.integers(1, SMALL_EVENTS) | st.integers(1, SMALL_EVENTS).map(np.array),
+    "coordinates": st.sampled_from(["auto", "physical", "tube"]) | st.sampled_from(["tube"]).map(np.str_),
 }
 OPTION_MISTAKES = {
     "rtol": st.sampled_from([0.0, 1.0, 5.0, 1e-20, -1e-6]) | st.floats() | junk | numpy_numbers,
@@ -217,6 +218,7 @@ OPTION_MISTAKES = {
     "max_steps": st.sampled_from([0, -1, 1.5, 1e6, 2**62 + 1, 2**63, 10**400]) | huge_ints | junk,
     "k_max": st.sampled_from([0.0, -1.0, math.nan, -math.inf]) | junk,
     "max_events": st.sampled_from([0, -5, 2.0, 2**64]) | huge_ints | junk,
+    "coordinates": st.sampled_from(["", "Tube", "polar", None, 1.0]) | junk,
 }
 option_kwargs = with_mistakes(tuple(OPTION_PLAUSIBLE), OPTION_PLAUSIBLE.__getitem__, OPTION_MISTAKES.__getitem__)
 #: for the runs: mostly valid options, so that most examples integrate
@@ -320,7 +322,8 @@ def _options_property(kwargs):
         o = SolverOptions(**kwargs)
         assert SolverOptions.from_dict(json.loads(json.dumps(o.to_dict()))) == o
         for name, v in o.to_dict().items():
-            assert type(v) is (int if name in ("max_steps", "max_events") else float)
+            assert type(v) is (int if name in ("max_steps", "max_events") else str if name == "coordinates"
+                               else float)
         return o
     outcome("options", call)
 

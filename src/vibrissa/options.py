@@ -35,6 +35,8 @@ from typing import Any, Callable, Mapping, Sequence, TypeVar
 
 import numpy as np
 
+from .model import charts as _charts
+
 from vibrissa.metrics import T_TRANSIENT
 
 __all__ = ["SolverOptions", "option_names", "resolve_options", "split_option_overrides",
@@ -190,6 +192,11 @@ def _real(default: float, unit: str, text: str, rule: str, ok: Callable[[float],
                                             "rule": rule, "ok": ok})
 
 
+def _choice(default: str, choices: tuple[str, ...], text: str) -> Any:
+    return field(default=default, metadata={"kind": "choice", "unit": "1", "help": text, "choices": choices,
+                                            "rule": "one of " + ", ".join(choices)})
+
+
 def _count(default: int, unit: str, text: str) -> Any:
     return field(default=default, metadata={"kind": "count", "unit": unit, "help": text,
                                             "rule": f"a positive integer <= {_COUNT_TEXT[MAX_COUNT]}"})
@@ -230,6 +237,12 @@ class SolverOptions:
         "> 0 (inf allowed)", lambda x: x > 0.0)
     max_events: int = _count(1_000_000, "events", "switching events (entries, exits, decay starts, "
                                                   "exponent switches) allowed per run")
+    # docs/hybrid.md, Coordinates: 'auto' is each adaptor's declared chart (the tube chart
+    # for the two-exponent law); 'physical' with hysteresis=1e-10 is the earlier,
+    # approximate integration of that law, kept for comparisons and fast exploratory sweeps.
+    coordinates: str = _choice(
+        "auto", ("auto",) + tuple(c.name for c in _charts.CHARTS),
+        "state coordinates the integrator uses: auto (each adaptor's own chart) or one chart for every adaptor")
 
     def __post_init__(self) -> None:
         for f in fields(self):
@@ -260,6 +273,8 @@ def _check_field(f: dataclasses.Field, value: Any, name: str | None = None) -> f
     name = name or f.name
     if meta["kind"] == "count":
         return check_count(name, value)
+    if meta["kind"] == "choice":
+        return as_choice(name, value, meta["choices"])
     x = _as_real(name, value, meta["rule"])
     if not meta["ok"](x):
         raise ValueError(f"{name} must be {meta['rule']}, got {x!r}")
@@ -336,7 +351,8 @@ def option_help(name: str) -> str:
     """Help text of one solver option: what it is, its unit and its default."""
     f = next(f for f in fields(SolverOptions) if f.name == name)
     unit = "dimensionless" if f.metadata["unit"] == "1" else f.metadata["unit"]
-    default = f"{f.default:_}" if f.metadata["kind"] == "count" else f"{f.default:g}"
+    kind = f.metadata["kind"]
+    default = f"{f.default:_}" if kind == "count" else f.default if kind == "choice" else f"{f.default:g}"
     return f"{f.metadata['help']} ({unit}; default {default})"
 
 
@@ -411,6 +427,10 @@ def add_solver_arguments(parser: Any) -> None:
     parsed values (defaults included) go to :func:`solver_options_from_args`."""
     group = parser.add_argument_group("solver options")
     for f in fields(SolverOptions):
+        if f.metadata["kind"] == "choice":
+            group.add_argument(_flag(f.name), dest=f.name, default=f.default, choices=f.metadata["choices"],
+                               help=option_help(f.name))
+            continue
         group.add_argument(_flag(f.name), dest=f.name, default=f.default, metavar=f.name.upper(),
                            type=cli_type(_flag(f.name), int if f.metadata["kind"] == "count" else float),
                            help=option_help(f.name))

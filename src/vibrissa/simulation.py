@@ -48,6 +48,14 @@ def core_options(options: SolverOptions) -> tuple[float, float, float, int, floa
             options.max_events)
 
 
+def core_keywords(options: SolverOptions) -> dict[str, int]:
+    """The options ``_core.simulate_batch`` takes as keywords: ``chart``, the chart code
+    of ``coordinates`` (-1: each automaton's own)."""
+    from .model.charts import CHART_INDEX
+
+    return {"chart": -1 if options.coordinates == "auto" else CHART_INDEX[options.coordinates]}
+
+
 def _check_t_eval(t_eval, t_end: float) -> np.ndarray | None:
     """``t_eval`` as a C-contiguous float64 array (or None), or a ValueError naming the rule.
 
@@ -192,7 +200,7 @@ def simulate_many(scenarios: Sequence[Any], t_eval: ArrayLike | None = None,
     params, codes, x0, t_end = batch_arrays(scenarios)
     tev = _check_t_eval(t_eval, float(t_end.min()) if n else math.inf)
     records = core.simulate_batch(params, codes, x0, t_end, tev, *core_options(options), workers,
-                                  transient=transient if metrics else None)
+                                  transient=transient if metrics else None, **core_keywords(options))
     out: list[Trajectory | SimulationError] = []
     for sc, rec in zip(scenarios, records):
         traj = _wrap(sc, rec, tev, options)
@@ -286,7 +294,7 @@ def simulate(scenario: Scenario, t_eval: ArrayLike | None = None, options: Solve
     core = _need_core()
     rec = core.simulate_batch(p[None, :], np.array([code], dtype=np.int32), x0[None, :],
                               np.array([t_end]), tev, *core_options(options), 1,
-                              transient=transient if metrics else None)[0]
+                              transient=transient if metrics else None, **core_keywords(options))[0]
     traj = _wrap(scenario, rec, tev, options)
     if rec["status"] != 0:
         raise _failure(traj, rec)

@@ -95,7 +95,7 @@ def evaluate_arrays(params: np.ndarray, codes: np.ndarray, x0: np.ndarray, t_end
     if n == 0:
         return BatchResult(metrics, status, messages)
     records = core.simulate_batch(params, codes, x0, t_end, np.empty(0), *sim.core_options(options),
-                                  workers, transient=transient)
+                                  workers, transient=transient, **sim.core_keywords(options))
     for i, rec in enumerate(records):
         metrics[i] = list(sim.metrics_of(rec).values())
         status[i] = rec["status"]
