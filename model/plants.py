@@ -392,23 +392,48 @@ WHISKER_DENSITY = 1.4e3
 WHISKER_DAMPING_RATIO = 0.14
 
 
+def clamped_mass_matrix(links: int, m: float = 0.003, L: float = 0.04) -> np.ndarray:
+    """Mass matrix (kg m^2) of the joint angles theta1 .. theta{N-1} of a straight chain
+    of ``links`` uniform segments (total mass ``m``, length ``L``) whose base segment is
+    held, at the rest configuration.
+
+    In absolute angles, segment k's centre moves by s_jk l per unit rate of segment j
+    (s = 1 below k, 1/2 at k, l = L/N), so M_abs[i, j] = sum_{k >= max(i, j)} m_s l^2
+    s_ik s_jk + delta_ij m_s l^2 / 12; the relative angles are th = S q with S the
+    lower-triangular matrix of ones, M = S' M_abs S, of which the joint block is kept.
+    """
+    ms, l = m / links, L / links
+    s = np.tril(np.ones((links, links))) - 0.5 * np.eye(links)   # s[k, j] = s_jk
+    M_abs = ms * l**2 * (s.T @ s + np.eye(links) / 12)
+    S = np.tril(np.ones((links, links)))
+    return (S.T @ M_abs @ S)[1:, 1:]
+
+
 def bending_defaults(links: int, m: float = 0.003, L: float = 0.04) -> tuple[float, float]:
     """Default joint stiffness k_bend (N m/rad) and damping d_bend (N m s/rad) of an
-    ``links``-segment chain of total mass ``m`` (kg) and length ``L`` (m).
+    ``links``-segment chain of total mass ``m`` (kg) and length ``L`` (m); (0, 0) for a
+    single segment.
 
     Reasoning (see :func:`elastic`): a whisker of base radius r, Young's modulus E and
     density rho has EI / mu = E r^2 / (4 rho) (EI = E pi r^4 / 4 the bending stiffness,
     mu = rho pi r^2 the mass per length).  That ratio sets the bending frequencies and
     the stiffness relative to the whisker's own weight; it is kept, with the mass per
     length mu = m / L of the model, so EI = mu E r^2 / (4 rho).  A joint then stands for
-    the bending of one segment length, k_bend = EI / (L / links), and its damper gives
-    one segment swinging on its joint (neighbours held) the damping ratio zeta:
-    d_bend = 2 zeta sqrt(k_bend J_seg), J_seg = (m / links) (L / links)^2 / 3.
+    the bending of one segment length, k_bend = EI / (L / links).  The dampers are of
+    Kelvin-Voigt type, d_bend = tau k_bend, with tau chosen so that the lowest bending
+    mode of the whisker clamped at its base (gravity neglected) has the measured damping
+    ratio zeta: with the base held, K = k_bend I and the modes are the eigenvectors of the
+    joint mass matrix M_J (:func:`clamped_mass_matrix`), omega_1^2 = k_bend / mu_max(M_J),
+    so tau = 2 zeta / omega_1 and d_bend = 2 zeta sqrt(k_bend mu_max(M_J)); higher modes
+    get zeta omega_i / omega_1.  For two segments this is 2 zeta sqrt(k_bend J_seg),
+    J_seg = (m/2) (L/2)^2 / 3.
     """
+    if links < 2:
+        return 0.0, 0.0
     EI = (m / L) * WHISKER_E * WHISKER_RADIUS**2 / (4 * WHISKER_DENSITY)
     k = EI / (L / links)
-    J_seg = (m / links) * (L / links) ** 2 / 3
-    return k, 2 * WHISKER_DAMPING_RATIO * math.sqrt(k * J_seg)
+    mu_max = float(np.linalg.eigvalsh(clamped_mass_matrix(links, m, L)).max())
+    return k, 2 * WHISKER_DAMPING_RATIO * math.sqrt(k * mu_max)
 
 
 @dataclass(frozen=True)
@@ -472,23 +497,31 @@ def elastic(links: int = 2, output: str = "base") -> Plant:
 
     Notes
     -----
-    Defaults (:func:`bending_defaults`).  A rat macrovibrissa has Young's modulus
-    E ~ 3-4 GPa and damping ratio 0.11-0.17 (isolated whiskers, Hartmann et al., J.
-    Neurosci. 23:6510, 2003) and a base radius of 50-100 um.  Assumed: E = 3.5 GPa,
-    r = 75 um, density 1400 kg/m^3, zeta = 0.14.  Taken literally, EI = E pi r^4 / 4
-    = 8.7e-8 N m^2 (1.5e-8 to 3.9e-7 for E = 3-5 GPa, r = 50-100 um); with the paper's
-    m = 3 g (about 3000 times a real whisker's mass) the joint springs N EI / L
-    (4.4e-6 N m/rad for N = 2) would be about 34 times weaker than the gravity torque
-    per radian of the upper segment
-    (m g L / 8 = 1.5e-4 N m/rad for N = 2): the upright chain would buckle under its own
-    weight.  So the whisker's ratio EI / mu = E r^2 / (4 rho) = 3.5e-3 m^3/s^2 is kept
-    instead (the same bending frequencies and stiffness-to-weight ratio as a real whisker
-    of this length), with the model's mu = m / L: EI = 2.6e-4 N m^2, k_bend = N EI / L
-    (1.32e-2 N m/rad for N = 2, 1.98e-2 for N = 3), about 90 times the gravity torque
-    per radian.  The first bending frequency of the continuous uniform cantilever is
-    then 3.516 sqrt(EI / (mu L^4)) / (2 pi) = 21 Hz, at the low end of the 27-260 Hz
-    measured for isolated rat whiskers (long whiskers lowest).  d_bend = 2 zeta
-    sqrt(k_bend J_seg) with J_seg = (m/N) (L/N)^2 / 3 (1.44e-5 N m s/rad for N = 2).
+    Defaults (:func:`bending_defaults`).  Rat macrovibrissae: Young's modulus
+    E ~ 3-4 GPa, first-mode damping ratio 0.11-0.17 and first-mode frequencies 27-260 Hz
+    of isolated whiskers clamped at the base (Hartmann et al., J. Neurosci. 23:6510,
+    2003); base radius 50-100 um.  Assumed: E = 3.5 GPa, r = 75 um, density
+    1400 kg/m^3, zeta = 0.14.
+
+    Stiffness.  Taken literally, EI = E pi r^4 / 4 = 8.7e-8 N m^2 (1.5e-8 to 3.9e-7 for
+    E = 3-5 GPa, r = 50-100 um).  With the paper's m = 3 g (about 3000 times a real
+    whisker's mass) the joint springs N EI / L (4.4e-6 N m/rad for N = 2) would be about
+    34 times weaker than the gravity torque per radian of the upper segment
+    (m g L / 8 = 1.5e-4 N m/rad for N = 2): the upright chain would buckle under its
+    own weight (zero dynamics unstable, not minimum phase).  So the whisker's ratio
+    EI / mu = E r^2 / (4 rho) = 3.5e-3 m^3/s^2 is kept instead (the same bending
+    frequencies and stiffness-to-weight ratio as a real whisker of this length), with
+    the model's mu = m / L: EI = 2.6e-4 N m^2 and k_bend = N EI / L (1.32e-2 N m/rad
+    for N = 2, 1.98e-2 for N = 3), about 90 times the gravity torque per radian for
+    N = 2.  The continuous uniform cantilever then has its first mode at
+    3.516 sqrt(EI / (mu L^4)) / (2 pi) = 21 Hz, at the low end of the measured range
+    (long whiskers lowest); the clamped chain's lowest mode is at 41, 31 and 26 Hz for
+    N = 2, 3 and 5 (the zero dynamics of the base-angle output).
+
+    Damping.  Kelvin-Voigt joints, d_bend = tau k_bend, with tau such that that lowest
+    clamped mode has zeta = 0.14 (gravity neglected in choosing tau; with gravity it
+    is 0.141): d_bend = 1.44e-5 N m s/rad for N = 2, 2.84e-5 for N = 3.
+
     The defaults are numbers for the default m and L; changing m or L leaves them as
     they are.
     """
@@ -510,4 +543,4 @@ def elastic(links: int = 2, output: str = "base") -> Plant:
 
 
 __all__ = ["Parameter", "Plant", "SymbolicPlant", "Builder", "OutputMap", "rod", "elastic",
-           "bending_defaults", "base_angle", "tip_angle", "check_class2", "Class2Report"]
+           "bending_defaults", "clamped_mass_matrix", "base_angle", "tip_angle", "check_class2", "Class2Report"]
