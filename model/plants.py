@@ -235,7 +235,18 @@ class Plant:
                   Mu: Scalar = 0.0) -> EquationsOfMotion:
         """Lagrange's equations ``M(q) qdd = rhs`` as derived by
         :meth:`MultibodySystem.derive` (for :func:`rod`: the same expressions as
-        :func:`vibrissa.model.plant.rod_equations`)."""
+        :func:`vibrissa.model.plant.rod_equations`).
+
+        Parameters
+        ----------
+        par : mapping, optional
+            Parameter name -> SX or float (SI); default: the defaults.
+        q, dq : SX, optional
+            Coordinates (rad) and rates (rad/s); default: fresh symbols named after
+            :attr:`coordinates` (and ``"d" + name``).
+        F, Mu : SX or float
+            Tip force (N) and base torque (N m); default 0.
+        """
         q = ca.vertcat(*(ca.SX.sym(c) for c in self.coordinates)) if q is None else q
         dq = ca.vertcat(*(ca.SX.sym("d" + c) for c in self.coordinates)) if dq is None else dq
         return self.system(par, F, Mu).derive(q, dq)
@@ -333,12 +344,13 @@ def _reduced(eom: EquationsOfMotion, p: ca.SX,
     q, dq, M = eom.q, eom.dq, eom.M
     n = q.numel()
     free: list[str] = []
+    # numeric screen at random points: only coordinates M shows no dependence on are
+    # candidates for the exact test (which is slow to say "no")
     fdM = ca.Function("dM", [q, p], [ca.jacobian(ca.vec(M), q)])
-    for _ in range(3):   # numeric screen: skip coordinates M visibly depends on
+    candidates = set(range(n))
+    for _ in range(3):
         dM = np.abs(np.asarray(fdM(rng.uniform(-np.pi, np.pi, n),
                                    np.exp(rng.uniform(-1, 1, p.numel())))))
-        if _ == 0:
-            candidates = set(range(n))
         candidates -= {j for j in range(n) if dM[:, j].max() > 1e-9 * (1 + dM.max())}
     for j in sorted(candidates):
         if not ca.depends_on(M, q[j]):
