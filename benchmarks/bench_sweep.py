@@ -30,7 +30,7 @@ paths taking turns ``--repeat`` times:
 
 Medians of ``--repeat`` runs (the machine is shared).
 
-Run:  python benchmarks/bench_sweep.py [--n 10] [--sample 5] [--json FILE]
+Run:  python benchmarks/bench_sweep.py [--n 10] [--sample 5] [--earlier] [--json FILE]
       python benchmarks/bench_sweep.py --distributed [--dist-n 6] [--dist-t-end 10] [--repeat 3]
 """
 from __future__ import annotations
@@ -329,6 +329,8 @@ def main(argv=None) -> int:
                     help="exit hysteresis (rad) of the Radau-reference comparison (default 1e-3)")
     ap.add_argument("--workers", default="1,2", help="worker counts to time (default 1,2)")
     ap.add_argument("--no-reference", action="store_true", help="skip the scipy Radau reference")
+    ap.add_argument("--earlier", action="store_true",
+                    help="also time the earlier method (coordinates=physical, hysteresis 1e-10) on the grid")
     ap.add_argument("--no-casadi", action="store_true", help="skip CasADi CVODES")
     ap.add_argument("--json", metavar="FILE", help="also write the results as JSON")
     ap.add_argument("--distributed", action="store_true",
@@ -376,6 +378,18 @@ def main(argv=None) -> int:
                                              "exits_mean": float(np.nanmean(ds.exits.values))})
     if 1 in rates and 2 in rates:
         results["scaling_2_over_1"] = rates[2] / rates[1]
+    if args.earlier:
+        # the earlier method for the same grid, in the same run: the two-exponent law in
+        # physical coordinates with the hysteresis that kept it cheap (docs/hybrid.md)
+        earlier = dict(options, coordinates="physical", hysteresis=1e-10)
+        for w in [int(x) for x in args.workers.split(",")]:
+            seconds, cpu, ds = time_sweep(base, axes, w, args.repeat, earlier)
+            failed = int((ds.status.values != 0).sum())
+            r = add(f"vibrissa.sweep, earlier method, {w} worker{'s' if w > 1 else ''}", "dual", n_points,
+                    seconds, cpu, failed, "physical coordinates, hysteresis 1e-10 rad")
+            if w in rates:
+                results.setdefault("tube_over_earlier", {})[w] = rates[w] / r
+                print(f"  tube / earlier points/s, {w} worker(s): {rates[w] / r:.2f}", file=sys.stderr)
 
     rng = np.random.default_rng(0)
     flat = grid_scenarios(base, **axes)
