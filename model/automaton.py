@@ -23,6 +23,7 @@ from typing import Callable, Mapping
 
 import casadi as ca
 
+from ._names import lookup
 from .charts import CHART_INDEX, tube_distance
 
 #: Offset added under the square root of the grow_sqrt law in the Jacobian used by
@@ -99,10 +100,7 @@ MODE_INDEX: dict[str, int] = {m.name: i for i, m in enumerate(MODES)}
 
 def mode(name: str) -> Mode:
     """The :class:`Mode` called ``name`` (ValueError naming the choices otherwise)."""
-    try:
-        return MODES[MODE_INDEX[name]]
-    except KeyError:
-        raise ValueError(f"mode must be one of {', '.join(MODE_INDEX)}, got {name!r}") from None
+    return lookup("mode", MODES, MODE_INDEX, name)
 
 
 # ----------------------------------------------------------------------------- switching
@@ -280,10 +278,7 @@ AUTOMATON_INDEX: dict[str, int] = {a.name: i for i, a in enumerate(AUTOMATA)}
 
 def automaton(name: str) -> Automaton:
     """The :class:`Automaton` of adaptor ``name`` (ValueError naming the choices)."""
-    try:
-        return AUTOMATA[AUTOMATON_INDEX[name]]
-    except KeyError:
-        raise ValueError(f"adaptor must be one of {', '.join(AUTOMATON_INDEX)}, got {name!r}") from None
+    return lookup("adaptor", AUTOMATA, AUTOMATON_INDEX, name)
 
 
 def check(a: Automaton) -> None:

@@ -31,6 +31,8 @@ from typing import Callable, Mapping
 
 import casadi as ca
 
+from ._names import lookup
+
 #: Inside the tube, the tube chart changes side when sigma e < -SIDE_FLIP lam (the error
 #: is then nearer the other boundary); the change back needs the same distance the other
 #: way, so flips cannot alternate at one point.
@@ -120,10 +122,7 @@ CHART_INDEX: dict[str, int] = {c.name: i for i, c in enumerate(CHARTS)}
 
 def chart(name: str) -> Chart:
     """The :class:`Chart` called ``name`` (ValueError naming the choices otherwise)."""
-    try:
-        return CHARTS[CHART_INDEX[name]]
-    except KeyError:
-        raise ValueError(f"chart must be one of {', '.join(CHART_INDEX)}, got {name!r}") from None
+    return lookup("chart", CHARTS, CHART_INDEX, name)
 
 
 def time_signal_map(T, names) -> Mapping:
