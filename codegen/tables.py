@@ -93,6 +93,7 @@ def source() -> str:
            "", "const hyb_chart VIB_CHARTS[VIB_NCHARTS] = {"]
     for c in CH.CHARTS:
         out.append(f'    {{"{c.name}", {int(c.sided)}, {{' + ", ".join(repr(v) for v in c.atol_scale)
+                   + "}, {" + ", ".join(repr(v) for v in c.hysteresis_scale)
                    + f"}}}}, /* x = {c.coordinates} */")
     out += ["};",
            "", "const hyb_automaton VIB_AUTOMATA[VIB_NAUTOMATA] = {"]

@@ -72,6 +72,7 @@ typedef struct {
     const char *name;
     int sided;
     double atol_scale[VIB_NX];      /* absolute tolerance per component / the run's atol */
+    double hysteresis_scale[VIB_NX];/* ... at least this times the run's hysteresis */
 } hyb_chart;
 
 typedef struct {

@@ -737,7 +737,9 @@ int hyb_run(const hyb_config *cfg, const double *p, int automaton, const double 
         return res->status;
     }
     const int chart = cfg->chart >= 0 ? cfg->chart : VIB_AUTOMATA[automaton].chart;
-    for (int i = 0; i < VIB_NX; ++i) opt.atol[i] = cfg->atol * VIB_CHARTS[chart].atol_scale[i];
+    for (int i = 0; i < VIB_NX; ++i)
+        opt.atol[i] = fmax(cfg->atol * VIB_CHARTS[chart].atol_scale[i],
+                           cfg->hysteresis * VIB_CHARTS[chart].hysteresis_scale[i]);
     opt.max_steps = cfg->max_steps;
     opt.h_init = cfg->h_init;
     double t_cap;

@@ -46,6 +46,13 @@ SIDE_FLIP = 0.5
 #: over its first second; with s to 1e-7 atol it has 193 / 190 / 184.
 TUBE_ATOL_SCALE = (1e-9, 1e-6, 1.0)
 
+#: Floors of the absolute tolerances, as multiples of the run's exit hysteresis h: with
+#: h > 0 the automaton does not distinguish offsets below h, so s need not be resolved
+#: below 1e-3 h (at the default h = 1e-15 rad the floor is 1e-18 rad, the atol above).
+#: Without it a large h (1e-3 rad) and gamma >= 200 made steps that cross the boundary
+#: at speed collapse below the step floor.
+TUBE_HYSTERESIS_SCALE = (1e-3, 0.0, 0.0)
+
 
 def tube_distance(e, par: Mapping):
     """s = |e| - lam (rad) from the error e: negative inside the tube."""
@@ -67,7 +74,9 @@ class Point:
 
 @dataclass(frozen=True)
 class Chart:
-    """One coordinate chart. ``point(x, sig, sigma, par)`` -> :class:`Point`;
+    """One coordinate chart: component i is integrated with the absolute tolerance
+    max(atol * atol_scale[i], h * hysteresis_scale[i]) (h the run's exit hysteresis).
+    ``point(x, sig, sigma, par)`` -> :class:`Point`;
     ``rates(x, sig, sigma, par, phidd, kdot)`` -> x' in chart coordinates;
     ``from_physical(xp, sig, sigma, par)`` -> x; ``side(x, sig, sigma, par)`` -> a value
     whose sign change (to < 0) makes the runtime flip sigma (sided charts only)."""
@@ -76,6 +85,7 @@ class Chart:
     sided: bool
     coordinates: str
     atol_scale: tuple[float, ...]
+    hysteresis_scale: tuple[float, ...]
     point: Callable
     rates: Callable
     from_physical: Callable
@@ -110,10 +120,11 @@ def _tube_from_physical(xp, sig, sigma, par):
 
 
 CHARTS: tuple[Chart, ...] = (
-    Chart("physical", False, "(phi, dphi, k)", (1.0, 1.0, 1.0), _phys_point, _phys_rates,
+    Chart("physical", False, "(phi, dphi, k)", (1.0, 1.0, 1.0), (0.0, 0.0, 0.0), _phys_point, _phys_rates,
           lambda xp, sig, sigma, par: ca.vertcat(xp[0], xp[1], xp[2]),
           lambda x, sig, sigma, par: 1 + 0 * x[0]),
-    Chart("tube", True, "(s, s', k), s = sigma e - lam", TUBE_ATOL_SCALE, _tube_point, _tube_rates,
+    Chart("tube", True, "(s, s', k), s = sigma e - lam", TUBE_ATOL_SCALE, TUBE_HYSTERESIS_SCALE,
+          _tube_point, _tube_rates,
           _tube_from_physical,
           lambda x, sig, sigma, par: x[0] + (1 + SIDE_FLIP) * par["lam"]),
 )

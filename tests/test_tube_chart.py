@@ -93,3 +93,16 @@ def test_side_flips_keep_the_state_continuous():
     assert a.stats["side_flips"] > 0
     np.testing.assert_allclose(a.phi, b.phi, rtol=0, atol=1e-6)
     np.testing.assert_allclose(a.k, b.k, rtol=1e-5)
+
+
+@pytest.mark.parametrize("gamma", [200.0, 1000.0])
+def test_a_large_hysteresis_floors_the_tolerance_on_s(gamma):
+    """With h = 1e-3 rad the tube chart's 1e-18 rad tolerance on s made the steps that
+    cross the boundary at speed collapse below the step floor (foveal, gamma 200:
+    step_too_small at t = 15.8 s). Its tolerance on s is floored at 1e-3 h: the run
+    completes, with the same events as the physical chart and k(40 s) within 2e-6."""
+    sc = Scenario.paper("foveal", "dual").replace(gamma=gamma)
+    a = simulate(sc, hysteresis=1e-3, rtol=1e-8)
+    b = simulate(sc, hysteresis=1e-3, rtol=1e-8, coordinates="physical")
+    assert _counts(a) == _counts(b)
+    assert abs(a.k[-1] - b.k[-1]) <= 2e-6 * b.k[-1]
