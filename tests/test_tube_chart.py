@@ -73,12 +73,12 @@ def test_dual_gain_and_angle_converge_with_rtol(mode):
 
 def test_sliding_offsets_below_the_old_resolution_are_resolved():
     """Where the square-root law slides, |e| - lam ~ (kdot/gamma)^2 down to ~1e-16 rad:
-    far below the 2e-7 rad a physical-coordinate run resolves. The recorded steps
-    carry it: outside the tube the offset and (kdot/gamma)^2 agree where they slide."""
+    far below the 2e-7 rad a physical-coordinate run resolves. The recorded step points
+    carry such offsets: many just outside the tube, some below 1e-10 rad."""
     sc = Scenario.paper("exploratory", "dual", t_end=2.0)
     tr = simulate(sc, rtol=1e-8)
     s = np.abs(tr.e) - sc.lam
-    out = np.isin(np.arange(tr.t.size), np.flatnonzero(s > 0)) & (s < 1e-6)
+    out = (s > 0) & (s < 1e-6)
     assert out.sum() > 1000
     assert np.median(s[out]) < 1e-6 and s[out].min() < 1e-10
 
