@@ -14,7 +14,6 @@ import casadi as ca
 from ..model import automaton as A
 from ..model import charts, controller, signals
 from ..model import parameters as P
-from ..model.plant import rod_acceleration
 
 
 #: The time signals every closed-loop function reads, in vector order: tip force F (N),
@@ -27,6 +26,7 @@ NT = len(TIME_SIGNALS)
 
 @dataclass(frozen=True)
 class Symbols:
+    lay: P.Layout
     t: ca.SX
     x: ca.SX
     p: ca.SX
@@ -40,19 +40,32 @@ class Symbols:
         return charts.time_signal_map(self.T, TIME_SIGNALS)
 
 
-def symbols() -> Symbols:
+def symbols(lay: P.Layout = P.ROD) -> Symbols:
     t = ca.SX.sym("t")
-    x = ca.SX.sym("x", P.NX)
-    p = ca.SX.sym("p", P.NP)
+    x = ca.SX.sym("x", lay.nx)
+    p = ca.SX.sym("p", lay.np)
     T = ca.SX.sym("T", NT)
     clocks = ca.SX.sym("clk", len(A.CLOCKS))
     sigma = ca.SX.sym("sigma")
-    par, _ = P.unpack(p)
-    return Symbols(t, x, p, T, clocks, sigma, par)
+    par, _ = lay.unpack(p)
+    return Symbols(lay, t, x, p, T, clocks, sigma, par)
 
 
 def _noise_blocks(sym: Symbols):
-    return P.unpack(sym.p)[1]
+    return sym.lay.unpack(sym.p)[1]
+
+
+def acceleration(sym: Symbols, q, dq, F, u) -> ca.SX:
+    """q'' (rad/s^2) of the layout's plant at (q, dq), tip force F (N), base torque u (N m),
+    with the parameters of ``sym``: the plant's derived equations M q'' = rhs."""
+    plant = sym.lay.plant
+    # derived on fresh symbols (Lagrange differentiates with respect to them), then
+    # evaluated at the given expressions
+    q0 = ca.vertcat(*(ca.SX.sym(c) for c in plant.coordinates))
+    dq0 = ca.vertcat(*(ca.SX.sym("d" + c) for c in plant.coordinates))
+    eom = plant.equations(sym.par, q0, dq0, F, u)
+    acc = eom.rhs / eom.M if plant.n == 1 else ca.solve(eom.M, eom.rhs)
+    return ca.substitute(acc, ca.vertcat(q0, dq0), ca.vertcat(q, dq))
 
 
 def time_signals(sym: Symbols, noisy: bool = True) -> ca.SX:
@@ -67,15 +80,16 @@ def time_signals(sym: Symbols, noisy: bool = True) -> ca.SX:
 def mode_expressions(sym: Symbols, mode: str, chart: charts.Chart, *, jacobian_form: bool = False):
     """(xdot, e, u) of the closed loop in one adaptor mode, with the state x in the
     coordinates of ``chart``, in terms of (T, x, p, sigma)."""
-    pt = chart.point(sym.x, sym.sig, sym.sigma, sym.par)
+    pt = chart.point(sym.x, sym.sig, sym.sigma, sym.par, sym.lay)
     kdot = controller.gain_rate(mode, pt.s, pt.k, sym.par, jacobian_form=jacobian_form)
     u = controller.control(pt.e, pt.de, pt.k, kdot, sym.par)
-    phidd = rod_acceleration(pt.phi, pt.dphi, sym.T[0], u, sym.par)
-    return chart.rates(sym.x, sym.sig, sym.sigma, sym.par, phidd, kdot), pt.e, u
+    qdd = acceleration(sym, pt.q, pt.dq, sym.T[0], u)
+    return chart.rates(sym.x, sym.sig, sym.sigma, sym.par, sym.lay, qdd, kdot), pt.e, u
 
 
-def functions() -> list[ca.Function]:
-    """All Functions the C integrator needs, in a fixed order.
+def functions(lay: P.Layout = P.ROD) -> list[ca.Function]:
+    """All Functions the C integrator needs for the closed loop of the layout's plant, in
+    a fixed order.
 
     ``time`` (t, p) -> T, the time signals, and its ``_clean`` variant without output
     noise (the noise sum costs two transcendental calls per slot, so noise-free
@@ -91,14 +105,14 @@ def functions() -> list[ca.Function]:
     start, and until when both hold (s; :func:`signals.time_scale`).
     Expressions go through common-subexpression elimination.
     """
-    sym = symbols()
+    sym = symbols(lay)
     out: list[ca.Function] = []
     for noisy, suffix in ((True, ""), (False, "_clean")):
         out.append(ca.Function(f"vib_casadi_time{suffix}", [sym.t, sym.p],
                                [ca.cse(time_signals(sym, noisy))], ["t", "p"], ["T"]))
     args, names = [sym.T, sym.x, sym.p, sym.sigma], ["T", "x", "p", "sigma"]
     physical = charts.chart("physical")
-    for c in charts.CHARTS:
+    for c in charts.charts_of(lay):
         for mode in P.MODES:
             xdot, _, _ = mode_expressions(sym, mode, c)
             xdot_j, _, _ = mode_expressions(sym, mode, c, jacobian_form=True)
@@ -109,14 +123,14 @@ def functions() -> list[ca.Function]:
         _, e, u = mode_expressions(sym, mode, physical)
         out.append(ca.Function(f"vib_casadi_out_{mode}", args[:3], [ca.cse(ca.vertcat(e, u))], names[:3], ["y"]))
     clk = {name: sym.clocks[i] for i, name in enumerate(A.CLOCKS)}
-    for c in charts.CHARTS:
-        pt = c.point(sym.x, sym.sig, sym.sigma, sym.par)
+    for c in charts.charts_of(lay):
+        pt = c.point(sym.x, sym.sig, sym.sigma, sym.par, lay)
         sw = controller.switching_functions(sym.t, pt.s, clk, sym.par)
         out.append(ca.Function(f"vib_casadi_switch_{c.name}", [sym.t, sym.T, sym.x, sym.p, sym.clocks, sym.sigma],
                                [sw], ["t", "T", "x", "p", "clk", "sigma"], ["g"]))
-        maps = (("phys", ca.vertcat(pt.phi, pt.dphi, pt.k), "x", "xp"),
-                ("chart", c.from_physical(sym.x, sym.sig, sym.sigma, sym.par), "xp", "x_chart"),
-                ("side", c.side(sym.x, sym.sig, sym.sigma, sym.par), "x", "side"))
+        maps = (("phys", ca.vertcat(pt.q, pt.dq, pt.k), "x", "xp"),
+                ("chart", c.from_physical(sym.x, sym.sig, sym.sigma, sym.par, lay), "xp", "x_chart"),
+                ("side", c.side(sym.x, sym.sig, sym.sigma, sym.par, lay), "x", "side"))
         for kind, expr, xin, res in maps:
             out.append(ca.Function(f"vib_casadi_{kind}_{c.name}", args, [ca.cse(expr)],
                                    ["T", xin, "p", "sigma"], [res]))

@@ -30,10 +30,19 @@ from ..model import parameters as P
 GENERATOR = "vibrissa.codegen"
 FILES = ("vib_casadi.c", "vib_casadi.h", "vib_model.c", "vib_model.h", "vib_tables.c")
 
+#: The plants whose C is committed in generated/: the rod at its top, each other one in
+#: the folder :func:`plant_folder` names (one extension module each, see setup.py).
+SHIPPED_PLANTS: tuple[str, ...] = ("rod", "elastic:2", "elastic:3")
+
+
+def plant_folder(name: str) -> str:
+    """The folder of a plant's generated C below generated/ ("" for the rod)."""
+    return "" if name == "rod" else name.replace(":", "_")
+
 
 #: The sources the generated code is built from (model/ and codegen/ modules).
 INPUTS = {
-    "model": ("parameters.py", "signals.py", "controller.py", "plant.py", "mechanics.py",
+    "model": ("parameters.py", "signals.py", "controller.py", "plant.py", "plants.py", "mechanics.py",
               "automaton.py", "charts.py", "metrics.py"),
     "codegen": ("closed_loop.py", "emit.py", "tables.py"),
 }
@@ -61,22 +70,23 @@ def _macro(name: str) -> str:
     return "VIB_P_" + name.upper()
 
 
-def _model_header(functions: list[ca.Function]) -> str:
+def _model_header(lay: P.Layout, functions: list[ca.Function]) -> str:
     lines = ["#ifndef VIB_MODEL_H", "#define VIB_MODEL_H", "",
-             f"#define VIB_NX {P.NX}  /* x = ({', '.join(f'{s.name} {s.unit}' for s in A.STATE)}) */",
-             f"#define VIB_NP {P.NP}  /* parameter vector, layout of vibrissa.model.parameters */",
+             f'#define VIB_PLANT "{lay.plant.name}"  /* vibrissa.model.plants */',
+             f"#define VIB_NX {lay.nx}  /* x = ({', '.join(f'{s.name} {s.unit}' for s in lay.state)}) */",
+             f"#define VIB_NP {lay.np}  /* parameter vector, layout of vibrissa.model.parameters */",
              f"#define VIB_NT {closed_loop.NT}  /* time signals T = ({', '.join(closed_loop.TIME_SIGNALS)}) */",
              f"#define VIB_NOUT {len(A.OUTPUTS)}  /* y = ({', '.join(f'{s.name} {s.unit}' for s in A.OUTPUTS)}) */",
              f"#define VIB_NSW {len(A.SWITCHING)}  /* g = ({', '.join(g.formula for g in A.SWITCHING)}) */",
              f"#define VIB_NOISE_MAX {P.NOISE_MAX}", ""]
-    for i, (name, unit) in enumerate(P.SCALARS):
+    for i, (name, unit) in enumerate(lay.scalars):
         lines.append(f"#define {_macro(name)} {i}  /* {unit} */")
-    lines += [f"#define VIB_P_NOISE_AMP {P.NOISE_AMP}  /* rad, VIB_NOISE_MAX entries */",
-              f"#define VIB_P_NOISE_OMEGA {P.NOISE_OMEGA}  /* rad/s */",
-              f"#define VIB_P_NOISE_PHASE {P.NOISE_PHASE}  /* rad */", ""]
+    lines += [f"#define VIB_P_NOISE_AMP {lay.noise_amp}  /* rad, VIB_NOISE_MAX entries */",
+              f"#define VIB_P_NOISE_OMEGA {lay.noise_omega}  /* rad/s */",
+              f"#define VIB_P_NOISE_PHASE {lay.noise_phase}  /* rad */", ""]
     lines += [f"#define VIB_T_{name.upper()} {i}" for i, name in enumerate(closed_loop.TIME_SIGNALS)]
     lines.append("")
-    lines += tables.header_lines()
+    lines += tables.header_lines(lay)
     lines += ["", "/* All return 0 on success. Pure and thread-safe. */",
               "/* The time signals T at t: they depend on t only, so a caller may compute them",
               " * once per time and pass them to the _T variants below. */",
@@ -116,7 +126,7 @@ def _work_size(fs: list[ca.Function]) -> tuple[int, int, int, int]:
             max(f.sz_iw() for f in fs), max(f.sz_w() for f in fs))
 
 
-def _model_source(functions: list[ca.Function]) -> str:
+def _model_source(lay: P.Layout, functions: list[ca.Function]) -> str:
     n_arg, n_res, n_iw, n_w = _work_size(functions)
     body = ['#include "vib_model.h"', '#include "vib_casadi.h"', "",
             f"#define VIB_SZ_ARG {max(n_arg, 6)}", f"#define VIB_SZ_RES {max(n_res, 1)}",
@@ -143,13 +153,13 @@ def _model_source(functions: list[ca.Function]) -> str:
             "}", ""]
     for kind in ("rhs", "jac"):
         rows = ",\n".join("  {" + ", ".join(f"vib_casadi_{kind}_{c.name}_{m}" for m in P.MODES) + "}"
-                           for c in charts.CHARTS)
+                           for c in charts.charts_of(lay))
         body += [f"static const vib_casadi_fn {kind}_table[VIB_NCHARTS][VIB_NMODES] = {{\n{rows}}};", ""]
     body += ["static const vib_casadi_fn out_table[VIB_NMODES] = {"
              + ", ".join(f"vib_casadi_out_{m}" for m in P.MODES) + "};", ""]
     for kind in ("switch", "phys", "chart", "side"):
         body += [f"static const vib_casadi_fn {kind}_table[VIB_NCHARTS] = {{"
-                 + ", ".join(f"vib_casadi_{kind}_{c.name}" for c in charts.CHARTS) + "};", ""]
+                 + ", ".join(f"vib_casadi_{kind}_{c.name}" for c in charts.charts_of(lay)) + "};", ""]
     for kind, res in (("rhs", "xdot"), ("jac", "J")):
         body += [f"int vib_{kind}_T(int chart, int mode, const double *T, const double *x, const double *p,",
                  f"              double sigma, double *{res}) {{",
@@ -181,12 +191,9 @@ def _model_source(functions: list[ca.Function]) -> str:
     return "\n".join(body)
 
 
-def generate(out_dir: str | Path) -> list[Path]:
-    """Write the generated C into ``out_dir`` (created if needed); return the paths."""
-    out_dir = Path(out_dir)
-    out_dir.mkdir(parents=True, exist_ok=True)
-    functions = closed_loop.functions()
-    digest = input_hash()
+def plant_texts(lay: P.Layout, digest: str) -> dict[str, str]:
+    """The generated files of one plant's closed loop, by name (:data:`FILES`)."""
+    functions = closed_loop.functions(lay)
     header = _header(digest)
     with tempfile.TemporaryDirectory() as tmp:
         cg = ca.CodeGenerator("vib_casadi.c", {"with_header": True, "casadi_real": "double",
@@ -195,14 +202,31 @@ def generate(out_dir: str | Path) -> list[Path]:
             cg.add(f)
         cg.generate(tmp + "/")
         texts = {name: (Path(tmp) / name).read_text() for name in ("vib_casadi.c", "vib_casadi.h")}
-    texts["vib_model.h"] = _model_header(functions)
-    texts["vib_model.c"] = _model_source(functions)
-    texts["vib_tables.c"] = tables.source()
+    texts["vib_model.h"] = _model_header(lay, functions)
+    texts["vib_model.c"] = _model_source(lay, functions)
+    texts["vib_tables.c"] = tables.source(lay)
+    return {name: header + texts[name] for name in FILES}
+
+
+def _shipped_layout(name: str) -> P.Layout:
+    from ..model.plants import plant
+
+    return P.layout(plant(name))
+
+
+def generate(out_dir: str | Path) -> list[Path]:
+    """Write the generated C of every shipped plant into ``out_dir`` (created if
+    needed); return the paths."""
+    out_dir = Path(out_dir)
+    digest = input_hash()
     paths = []
-    for name in FILES:
-        path = out_dir / name
-        path.write_text(header + texts[name])
-        paths.append(path)
+    for name in SHIPPED_PLANTS:
+        folder = out_dir / plant_folder(name)
+        folder.mkdir(parents=True, exist_ok=True)
+        for fname, text in plant_texts(_shipped_layout(name), digest).items():
+            path = folder / fname
+            path.write_text(text)
+            paths.append(path)
     return paths
 
 
@@ -211,8 +235,10 @@ def differences(reference_dir: str | Path) -> list[str]:
     reference_dir = Path(reference_dir)
     with tempfile.TemporaryDirectory() as tmp:
         generate(tmp)
-        diff = [name for name in FILES
-                if not (reference_dir / name).is_file()
-                or (reference_dir / name).read_bytes() != (Path(tmp) / name).read_bytes()]
-    extra = sorted(p.name for p in reference_dir.glob("*") if p.name not in FILES)
+        expected = {str(p.relative_to(tmp)) for p in Path(tmp).rglob("*") if p.is_file()}
+        diff = sorted(name for name in expected
+                      if not (reference_dir / name).is_file()
+                      or (reference_dir / name).read_bytes() != (Path(tmp) / name).read_bytes())
+    present = {str(p.relative_to(reference_dir)) for p in reference_dir.rglob("*") if p.is_file()}
+    extra = sorted(present - expected)
     return diff + [f"{name} (not generated)" for name in extra]

@@ -16,10 +16,19 @@ def c_name(prefix: str, name: str) -> str:
     return f"{prefix}_{name.upper()}"
 
 
-def header_lines() -> list[str]:
+def chart_code(lay: P.Layout, name: str) -> int:
+    """The C index of chart ``name`` for the layout's plant: its position among the
+    charts that apply (:func:`vibrissa.model.charts.charts_of`), or that of ``physical``
+    if it does not apply (an automaton's chart falls back to physical coordinates)."""
+    names = [c.name for c in CH.charts_of(lay)]
+    return names.index(name) if name in names else names.index("physical")
+
+
+def header_lines(lay: P.Layout = P.ROD) -> list[str]:
     """Enums and indices of the declarations, for vib_model.h."""
-    out = [f"#define VIB_NCHARTS {len(CH.CHARTS)}  /* state coordinates: {', '.join(c.name for c in CH.CHARTS)} */",
-           "enum { " + ", ".join(f"{c_name('VIB_CHART', c.name)} = {i}" for i, c in enumerate(CH.CHARTS)) + " };",
+    charts = CH.charts_of(lay)
+    out = [f"#define VIB_NCHARTS {len(charts)}  /* state coordinates: {', '.join(c.name for c in charts)} */",
+           "enum { " + ", ".join(f"{c_name('VIB_CHART', c.name)} = {i}" for i, c in enumerate(charts)) + " };",
            f"#define VIB_NMODES {len(A.MODES)}",
            "enum { " + ", ".join(f"{c_name('VIB_MODE', m.name)} = {i}" for i, m in enumerate(A.MODES)) + " };",
            f"#define VIB_NAUTOMATA {len(A.AUTOMATA)}  /* adaptors: {', '.join(a.name for a in A.AUTOMATA)} */",
@@ -27,12 +36,12 @@ def header_lines() -> list[str]:
            "enum { VIB_EV_NONE = 0, " + ", ".join(f"{c_name('VIB_EV', ev.name)} = {A.EVENT_INDEX[ev.name]}"
                                                    for ev in A.EVENTS) + " };",
            f"#define VIB_NCLOCKS {len(A.CLOCKS)}  /* ({', '.join(A.CLOCKS)}) */",
-           f"#define VIB_X_GAIN {[s.name for s in A.STATE].index(A.GAIN)}  /* the state bounded by k_max */",
+           f"#define VIB_X_GAIN {lay.gain_index}  /* the state bounded by k_max */",
            "",
            f"#define VIB_NMET {len(MET.OBSERVED)}  /* observer metrics: {', '.join(m.name for m in MET.OBSERVED)} */",
            "enum { " + ", ".join(f"{c_name('VIB_MK', k)} = {i}" for i, k in enumerate(MET.KINDS)) + " };",
-           f"#define VIB_MET_GUST_CENTRE {P.INDEX[MET.GUST_CENTRE]}  /* parameter index */",
-           f"#define VIB_MET_GUST_WIDTH {P.INDEX[MET.GUST_WIDTH]}  /* parameter index */",
+           f"#define VIB_MET_GUST_CENTRE {lay.index[MET.GUST_CENTRE]}  /* parameter index */",
+           f"#define VIB_MET_GUST_WIDTH {lay.index[MET.GUST_WIDTH]}  /* parameter index */",
            f"#define VIB_MET_GUST_SPAN {MET.GUST_SPAN!r}",
            f"#define VIB_MET_PTP_FLOOR {MET.PTP_FLOOR!r}"]
     return out
@@ -50,7 +59,7 @@ def _choice(ch: A.Choice, event: str | None = None) -> str:
     return f"{{{c_name('VIB_MODE', ch.mode)}, {int(ch.when is not None)}, {_cond(ch.when)}, {ev}}}"
 
 
-def _mode_spec(a: A.Automaton, mode: str, indent: str) -> list[str]:
+def _mode_spec(lay: P.Layout, a: A.Automaton, mode: str, indent: str) -> list[str]:
     lines = [f"{indent}[{c_name('VIB_MODE', mode)}] = {{"]
     ws = a.watches.get(mode, ())
     lines.append(f"{indent}    .n_watch = {len(ws)},")
@@ -65,7 +74,7 @@ def _mode_spec(a: A.Automaton, mode: str, indent: str) -> list[str]:
         lines.append(f"{indent}    .timer = {{")
         for tm in ts:
             lines.append(f"{indent}        {{{c_name('VIB_EV', tm.event)}, {A.CLOCKS.index(tm.clock)}, "
-                         f"{P.INDEX[tm.delay]}}}, /* at {tm.clock} + {tm.delay} */")
+                         f"{lay.index[tm.delay]}}}, /* at {tm.clock} + {tm.delay} */")
         lines.append(f"{indent}    }},")
     on = [tr for tr in a.transitions if mode in tr.sources]
     if on:
@@ -80,8 +89,8 @@ def _mode_spec(a: A.Automaton, mode: str, indent: str) -> list[str]:
     return lines
 
 
-def source() -> str:
-    """The text of vib_tables.c."""
+def source(lay: P.Layout = P.ROD) -> str:
+    """The text of vib_tables.c for the layout's plant."""
     out = ['#include "automaton.h"', '#include "metrics.h"', "",
            "const int VIB_MODE_INSIDE[VIB_NMODES] = {"
            + ", ".join(f"[{c_name('VIB_MODE', m.name)}] = {int(m.inside)}" for m in A.MODES) + "};",
@@ -89,29 +98,29 @@ def source() -> str:
            + ", ".join(f'"{m.name}"' for m in A.MODES) + "};",
            'const char *const VIB_EVENT_RECORDS[VIB_NEVENTS + 1] = {""'
            + "".join(f', "{ev.record}"' for ev in A.EVENTS) + "};",
-           "const char *const VIB_STATE_NAMES[VIB_NX] = {" + ", ".join(f'"{s.name}"' for s in A.STATE) + "};",
+           "const char *const VIB_STATE_NAMES[VIB_NX] = {" + ", ".join(f'"{n}"' for n in lay.state_names) + "};",
            "", "const hyb_chart VIB_CHARTS[VIB_NCHARTS] = {"]
-    for c in CH.CHARTS:
-        out.append(f'    {{"{c.name}", {int(c.sided)}, {{' + ", ".join(repr(v) for v in c.atol_scale)
-                   + "}, {" + ", ".join(repr(v) for v in c.hysteresis_scale)
+    for c in CH.charts_of(lay):
+        atol, hyst = c.scales(lay)
+        out.append(f'    {{"{c.name}", {int(c.sided)}, {{' + ", ".join(repr(v) for v in atol)
+                   + "}, {" + ", ".join(repr(v) for v in hyst)
                    + f"}}}}, /* x = {c.coordinates} */")
     out += ["};",
            "", "const hyb_automaton VIB_AUTOMATA[VIB_NAUTOMATA] = {"]
     for a in A.AUTOMATA:
         out.append(f"    {{ /* {a.description} */")
         out.append(f'        .name = "{a.name}",')
-        out.append(f"        .chart = {c_name('VIB_CHART', a.chart)},")
+        out.append(f"        .chart = {c_name('VIB_CHART', CH.charts_of(lay)[chart_code(lay, a.chart)].name)},")
         out.append(f"        .n_initial = {len(a.initial)},")
         out.append("        .initial = {" + ", ".join(_choice(i.choice, i.event) for i in a.initial) + "},")
         out.append("        .mode = {")
         for m in a.modes:
-            out += _mode_spec(a, m, "            ")
+            out += _mode_spec(lay, a, m, "            ")
         out.append("        },")
         out.append("    },")
     out += ["};", "", "const met_spec VIB_METRICS[VIB_NMET] = {"]
-    signals = MET.SIGNALS
     for m in MET.OBSERVED:
-        sig = signals.index(m.signal) if m.signal else 0
+        sig = lay.signal_index(m.signal) if m.signal else 0
         ev = A.EVENT_INDEX[m.event] if m.event else 0
         out.append(f"    {{{c_name('VIB_MK', m.kind)}, {sig}, {int(m.window == 'late')}, {ev}, "
                    f"{int(m.windows == 'before')}}}, /* {m.name} */")

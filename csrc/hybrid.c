@@ -2,6 +2,8 @@
  * tables it interprets. */
 #include "hybrid.h"
 
+_Static_assert(VIB_NX <= R5_NMAX, "the closed loop's state (VIB_NX) exceeds the integrator's limit R5_NMAX");
+
 #include <float.h>
 #include <math.h>
 #include <stdio.h>

@@ -696,8 +696,18 @@ static PyMethodDef methods[] = {
     {NULL, NULL, 0, NULL},
 };
 
+/* The module's name below the package vibrissa: _core for the rod; each other plant's
+ * extension is built with -DVIB_MODULE=<its name> (setup.py, vibrissa.compile). */
+#ifndef VIB_MODULE
+#define VIB_MODULE _core
+#endif
+#define VIB_STR_(x) #x
+#define VIB_STR(x) VIB_STR_(x)
+#define VIB_INIT_(name) PyInit_##name
+#define VIB_INIT(name) VIB_INIT_(name)
+
 static struct PyModuleDef moddef = {
-    PyModuleDef_HEAD_INIT, "vibrissa._core",
+    PyModuleDef_HEAD_INIT, "vibrissa." VIB_STR(VIB_MODULE),
     "Compiled closed-loop integrator: Radau IIA (order 5) with the hybrid adaptor automaton.",
     -1, methods,
 };
@@ -714,9 +724,10 @@ static PyObject *name_tuple(int n, const char *const *names, int automata) {
     return t;
 }
 
-PyMODINIT_FUNC PyInit__core(void) {
+PyMODINIT_FUNC VIB_INIT(VIB_MODULE)(void) {
     PyObject *m = PyModule_Create(&moddef);
     if (!m) return NULL;
+    PyModule_AddStringConstant(m, "PLANT", VIB_PLANT);
     PyModule_AddIntConstant(m, "NX", VIB_NX);
     PyModule_AddIntConstant(m, "NP", VIB_NP);
     PyModule_AddIntConstant(m, "NOUT", VIB_NOUT);

@@ -41,14 +41,10 @@ class Signal:
     long_name: str
 
 
-#: Closed-loop state x, in vector order.
-STATE: tuple[Signal, ...] = (
-    Signal("phi", "rad", "rod angle"),
-    Signal("dphi", "rad/s", "rod angular rate"),
-    Signal("k", "N m/rad", "adaptive gain"),
-)
-#: The state component that the run limit ``k_max`` bounds.
-GAIN = "k"
+#: The last component of the closed-loop state x = (q, q', k) (the rest is the plant's:
+#: :class:`vibrissa.model.parameters.Layout`); the run limit ``k_max`` bounds it.
+GAIN_SIGNAL = Signal("k", "N m/rad", "adaptive gain")
+GAIN = GAIN_SIGNAL.name
 #: Closed-loop outputs y (evaluated in the mode active at each point), in vector order.
 OUTPUTS: tuple[Signal, ...] = (
     Signal("e", "rad", "tracking error"),

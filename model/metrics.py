@@ -105,8 +105,11 @@ BY_NAME: dict[str, Metric] = {m.name: m for m in METRICS}
 #: The metrics the C observer computes, in the order of its output vector.
 OBSERVED: tuple[Metric, ...] = tuple(m for m in METRICS if m.kind != "counter")
 
-#: Signals a metric may reduce: the state components, then the outputs (C index order).
-SIGNALS: tuple[str, ...] = tuple(s.name for s in A.STATE + A.OUTPUTS)
+#: Signals a metric may name: the output coordinate, its rate, the gain, the outputs.
+#: For any plant whose output is a coordinate, phi and dphi name that coordinate and its
+#: rate (:meth:`vibrissa.model.parameters.Layout.signal_index`); the rod's state is
+#: (phi, dphi, k).
+SIGNALS: tuple[str, ...] = ("phi", "dphi", A.GAIN) + tuple(s.name for s in A.OUTPUTS)
 
 
 def check(m: Metric) -> None:

@@ -255,6 +255,18 @@ class Plant:
         """The output y (``output_unit``) as an SX expression of q and ``par``."""
         return ca.SX(q[0] if self.output is None else self.output(q, par))
 
+    def output_coordinate(self) -> int | None:
+        """The index j if the output is the coordinate q[j] itself (for every parameter
+        value), else None."""
+        if self.output is None:
+            return 0
+        q = ca.vertcat(*(ca.SX.sym(c) for c in self.coordinates))
+        y = self.output_expr(q, self.symbols())
+        for j in range(self.n):
+            if ca.is_equal(ca.simplify(y - q[j]), ca.SX(0), 10):
+                return j
+        return None
+
     def symbolic(self, seed: int = 0) -> "SymbolicPlant":
         """The plant's equations on fresh symbols, ready for the normal-form analysis
         (:class:`SymbolicPlant`)."""
@@ -554,5 +566,49 @@ def elastic(links: int = 2, output: str = "base") -> Plant:
                  validate=_ElasticDomain(links))
 
 
-__all__ = ["Parameter", "Plant", "SymbolicPlant", "Builder", "OutputMap", "rod", "elastic",
+#: Plants known by name to :func:`plant` besides the shipped ones (:func:`register`).
+_REGISTERED: dict[str, Plant] = {}
+
+#: The plant specifications :func:`plant` understands, for messages.
+SPEC_FORMS = "'rod', 'elastic:N' (N >= 1 segments), 'elastic:N:tip' or the name of a registered plant"
+
+
+def plant(spec: "str | Plant") -> Plant:
+    """The plant named by ``spec``: ``"rod"``, ``"elastic:N"`` (:func:`elastic` with N
+    links, base-angle output), ``"elastic:N:tip"`` (tip-angle output) or the name of a
+    plant passed to :func:`register`; a :class:`Plant` is returned as it is.
+
+    >>> plant("elastic:3").coordinates
+    ('phi', 'theta1', 'theta2')
+    """
+    if isinstance(spec, Plant):
+        return spec
+    if not isinstance(spec, str):
+        raise ValueError(f"plant must be a Plant or a name ({SPEC_FORMS}), got {type(spec).__name__}")
+    if spec == "rod":
+        return rod()
+    if spec in _REGISTERED:
+        return _REGISTERED[spec]
+    parts = spec.split(":")
+    if parts[0] == "elastic" and len(parts) in (2, 3) and parts[1].isdigit() and int(parts[1]) >= 1 \
+            and (len(parts) == 2 or parts[2] == "tip"):
+        return elastic(int(parts[1]), "tip" if len(parts) == 3 else "base")
+    raise ValueError(f"unknown plant {spec!r}: use {SPEC_FORMS}")
+
+
+def register(p: Plant) -> Plant:
+    """Make ``p`` known to :func:`plant` (and to :class:`vibrissa.Scenario`) by its name.
+    The shipped names cannot be taken; registering an equal plant again is a no-op."""
+    if not isinstance(p, Plant):
+        raise ValueError(f"register needs a Plant, got {type(p).__name__}")
+    if p.name == "rod" or p.name.startswith("elastic:"):
+        raise ValueError(f"plant name {p.name!r} is taken by a shipped plant; choose another name")
+    old = _REGISTERED.get(p.name)
+    if old is not None and old != p:
+        raise ValueError(f"another plant is registered as {p.name!r}")
+    _REGISTERED[p.name] = p
+    return p
+
+
+__all__ = ["plant", "register", "Parameter", "Plant", "SymbolicPlant", "Builder", "OutputMap", "rod", "elastic",
            "bending_defaults", "clamped_mass_matrix", "base_angle", "tip_angle", "check_class2", "Class2Report"]

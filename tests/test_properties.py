@@ -142,8 +142,12 @@ def near(default: float) -> st.SearchStrategy:
 def plausible(name: str) -> st.SearchStrategy:
     if name == "adaptor":
         return st.sampled_from(ADAPTORS).flatmap(lambda a: st.sampled_from([a, np.str_(a), np.array(a)]))
-    if name == "allow_noise_over_bound":
+    if name in ("allow_noise_over_bound", "allow_not_class2"):
         return st.booleans() | st.booleans().map(np.bool_)
+    if name == "plant":
+        return st.sampled_from(["rod", "elastic:2", "elastic:3"])
+    if name == "plant_params":
+        return st.dictionaries(st.sampled_from(["k_bend", "d_bend"]), st.floats(0.0, 0.1), max_size=2)
     if name == "noise":  # sum |a_i| <= 0.16 < lam
         triple = st.tuples(st.floats(-0.04, 0.04), st.floats(0.0, 200.0), st.floats(-4, 4))
         return (st.lists(triple, max_size=4).map(tuple) | st.lists(triple, min_size=1, max_size=4).map(np.array)
@@ -279,7 +283,8 @@ def _scenario_property(kwargs):
         s = Scenario(**kwargs)
         for f in FIELDS:
             v = getattr(s, f)
-            assert type(v) is {"adaptor": str, "allow_noise_over_bound": bool, "noise": tuple}.get(f, float), f
+            assert type(v) is {"adaptor": str, "allow_noise_over_bound": bool, "noise": tuple, "plant": str,
+                             "plant_params": tuple, "allow_not_class2": bool}.get(f, float), f
         assert np.all(np.isfinite(s.to_vector()))
         assert Scenario.from_json(s.to_json()) == s
         assert Scenario.from_dict(s.to_dict()) == s

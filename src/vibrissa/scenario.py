@@ -9,13 +9,17 @@ import dataclasses
 import json
 import math
 from dataclasses import dataclass, field, fields
-from typing import Any, Iterable, Mapping
+from typing import TYPE_CHECKING, Any, Iterable, Mapping
 
 import numpy as np
 
 from vibrissa.model import parameters as P
 from vibrissa.noise import NoiseComponents, check_noise
 from vibrissa.options import as_choice, as_flag, as_real, show
+
+if TYPE_CHECKING:
+    from vibrissa.model.parameters import Layout
+    from vibrissa.model.plants import Plant
 
 #: References of the paper's modes of operation, eqs. (4)-(6): (ref_amp rad, ref_freq Hz).
 PAPER_MODES: dict[str, tuple[float, float]] = {
@@ -55,7 +59,22 @@ class Scenario:
         from the tube where the dual law changes exponent (rad), derivative weight (s),
         initial gain (N m/rad).
     phi0, dphi0, t_end
-        Initial angle (rad) and rate (rad/s), horizon (s).
+        Initial angle (rad) and rate (rad/s) of the plant's first coordinate (the rod's
+        angle; the base angle of a chain: the other coordinates start at rest, 0),
+        horizon (s).
+    plant
+        The plant (:func:`vibrissa.plants.plant`): ``'rod'`` (eq. (1), the default),
+        ``'elastic:N'`` (N segments), ``'elastic:N:tip'``, or the name of a plant given
+        to :func:`vibrissa.compile`. Its parameters named like the fields above
+        (m, c, d, L, a, g) take those fields' values.
+    plant_params
+        Values of the plant's other parameters, e.g. ``{'k_bend': 0.02}`` (SI); absent
+        ones take the plant's defaults. They are also readable as attributes
+        (``s.k_bend``) and are keywords of :meth:`paper` and :meth:`replace`.
+    allow_not_class2
+        Explicit opt-out of the class-(2) check of the plant (relative degree two,
+        positive high-frequency gain, minimum phase) that :func:`vibrissa.simulate`
+        makes, for studying what goes wrong without it.
     noise
         Output noise as ``((amplitude rad, omega rad/s, phase rad), ...)``; must satisfy
         eq. (8), sum |a_i| < lam, unless ``allow_noise_over_bound`` is set.
@@ -98,12 +117,15 @@ class Scenario:
     t_end: float = 40.0
     noise: NoiseComponents = field(default=())
     allow_noise_over_bound: bool = False
+    plant: str = "rod"
+    plant_params: PlantParams = field(default=())
+    allow_not_class2: bool = False
 
     def __post_init__(self) -> None:
         # every field converted to its type and range-checked here (the value checks of
         # vibrissa.options): Python floats, a str adaptor, a bool, the noise as a tuple
         for f in fields(self):
-            if f.name in ("adaptor", "noise", "allow_noise_over_bound"):
+            if f.name in _NOT_REAL:
                 continue
             rule = _RULES.get(f.name, "finite")
             value = as_real(f"Scenario.{f.name}", getattr(self, f.name), rule)
@@ -122,6 +144,17 @@ class Scenario:
         noise = check_noise(self.noise, self.lam, allow_over_bound=self.allow_noise_over_bound,
                             field_name="Scenario.noise")
         object.__setattr__(self, "noise", noise)
+        object.__setattr__(self, "allow_not_class2", as_flag("Scenario.allow_not_class2", self.allow_not_class2))
+        object.__setattr__(self, "plant_params", _check_plant(self))
+
+    def __getattr__(self, name: str) -> float:
+        # the plant's own parameters (plant_params, else the plant's default) as attributes
+        if name.startswith("_") or "plant_params" not in self.__dict__:
+            raise AttributeError(name)
+        values = self.plant_values
+        if name in values:
+            return values[name]
+        raise AttributeError(f"'Scenario' object has no attribute {name!r}")
 
     # ------------------------------------------------------------------ constructors
     @classmethod
@@ -129,12 +162,49 @@ class Scenario:
         """The paper's case for a mode of operation: ``passive`` (4), ``exploratory`` (5)
         or ``foveal`` (6), with the given adaptor and any further field changes."""
         ref_amp, ref_freq = PAPER_MODES[as_choice("mode", mode, tuple(PAPER_MODES))]
-        return cls(**{"ref_amp": ref_amp, "ref_freq": ref_freq, "adaptor": adaptor, **changes})
+        return cls().replace(**{"ref_amp": ref_amp, "ref_freq": ref_freq, "adaptor": adaptor, **changes})
 
     def replace(self, **changes: Any) -> "Scenario":
-        """A copy with some fields changed (validated again)."""
-        _refuse_unknown(changes)
+        """A copy with some fields changed (validated again); the plant's own parameters
+        (e.g. ``k_bend``) may be given by name too."""
+        known = _FIELD_NAMES
+        plant_spec = changes.get("plant", self.plant)
+        extra = {k: changes.pop(k) for k in list(changes) if k not in known}
+        if extra:
+            names = _plant_parameter_names(plant_spec)
+            unknown = [k for k in extra if k not in names]
+            if unknown:
+                raise ValueError(f"Scenario has no field {show(unknown[0])}"
+                                 + (f" (plant {plant_spec!r} has parameters {list(names)})" if names else ""))
+            base = dict(changes.get("plant_params", self.plant_params if plant_spec == self.plant else ()))
+            base.update(extra)
+            changes["plant_params"] = base
         return dataclasses.replace(self, **changes)
+
+    # ------------------------------------------------------------------ the plant
+    @property
+    def plant_model(self) -> "Plant":
+        """The :class:`vibrissa.plants.Plant` this scenario runs."""
+        from vibrissa.model.plants import plant
+
+        return plant(self.plant)
+
+    @property
+    def plant_values(self) -> dict[str, float]:
+        """Every parameter of the plant (SI), by name: the fields m, c, d, L, a, g for
+        those names, ``plant_params``, else the plant's defaults."""
+        pl = self.plant_model
+        out = pl.defaults
+        out.update({k: getattr(self, k) for k in out if k in _FIELD_NAMES})
+        out.update(dict(self.plant_params))
+        return out
+
+    @property
+    def layout(self) -> "Layout":
+        """The parameter and state layout of the plant's closed loop."""
+        from vibrissa.model.parameters import layout
+
+        return layout(self.plant_model)
 
     # ------------------------------------------------------------------ properties
     @property
@@ -161,26 +231,33 @@ class Scenario:
         return float(sum(abs(a) for a, _, _ in self.noise))
 
     def to_vector(self) -> np.ndarray:
-        """The flat parameter vector (float64, length ``NP``) the C code takes."""
-        p = np.zeros(P.NP)
-        for i, name in enumerate(P.SCALAR_NAMES):
-            p[i] = getattr(self, name)
+        """The flat parameter vector (float64, length ``layout.np``) the C code takes."""
+        lay = self.layout
+        p = np.zeros(lay.np)
+        values = self.plant_values
+        for i, name in enumerate(lay.scalar_names):
+            p[i] = values[name] if name in values else getattr(self, name)
         for j, (amp, omega, phase) in enumerate(self.noise):
-            p[P.NOISE_AMP + j] = amp
-            p[P.NOISE_OMEGA + j] = omega
-            p[P.NOISE_PHASE + j] = phase
+            p[lay.noise_amp + j] = amp
+            p[lay.noise_omega + j] = omega
+            p[lay.noise_phase + j] = phase
         return p
 
     @property
     def x0(self) -> np.ndarray:
-        """Initial closed-loop state (phi rad, dphi rad/s, k N m/rad)."""
-        return np.array([self.phi0, self.dphi0, self.k0])
+        """Initial closed-loop state x = (q, q', k): the first coordinate at phi0 (rad)
+        with rate dphi0 (rad/s), the others at rest (0), the gain k0 (N m/rad)."""
+        lay = self.layout
+        x = np.zeros(lay.nx)
+        x[0], x[lay.n], x[-1] = self.phi0, self.dphi0, self.k0
+        return x
 
     # ------------------------------------------------------------------ JSON
     def to_dict(self) -> dict[str, Any]:
         """Plain JSON-ready mapping of every field."""
         out = {f.name: getattr(self, f.name) for f in fields(self)}
         out["noise"] = [list(c) for c in self.noise]
+        out["plant_params"] = dict(self.plant_params)
         return out
 
     @classmethod
@@ -217,11 +294,71 @@ class Scenario:
         return cls.from_dict(data)
 
 
+#: ``plant_params`` as stored: (name, value) pairs in the plant's parameter order.
+PlantParams = tuple[tuple[str, float], ...]
+
+_NOT_REAL = ("adaptor", "noise", "allow_noise_over_bound", "plant", "plant_params", "allow_not_class2")
+
+
+def _plant_parameter_names(spec: Any) -> tuple[str, ...]:
+    """The names a scenario's plant_params may hold for plant ``spec`` (() if unknown)."""
+    from vibrissa.model.plants import plant
+
+    try:
+        return tuple(n for n in plant(spec).parameter_names if n not in _FIELD_NAMES)
+    except ValueError:
+        return ()
+
+
+def _check_plant(sc: "Scenario") -> PlantParams:
+    """Scenario.plant and Scenario.plant_params checked; plant_params normalised."""
+    from vibrissa.model.plants import SPEC_FORMS, plant
+
+    if not isinstance(sc.plant, str):
+        raise ValueError(f"Scenario.plant must be a plant name ({SPEC_FORMS}), got {show(sc.plant)}")
+    try:
+        pl = plant(sc.plant)
+    except ValueError as exc:
+        raise ValueError(f"Scenario.plant: {exc}") from None
+    raw = sc.plant_params
+    if isinstance(raw, Mapping):
+        items = list(raw.items())
+    else:
+        try:
+            items = [tuple(kv) for kv in raw]
+        except TypeError:
+            raise ValueError(f"Scenario.plant_params must be a mapping of parameter names to values, "
+                             f"got {show(raw)}") from None
+        if any(len(kv) != 2 for kv in items):
+            raise ValueError("Scenario.plant_params must be a mapping of parameter names to values")
+    own = tuple(n for n in pl.parameter_names if n not in _FIELD_NAMES)
+    values = {}
+    for name, v in items:
+        if name not in own:
+            hint = (f"; {name} is the Scenario field Scenario.{name}" if name in _FIELD_NAMES
+                    else f"; plant {pl.name!r} has {list(own) if own else 'no such parameters'}")
+            raise ValueError(f"Scenario.plant_params: unknown parameter {show(name)}{hint}")
+        values[name] = as_real(f"Scenario.plant_params[{name!r}]", v, "finite")
+        if not math.isfinite(values[name]):
+            raise ValueError(f"Scenario.plant_params[{name!r}] must be finite, got {v!r}")
+    full = pl.defaults
+    full.update({k: getattr(sc, k) for k in full if k in _FIELD_NAMES})
+    full.update(values)
+    try:
+        pl.resolve(full)
+    except ValueError as exc:
+        raise ValueError(f"Scenario (plant {pl.name!r}): {exc}") from None
+    return tuple((n, values[n]) for n in own if n in values)
+
+
 def _refuse_unknown(names: Mapping[Any, Any]) -> None:
     known = {f.name for f in fields(Scenario)}
     unknown = [k for k in names if k not in known]
     if unknown:
         raise ValueError(f"Scenario has no field {show(unknown[0])}")
+
+
+_FIELD_NAMES = frozenset(f.name for f in fields(Scenario))
 
 
 def scenario_fields() -> Iterable[str]:

@@ -34,11 +34,36 @@ except ImportError as exc:  # pragma: no cover - only without a built extension
     _CORE_ERROR = exc
 
 
-def _need_core():
+def _need_core(plant: str = "rod"):
+    """The extension module of ``plant`` (a plant name; default the rod's ``_core``)."""
     if _core is None:
         raise ImportError(
             "vibrissa._core is not built; run `python setup.py build_ext --inplace`") from _CORE_ERROR
-    return _core
+    if plant == "rod":
+        return _core
+    from vibrissa.runtime_build import core_for
+
+    return core_for(plant)
+
+
+_CLASS2: dict[tuple, "object"] = {}
+
+
+def check_plant(scenario: Scenario) -> None:
+    """Refuse a scenario whose plant is not of class (2) at its parameter values
+    (ValueError naming the failed conditions), unless ``allow_not_class2`` is set. The
+    verdict is cached per plant and parameter values."""
+    if scenario.plant == "rod" or scenario.allow_not_class2:
+        return
+    values = scenario.plant_values
+    key = (scenario.plant, tuple(sorted(values.items())))
+    report = _CLASS2.get(key)
+    if report is None:
+        report = _CLASS2[key] = scenario.plant_model.check(values)
+    if report.failed:
+        raise ValueError(f"Scenario.plant {scenario.plant!r} is not of class (2) at these parameters: "
+                         + "; ".join(report.failed)
+                         + " (set Scenario.allow_not_class2=True to simulate it anyway)")
 
 
 def core_options(options: SolverOptions) -> tuple[float, float, float, int, float, int]:
@@ -102,8 +127,9 @@ def _scenario_arrays(scenario) -> tuple[np.ndarray, int, np.ndarray, float]:
     if not isinstance(scenario, Scenario):
         hint = " (Scenario.from_dict makes one from a dict)" if isinstance(scenario, Mapping) else ""
         raise ValueError(f"scenario must be a vibrissa.Scenario, got {type(scenario).__name__}{hint}")
+    check_plant(scenario)
     p = np.ascontiguousarray(scenario.to_vector(), dtype=float)
-    x0 = np.array([scenario.phi0, scenario.dphi0, scenario.k0], dtype=float)
+    x0 = np.ascontiguousarray(scenario.x0, dtype=float)
     return p, scenario.adaptor_code, x0, float(scenario.t_end)
 
 
@@ -122,12 +148,15 @@ def _scenario_list(scenarios: Any) -> list[Scenario]:
 
 
 def batch_arrays(scenarios: Sequence[Any]) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """The extension's inputs for ``scenarios``: parameter vectors (N x NP), adaptor codes
-    (N,), initial states (N x NX) and stop times (N,)."""
+    """The extension's inputs for ``scenarios`` (all of one plant): parameter vectors
+    (N x NP), adaptor codes (N,), initial states (N x NX) and stop times (N,)."""
     n = len(scenarios)
-    params = np.zeros((n, P.NP))
+    lay = scenarios[0].layout if n else P.ROD
+    if any(sc.plant != scenarios[0].plant for sc in scenarios):
+        raise ValueError("batch_arrays needs scenarios of one plant (group them by Scenario.plant)")
+    params = np.zeros((n, lay.np))
     codes = np.zeros(n, dtype=np.int32)
-    x0 = np.zeros((n, P.NX))
+    x0 = np.zeros((n, lay.nx))
     t_end = np.zeros(n)
     for i, sc in enumerate(scenarios):
         params[i], codes[i], x0[i], t_end[i] = _scenario_arrays(sc)
@@ -152,14 +181,20 @@ def metrics_of(rec: dict) -> dict[str, float] | None:
 
 def _wrap(scenario, rec: dict, t_eval: np.ndarray | None, options: SolverOptions) -> Trajectory:
     t = np.frombuffer(rec["t"], dtype=float).copy() if rec["t"] is not None else t_eval.copy()
-    x = np.frombuffer(rec["x"], dtype=float).reshape(-1, P.NX)
+    lay = scenario.layout
+    x = np.frombuffer(rec["x"], dtype=float).reshape(-1, lay.nx)
     y = np.frombuffer(rec["y"], dtype=float).reshape(-1, len(_A.OUTPUTS))
     if x.shape[0] != t.shape[0]:  # no rows recorded (allocation failure)
-        x = np.full((t.shape[0], P.NX), np.nan)
+        x = np.full((t.shape[0], lay.nx), np.nan)
         y = np.full((t.shape[0], len(_A.OUTPUTS)), np.nan)
     times = {ev.record: np.frombuffer(rec[ev.record], dtype=float).copy() for ev in _A.EVENTS}
-    columns = {s.name: x[:, i].copy() for i, s in enumerate(_A.STATE)}
+    j = lay.output_coordinate if lay.output_coordinate is not None else 0
+    # phi, dphi: the output coordinate (the rod's angle, a chain's base angle) and its rate
+    columns = {"phi": x[:, j].copy(), "dphi": x[:, lay.n + j].copy(), "k": x[:, lay.gain_index].copy()}
     columns.update({s.name: y[:, i].copy() for i, s in enumerate(_A.OUTPUTS)})
+    if lay.n > 1 or lay.state_names[0] != "phi":
+        columns["q"] = x[:, :lay.n].copy()
+        columns["dq"] = x[:, lay.n:2 * lay.n].copy()
     modes = tuple(P.MODES[i] for i in np.frombuffer(rec["mode_seq"], dtype=np.intc))
     return Trajectory(
         t=t, **columns, status=rec["status_name"], stats=dict(rec["stats"]),
@@ -195,17 +230,27 @@ def simulate_many(scenarios: Sequence[Any], t_eval: ArrayLike | None = None,
     metrics = as_flag("metrics", metrics)
     transient = check_transient(transient)
     scenarios = _scenario_list(scenarios)
-    core = _need_core()
     n = len(scenarios)
-    params, codes, x0, t_end = batch_arrays(scenarios)
-    tev = _check_t_eval(t_eval, float(t_end.min()) if n else math.inf)
-    records = core.simulate_batch(params, codes, x0, t_end, tev, *core_options(options), workers,
-                                  transient=transient if metrics else None, **core_keywords(options))
-    out: list[Trajectory | SimulationError] = []
-    for sc, rec in zip(scenarios, records):
-        traj = _wrap(sc, rec, tev, options)
-        out.append(traj if rec["status"] == 0 else _failure(traj, rec))
+    tev = _check_t_eval(t_eval, min((sc.t_end for sc in scenarios), default=math.inf))
+    out: list[Trajectory | SimulationError | None] = [None] * n
+    for plant, idx in _by_plant(scenarios).items():
+        group = [scenarios[i] for i in idx]
+        params, codes, x0, t_end = batch_arrays(group)
+        records = _need_core(plant).simulate_batch(params, codes, x0, t_end, tev, *core_options(options),
+                                                   workers, transient=transient if metrics else None,
+                                                   **core_keywords(options))
+        for i, sc, rec in zip(idx, group, records):
+            traj = _wrap(sc, rec, tev, options)
+            out[i] = traj if rec["status"] == 0 else _failure(traj, rec)
     return out
+
+
+def _by_plant(scenarios: Sequence[Scenario]) -> dict[str, list[int]]:
+    """Indices of the scenarios per plant, in first-appearance order."""
+    groups: dict[str, list[int]] = {}
+    for i, sc in enumerate(scenarios):
+        groups.setdefault(sc.plant, []).append(i)
+    return groups
 
 
 def _positional_tolerances(options: Any, tolerances: tuple, overrides: dict[str, Any]
@@ -291,7 +336,7 @@ def simulate(scenario: Scenario, t_eval: ArrayLike | None = None, options: Solve
     transient = check_transient(transient)
     p, code, x0, t_end = _scenario_arrays(scenario)
     tev = _check_t_eval(t_eval, t_end)
-    core = _need_core()
+    core = _need_core(scenario.plant)
     rec = core.simulate_batch(p[None, :], np.array([code], dtype=np.int32), x0[None, :],
                               np.array([t_end]), tev, *core_options(options), 1,
                               transient=transient if metrics else None, **core_keywords(options))[0]

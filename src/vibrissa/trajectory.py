@@ -17,6 +17,13 @@ def _package_version() -> str:
     return version()
 
 
+def _columns():
+    from vibrissa.model import automaton as A
+
+    return (A.Signal("phi", "rad", "output coordinate (the rod's angle, a chain's base angle)"),
+            A.Signal("dphi", "rad/s", "rate of the output coordinate"), A.GAIN_SIGNAL)
+
+
 class SimulationError(RuntimeError):
     """A run that could not go on to ``t_end``.
 
@@ -51,7 +58,10 @@ class Trajectory:
 
     ``t`` (s) holds the accepted step points including every event point when the
     simulation ran with ``t_eval=None``, else the requested times. ``phi`` (rad), ``dphi``
-    (rad/s), ``k`` (N m/rad) are the state, ``e`` (rad) the tracking error
+    (rad/s), ``k`` (N m/rad) are the output coordinate (the rod's angle, the base angle
+    of a chain), its rate and the gain; ``q`` (rad) and ``dq`` (rad/s), len(t) x n, hold
+    all the plant's generalized coordinates (named by :attr:`coordinates`) and their
+    rates (for the rod the one column phi). ``e`` (rad) is the tracking error
     y - y_ref + n and ``u`` (N m) the control torque M_u. At an event time, ``u`` is
     the value of the mode after the event (right limit; M_u jumps where kdot does:
     decay start, and exits from decay).
@@ -94,6 +104,20 @@ class Trajectory:
     modes: tuple[str, ...] = ()
     metrics: dict[str, float] | None = None
     vibrissa_version: str | None = field(default_factory=lambda: _package_version())
+    q: np.ndarray | None = None
+    dq: np.ndarray | None = None
+
+    def __post_init__(self) -> None:
+        # q, dq: every generalized coordinate of the plant (len(t) x n; the rod: phi alone)
+        for name, col in (("q", "phi"), ("dq", "dphi")):
+            if getattr(self, name) is None:
+                object.__setattr__(self, name, np.asarray(getattr(self, col), dtype=float)[:, None])
+
+    @property
+    def coordinates(self) -> tuple[str, ...]:
+        """Names of the columns of ``q`` (the plant's coordinates; ``dq`` holds their rates)."""
+        plant = getattr(self.scenario, "plant_model", None)
+        return tuple(plant.coordinates) if plant is not None else ("phi",)
 
     @property
     def state(self) -> np.ndarray:
@@ -144,7 +168,7 @@ class Trajectory:
         return out
 
     ARRAYS = ("t", "phi", "dphi", "k", "e", "u", "entries", "exits", "decay_starts",
-              "exponent_switches", "mode_times")
+              "exponent_switches", "mode_times", "q", "dq")
 
     def save(self, path: str | os.PathLike[str] | Any) -> Any:
         """Write the trajectory to ``path`` and return the path written: netCDF for a
@@ -225,9 +249,12 @@ class Trajectory:
 
         u = provenance.udunits
         data: dict[str, Any] = {}
-        for sig in A.STATE + A.OUTPUTS:
+        for sig in _columns() + A.OUTPUTS:
             data[sig.name] = xr.Variable(("time",), np.asarray(getattr(self, sig.name), dtype=float),
                                          {"long_name": sig.long_name, "units": u(sig.unit)})
+        for name, unit, what in (("q", "rad", "generalized coordinates"), ("dq", "rad/s", "their rates")):
+            data[name] = xr.Variable(("time", "coordinate"), np.asarray(getattr(self, name), dtype=float),
+                                     {"long_name": f"the plant's {what}", "units": u(unit)})
         for ev in A.EVENTS:
             data[ev.record] = xr.Variable((f"{ev.name}_event",), np.asarray(getattr(self, ev.record), dtype=float),
                                           {"long_name": f"times of the {ev.name} events: {ev.description}",
@@ -245,7 +272,9 @@ class Trajectory:
                                                   "units": u(m.units) if m else "1"})
         coords = {"time": xr.Variable(("time",), np.asarray(self.t, dtype=float),
                                       {"long_name": "time", "standard_name": "time", "units": "s",
-                                       "axis": "T"})}
+                                       "axis": "T"}),
+                  "coordinate": xr.Variable(("coordinate",), np.array(list(self.coordinates), dtype=object),
+                                            {"long_name": "name of the generalized coordinate"})}
         sc = self.scenario
         where = f"{sc.mode} case" if getattr(sc, "mode", None) else "custom case"
         call = provenance.describe_call("vibrissa.simulate", ["scenario"])
@@ -267,7 +296,8 @@ class Trajectory:
         from vibrissa.options import option_names
         from vibrissa.scenario import Scenario
 
-        col = {sig.name: np.asarray(ds[sig.name].values, dtype=float) for sig in A.STATE + A.OUTPUTS}
+        col = {sig.name: np.asarray(ds[sig.name].values, dtype=float) for sig in _columns() + A.OUTPUTS}
+        col.update({n: np.asarray(ds[n].values, dtype=float) for n in ("q", "dq") if n in ds})
         times = {ev.record: np.asarray(ds[ev.record].values, dtype=float) for ev in A.EVENTS}
         metrics = None
         if int(ds.attrs.get("metrics_computed", 0)):

@@ -1,0 +1,195 @@
+"""Compiled extensions per plant: the shipped ones, and user plants built at run time.
+
+Every plant's closed loop runs in its own extension module, compiled from the plant's
+generated C (:mod:`vibrissa.codegen.emit`) and the integrator in ``csrc/``:
+
+* the shipped plants (:data:`vibrissa.codegen.emit.SHIPPED_PLANTS`) are built at
+  install time by ``setup.py`` with the flags below: ``vibrissa._core`` (the rod),
+  ``vibrissa._core_elastic_2``, ...;
+* any other plant is generated and compiled on first use (:func:`compile_plant`, also
+  ``vibrissa.compile``) into a cache folder keyed by the SHA-256 of everything the
+  build reads (the generated C, the integrator's sources, the flags, the Python ABI), so
+  a plant is compiled once per machine and a changed plant never loads stale code.
+  Only a C compiler is needed (``$CC``, else ``cc`` or ``gcc``); without one the error
+  says so. The cache is ``$VIBRISSA_CACHE`` or ``~/.cache/vibrissa``.
+
+This module is also read by ``setup.py`` (for the flags only), so its top level needs
+nothing but the standard library.
+"""
+from __future__ import annotations
+
+import hashlib
+import importlib
+import importlib.machinery
+import importlib.util
+import os
+import re
+import shutil
+import subprocess
+import sys
+import sysconfig
+import tempfile
+import threading
+from pathlib import Path
+from types import ModuleType
+from typing import TYPE_CHECKING
+
+if TYPE_CHECKING:
+    from vibrissa.model.plants import Plant
+
+#: C compiler flags of every closed-loop extension. No fast-math: results must be
+#: bit-reproducible whatever the thread count.
+COMPILE_ARGS: tuple[str, ...] = ("-O3", "-std=c11", "-fno-fast-math", "-fno-math-errno", "-Wall",
+                                 "-Wno-unused-variable", "-Wno-unused-but-set-variable",
+                                 "-Wno-unused-function")
+LINK_ARGS: tuple[str, ...] = ("-lpthread", "-lm")
+
+#: Seconds a run-time compilation may take before it is stopped with an error.
+COMPILE_TIMEOUT = 900.0
+
+_LOADED: dict[str, ModuleType] = {}
+_LOCK = threading.Lock()
+
+
+class CompilerError(RuntimeError):
+    """A plant's C could not be compiled (no compiler, or the compiler failed)."""
+
+
+def _module_name(plant_name: str) -> str | None:
+    """The shipped extension of a plant (None if it is not shipped)."""
+    from vibrissa.codegen.emit import SHIPPED_PLANTS, plant_folder
+
+    if plant_name not in SHIPPED_PLANTS:
+        return None
+    folder = plant_folder(plant_name)
+    return "_core" if not folder else f"_core_{folder}"
+
+
+def csrc_dir() -> Path:
+    """The integrator's C sources: installed with the package (``vibrissa/_csrc``) or,
+    in a source tree, ``csrc/`` beside ``src/``."""
+    here = Path(__file__).resolve().parent
+    for cand in (here / "_csrc", here.parent.parent / "csrc"):
+        if (cand / "hybrid.c").is_file():
+            return cand
+    raise CompilerError(f"the integrator's C sources are not installed (looked in {here / '_csrc'})")
+
+
+def state_limit() -> int:
+    """The integrator's largest state dimension (R5_NMAX of radau5.h)."""
+    m = re.search(r"#define\s+R5_NMAX\s+(\d+)", (csrc_dir() / "radau5.h").read_text())
+    if not m:
+        raise CompilerError("radau5.h does not define R5_NMAX")
+    return int(m.group(1))
+
+
+def cache_dir() -> Path:
+    """Where run-time built plants are kept."""
+    root = os.environ.get("VIBRISSA_CACHE") or os.path.join(os.path.expanduser("~"), ".cache", "vibrissa")
+    return Path(root) / "plants"
+
+
+def _compiler() -> list[str]:
+    cc = os.environ.get("CC") or sysconfig.get_config_var("CC") or ""
+    cmd = cc.split()
+    if not cmd or shutil.which(cmd[0]) is None:
+        for name in ("cc", "gcc", "clang"):
+            if shutil.which(name):
+                return [name]
+        raise CompilerError("no C compiler found (set $CC, or install gcc): a plant other than the "
+                            "shipped ones is compiled at run time and needs one")
+    return cmd
+
+
+def core_for(plant: "str | Plant") -> ModuleType:
+    """The extension module that integrates the closed loop of ``plant`` (a name of
+    :func:`vibrissa.model.plants.plant` or a Plant): imported for a shipped plant,
+    compiled (once, cached) for any other."""
+    from vibrissa.model.plants import plant as resolve
+
+    p = resolve(plant)
+    shipped = _module_name(p.name)
+    if shipped is not None and p != resolve(p.name):
+        shipped = None          # a modified copy under a shipped name: built like a user plant
+    with _LOCK:
+        mod = _LOADED.get(p.name)
+        if mod is not None and getattr(mod, "_vib_plant", p) == p:
+            return mod
+        mod = importlib.import_module(f"vibrissa.{shipped}") if shipped else _build(p)
+        if shipped:
+            mod._vib_plant = p
+        _LOADED[p.name] = mod
+        return mod
+
+
+def compile_plant(plant: "Plant") -> ModuleType:
+    """Generate, compile and load the closed loop of ``plant`` and register it by name
+    (:func:`vibrissa.model.plants.register`), so that ``Scenario(plant=plant.name)``
+    runs it. Shipped plants load their installed extension. Returns the module."""
+    from vibrissa.model.plants import Plant, register
+
+    if not isinstance(plant, Plant):
+        raise ValueError(f"compile needs a vibrissa.plants.Plant, got {type(plant).__name__}")
+    if _module_name(plant.name) is None:
+        register(plant)
+    return core_for(plant)
+
+
+def _build(plant: "Plant") -> ModuleType:
+    """Generate, compile (unless cached) and import the extension of a user plant."""
+    from vibrissa.codegen import emit
+    from vibrissa.model import parameters as P
+
+    lay = P.layout(plant)
+    limit = state_limit()
+    if lay.nx > limit:
+        raise ValueError(f"plant {plant.name!r}: its closed-loop state has {lay.nx} components "
+                         f"(2 x {lay.n} coordinates + the gain), more than the integrator's limit {limit}")
+    texts = emit.plant_texts(lay, emit.input_hash())
+    src = csrc_dir()
+    csrc = {p.name: p.read_text() for p in sorted(src.glob("*.[ch]"))}
+    h = hashlib.sha256()
+    for label, items in (("generated", texts), ("csrc", csrc)):
+        for fname in sorted(items):
+            h.update(f"{label}/{fname}\n".encode())
+            h.update(items[fname].encode())
+    h.update(" ".join(COMPILE_ARGS + LINK_ARGS).encode())
+    h.update(sys.version.encode())
+    key = h.hexdigest()
+    module = f"_plant_{key[:20]}"
+    suffix = importlib.machinery.EXTENSION_SUFFIXES[0]
+    folder = cache_dir() / key[:20]
+    target = folder / f"{module}{suffix}"
+    if not target.is_file():
+        folder.mkdir(parents=True, exist_ok=True)
+        _compile(texts, src, folder, module, target)
+    spec = importlib.util.spec_from_file_location(f"vibrissa.{module}", target)
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    mod._vib_plant = plant
+    return mod
+
+
+def _compile(texts: dict[str, str], src: Path, folder: Path, module: str, target: Path) -> None:
+    """Write the generated C into ``folder`` and build ``target`` from it and ``src``
+    (into a temporary name first, renamed when complete: concurrent builds are safe)."""
+    gen = folder / "generated"
+    gen.mkdir(exist_ok=True)
+    for fname, text in texts.items():
+        (gen / fname).write_text(text)
+    include = sysconfig.get_paths()["include"]
+    sources = [str(p) for p in sorted(src.glob("*.c"))] + [str(gen / f) for f in sorted(texts) if f.endswith(".c")]
+    fd, tmp = tempfile.mkstemp(suffix=".so", dir=folder)
+    os.close(fd)
+    cmd = (_compiler() + ["-shared", "-fPIC", *COMPILE_ARGS, f"-DVIB_MODULE={module}", f"-I{include}",
+                          f"-I{src}", f"-I{gen}", *sources, "-o", tmp, *LINK_ARGS])
+    try:
+        res = subprocess.run(cmd, capture_output=True, text=True, timeout=COMPILE_TIMEOUT)
+    except subprocess.TimeoutExpired:
+        os.unlink(tmp)
+        raise CompilerError(f"compiling {module} took more than {COMPILE_TIMEOUT:.0f} s") from None
+    if res.returncode != 0:
+        os.unlink(tmp)
+        raise CompilerError(f"compiling the plant failed ({cmd[0]} exit {res.returncode}):\n"
+                            + res.stderr[-4000:])
+    os.replace(tmp, target)
