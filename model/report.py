@@ -190,3 +190,22 @@ def format_report(report: dict[str, Any]) -> str:
     for note in report.get("notes", []):
         out.append(f"Note: {note}")
     return "\n".join(out)
+
+
+def plant_report(check: Any) -> dict[str, Any]:
+    """A :class:`vibrissa.model.class2.Class2Report` as a JSON-serializable dict: plant,
+    parameter values, state count, relative degree, G (expression, value at rest, proof),
+    the zero dynamics (dimension, coordinates, A2 at rest, its eigenvalues, minimum phase),
+    the verdict and the failed conditions by name."""
+    eig = None if check.A2_eigenvalues is None else [[float(np.real(e)), float(np.imag(e))]
+                                                     for e in check.A2_eigenvalues]
+    return dict(
+        plant=check.plant, parameters=dict(check.values), n_states=check.n_states,
+        relative_degree=check.relative_degree,
+        G=dict(expression=check.G_text(), value_at_rest=check.G_rest,
+               depends_on_state=check.G_depends_on_state, positive_proven=check.G_positive_proven,
+               proof=check.G_proof),
+        zero_dynamics=dict(dimension=check.zero_dynamics_dim, coordinates=list(check.z_states),
+                           A2=None if check.A2 is None else np.asarray(check.A2, float).tolist(),
+                           eigenvalues=eig, minimum_phase=check.minimum_phase),
+        class2=check.is_class2, failed=list(check.failed), notes=list(check.notes))

@@ -6,7 +6,9 @@ the compiled extension integrates the hybrid closed loop. The public API:
 - :class:`Scenario`, :class:`Noise`: describe a case (SI units, angles in rad);
 - :func:`simulate` -> :class:`Trajectory` (raises :class:`SimulationError`);
 - :class:`SolverOptions`: the integrator's tolerances and limits (or their names as keywords);
-- :func:`sweep`, :func:`sweep_points`: parameter sweeps.
+- :func:`sweep`, :func:`sweep_points`: parameter sweeps;
+- :mod:`vibrissa.plants` and :func:`compile`: plants as data (the rod, elastic chains,
+  plants of your own compiled at run time).
 
 Attributes are imported on first use, so ``import vibrissa`` stays cheap.
 """
@@ -46,6 +48,7 @@ _LAZY = {
     "sweep": "vibrissa.sweeps",
     "sweep_points": "vibrissa.sweeps",
     "SolverOptions": "vibrissa.options",
+    "compile": "vibrissa.plants",
 }
 
 __all__ = sorted(_LAZY) + ["__version__"]

@@ -34,8 +34,9 @@ class _Parser(argparse.ArgumentParser):
 
 def _scenario_from_args(args: argparse.Namespace) -> Scenario:
     if getattr(args, "scenario", None):
-        return Scenario.from_json(Path(args.scenario).read_text())
-    return Scenario.paper(args.mode, adaptor=args.adaptor)
+        sc = Scenario.from_json(Path(args.scenario).read_text())
+        return sc.replace(plant=args.plant) if getattr(args, "plant", None) else sc
+    return Scenario.paper(args.mode, adaptor=args.adaptor, plant=getattr(args, "plant", None) or "rod")
 
 
 def _add_case_arguments(p: argparse.ArgumentParser) -> None:
@@ -44,13 +45,21 @@ def _add_case_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--adaptor", choices=ADAPTORS, default="monotone",
                    help="adaptor law: monotone (3), decay (9), dual (two exponents); default: monotone")
     p.add_argument("--scenario", metavar="FILE", help="a scenario JSON file (overrides --mode)")
+    p.add_argument("--plant", metavar="NAME",
+                   help="the plant: rod (eq. (1), the default), elastic:N (N segments), elastic:N:tip "
+                        "(tip-angle output); replaces a --scenario file's plant")
 
 
 def cmd_analyze(args: argparse.Namespace) -> int:
-    from vibrissa.model.report import analysis_report, format_report
+    from vibrissa.model.report import analysis_report, format_report, plant_report
 
-    report = analysis_report(_scenario_from_args(args))
-    print(json.dumps(report, indent=2) if args.json else format_report(report))
+    scenario = _scenario_from_args(args)
+    if scenario.plant == "rod":
+        report = analysis_report(scenario)
+        print(json.dumps(report, indent=2) if args.json else format_report(report))
+        return 0
+    check = scenario.plant_model.check(scenario.plant_values)
+    print(json.dumps(plant_report(check), indent=2) if args.json else check.summary())
     return 0
 
 

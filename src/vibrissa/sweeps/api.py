@@ -545,10 +545,10 @@ def sweep_points(scenarios: Sequence[Scenario], *, workers: int | None = None,
         coords: dict[str, Any] = {"point": xr.Variable(("point",), np.arange(n),
                                                        conventions.coord_attrs("point", np.arange(n)))}
         for f in varying:
-            if f == "noise":
-                vals = np.array([json.dumps(d["noise"]) for d in dicts], dtype=object)
+            if f in ("noise", "plant_params"):
+                vals = np.array([json.dumps(d[f], sort_keys=True) for d in dicts], dtype=object)
             else:
-                vals = np.array([d[f] for d in dicts], dtype=object if f == "adaptor" else None)
+                vals = np.array([d[f] for d in dicts], dtype=object if f in ("adaptor", "plant") else None)
             coords[f] = xr.Variable(("point",), vals, conventions.coord_attrs(f, vals))
         title = f"vibrissa sweep of {n} scenarios" + (f" varying {', '.join(varying)}" if varying else "")
         call = provenance.describe_call("vibrissa.sweep_points", [f"<{n} scenarios>"])

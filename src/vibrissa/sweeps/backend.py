@@ -17,6 +17,7 @@ import numpy as np
 from vibrissa import simulation as sim
 from vibrissa.model import metrics as _MET
 from vibrissa.model import parameters as P
+from vibrissa.model import plants as _plants
 from vibrissa.options import (T_TRANSIENT, SolverOptions, check_transient, check_workers,
                               resolve_options, takes_solver_options)
 from vibrissa.scenario import Scenario
@@ -59,11 +60,26 @@ def evaluate(scenarios: Sequence[Scenario], options: SolverOptions | None = None
     options = resolve_options(options, option_overrides, "evaluate")
     transient = check_transient(transient)
     workers = check_workers(workers)
-    return evaluate_arrays(*point_arrays(scenarios), options, transient=transient, workers=workers)
+    scenarios = list(scenarios)
+    groups = sim._by_plant(scenarios)
+    if len(groups) <= 1:
+        return evaluate_arrays(*point_arrays(scenarios), options, transient=transient, workers=workers,
+                               plant=scenarios[0].plant if scenarios else "rod")
+    n = len(scenarios)
+    out = BatchResult(np.full((n, len(METRICS)), np.nan), np.zeros(n, dtype=np.int32), [""] * n)
+    for plant, idx in groups.items():
+        res = evaluate_arrays(*point_arrays([scenarios[i] for i in idx]), options, transient=transient,
+                              workers=workers, plant=plant)
+        out.metrics[idx] = res.metrics
+        out.status[idx] = res.status
+        for i, msg in zip(idx, res.messages):
+            out.messages[i] = msg
+    return out
 
 
 def point_arrays(scenarios: Sequence[Scenario]) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """The extension's inputs for ``scenarios``: parameter vectors (N x NP), adaptor codes
+    """The extension's inputs for ``scenarios`` (all of one plant; the arrays' layout is
+    that plant's, :attr:`vibrissa.Scenario.layout`): parameter vectors (N x NP), adaptor codes
     (N,), initial states (N x NX) and stop times (N,). Plain arrays: what a chunk sent to
     another process (:mod:`vibrissa.sweeps.cluster`) carries."""
     return sim.batch_arrays(scenarios)
@@ -71,13 +87,15 @@ def point_arrays(scenarios: Sequence[Scenario]) -> tuple[np.ndarray, np.ndarray,
 
 def evaluate_arrays(params: np.ndarray, codes: np.ndarray, x0: np.ndarray, t_end: np.ndarray,
                     options: SolverOptions, *, transient: float = T_TRANSIENT,
-                    workers: int | None = None) -> BatchResult:
-    """:func:`evaluate` on the arrays of :func:`point_arrays`; one extension call."""
+                    workers: int | None = None, plant: str = "rod") -> BatchResult:
+    """:func:`evaluate` on the arrays of :func:`point_arrays` of scenarios of ``plant``
+    (a plant name); one extension call."""
     if not isinstance(options, SolverOptions):
         raise TypeError(f"options must be a SolverOptions, got {type(options).__name__}")
     transient = check_transient(transient)
     workers = check_workers(workers)
-    core = sim._need_core()
+    core = sim._need_core(plant)
+    lay = P.layout(_plants.plant(plant))
     if core.MET_COUNT != len(_MET.OBSERVED):  # pragma: no cover - build mismatch
         raise RuntimeError(f"the extension computes {core.MET_COUNT} metrics, expected {len(_MET.OBSERVED)}")
     params = np.ascontiguousarray(params, dtype=np.float64)
@@ -85,10 +103,10 @@ def evaluate_arrays(params: np.ndarray, codes: np.ndarray, x0: np.ndarray, t_end
     x0 = np.ascontiguousarray(x0, dtype=np.float64)
     t_end = np.ascontiguousarray(t_end, dtype=np.float64)
     n = len(t_end)
-    if params.shape != (n, P.NP) or codes.shape != (n,) or x0.shape != (n, P.NX):
+    if params.shape != (n, lay.np) or codes.shape != (n,) or x0.shape != (n, lay.nx):
         raise ValueError(f"point arrays of shapes {params.shape}, {codes.shape}, {x0.shape}, "
-                         f"{t_end.shape} do not describe {n} points of {P.NP} parameters and "
-                         f"{P.NX} states")
+                         f"{t_end.shape} do not describe {n} points of {lay.np} parameters and "
+                         f"{lay.nx} states (plant {plant!r})")
     metrics = np.full((n, len(METRICS)), np.nan)
     status = np.zeros(n, dtype=np.int32)
     messages = [""] * n

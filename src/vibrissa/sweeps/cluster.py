@@ -99,7 +99,7 @@ def connect(client: Any, timeout: float | None = None) -> tuple[Any, bool]:
 
 def evaluate_chunk(start: int, stop: int, params: np.ndarray, codes: np.ndarray, x0: np.ndarray,
                    t_end: np.ndarray, options: dict[str, Any], transient: float, threads: int,
-                   metrics: tuple[str, ...]) -> dict[str, Any]:
+                   metrics: tuple[str, ...], plant: str = "rod") -> dict[str, Any]:
     """The task: integrate the points [start, stop) in this worker on ``threads`` C threads.
 
     ``metrics`` are the client's metric columns; a worker whose vibrissa computes other
@@ -114,7 +114,7 @@ def evaluate_chunk(start: int, stop: int, params: np.ndarray, codes: np.ndarray,
                            "same vibrissa wheel on the workers as on the client")
     t0 = time.perf_counter()
     res = backend.evaluate_arrays(params, codes, x0, t_end, SolverOptions.from_dict(options),
-                                  transient=transient, workers=threads)
+                                  transient=transient, workers=threads, plant=plant)
     return {"start": start, "stop": stop, "metrics": res.metrics, "status": res.status,
             "messages": res.messages, "seconds": time.perf_counter() - t0, "worker": where,
             "version": vibrissa.__version__}
@@ -195,7 +195,8 @@ class ClusterChunks:
                 params, codes, x0, t_end = backend.point_arrays(scenarios[a:b])
                 key = f"vibrissa-chunk-{self.sweep[:12]}-{self.token}-{a}-{b}"
                 fut = self.client.submit(evaluate_chunk, a, b, params, codes, x0, t_end, opts,
-                                         transient, self.threads, tuple(backend.METRICS), key=key)
+                                         transient, self.threads, tuple(backend.METRICS),
+                                         scenarios[a].plant, key=key)
                 pending[fut] = (a, b)
 
         cancelled = (distributed.client.FutureCancelledError, distributed.client.FuturesCancelledError)

@@ -118,11 +118,14 @@ def _axis_changes(base: Scenario, name: str, values: list[Any],
 
 def check_axes(base: Scenario, axes: Mapping[str, Any], noise: Mapping[str, Any] | None
                 ) -> tuple[list[tuple[str, list[Any]]], list[list[dict[str, Any]]], dict | None]:
-    known = set(scenario_fields())
+    own = set(base.plant_values) - set(scenario_fields())
+    known = set(scenario_fields()) | own
     for name in axes:
         if name not in known and name not in SPECIAL_AXES:
+            plant_note = f"; plant parameters of {base.plant}: {', '.join(sorted(own))}" if own else ""
             raise ValueError(f"sweep axis {name!r} is not a Scenario field "
-                             f"(fields: {', '.join(sorted(known - {'noise'}))}; also mode, noise_seed)")
+                             f"(fields: {', '.join(sorted(set(scenario_fields()) - {'noise'}))}; "
+                             f"also mode, noise_seed{plant_note})")
     if "mode" in axes:
         for clash in ("ref_amp", "ref_freq"):
             if clash in axes:
