@@ -127,10 +127,15 @@ def compile_plant(plant: "Plant") -> ModuleType:
     (:func:`vibrissa.model.plants.register`), so that ``Scenario(plant=plant.name)``
     runs it. Shipped plants load their installed extension. Returns the module."""
     from vibrissa.model.plants import Plant, register
+    from vibrissa.model.plants import plant as resolve
 
     if not isinstance(plant, Plant):
         raise ValueError(f"compile needs a vibrissa.plants.Plant, got {type(plant).__name__}")
-    if _module_name(plant.name) is None:
+    try:
+        known = resolve(plant.name) == plant      # e.g. elastic(4): known by its name
+    except ValueError:
+        known = False
+    if not known:
         register(plant)
     return core_for(plant)
 

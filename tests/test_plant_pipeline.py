@@ -1,0 +1,213 @@
+"""Plants through the whole pipeline: Scenario.plant -> generated C -> extension ->
+Trajectory, sweeps and the CLI, for the shipped elastic chains and for a user-described
+plant compiled at run time. Independent sides: a scipy integration of a hand-written
+user plant, the rigid rod as the stiff limit of the elastic chain (with its rate), and
+the class-(2) verdicts of tests/test_plants.py."""
+from __future__ import annotations
+
+import json
+import math
+import os
+
+import numpy as np
+import pytest
+from scipy.integrate import solve_ivp
+
+import vibrissa
+from vibrissa import Scenario, SimulationError, simulate, sweep
+from vibrissa import plants
+from vibrissa.model import parameters as P
+from vibrissa.model.mechanics import MultibodySystem
+from vibrissa.runtime_build import CompilerError, compile_plant
+
+
+# -- the shipped chains ----------------------------------------------------------------
+
+@pytest.mark.parametrize("plant", ["elastic:2", "elastic:3"])
+@pytest.mark.parametrize("adaptor", ["monotone", "decay", "dual"])
+def test_elastic_runs_every_adaptor(plant, adaptor):
+    sc = Scenario.paper("exploratory", adaptor, plant=plant, t_end=0.3)
+    tr = simulate(sc)
+    n = int(plant.split(":")[1])
+    assert tr.status == "ok" and tr.q.shape == (len(tr.t), n) and tr.dq.shape == (len(tr.t), n)
+    assert tr.coordinates == ("phi",) + tuple(f"theta{i}" for i in range(1, n))
+    np.testing.assert_array_equal(tr.phi, tr.q[:, 0])
+    np.testing.assert_array_equal(tr.dphi, tr.dq[:, 0])
+    # the error is the base angle's: e = phi - y_ref (no noise)
+    y_ref = sc.ref_amp * np.sin(2 * np.pi * sc.ref_freq * tr.t)
+    np.testing.assert_allclose(tr.e, tr.phi - y_ref, atol=1e-15)
+    assert np.all(np.isfinite(tr.q)) and np.any(tr.q[:, 1] != 0.0)   # the joint bends
+    assert len(tr.entries) > 0
+
+
+def test_rod_is_the_default_and_unchanged():
+    a = simulate(Scenario.paper("foveal", "decay", t_end=1.0))
+    b = simulate(Scenario.paper("foveal", "decay", plant="rod", t_end=1.0))
+    np.testing.assert_array_equal(a.k, b.k)
+    assert a.q.shape == (len(a.t), 1) and a.coordinates == ("phi",)
+    assert P.layout(plants.rod()).state_names == ("phi", "dphi", "k")
+
+
+def test_stiff_chain_converges_to_the_rod():
+    """k_bend -> infinity (1e3 ... 1e5 times the default; d_bend scaled as sqrt(k_bend):
+    the same damping ratio of the bending mode): the chain's base angle, gain and torque
+    approach the rigid rod's at the rate 1/k_bend of a static deflection
+    (theta ~ torque / k_bend)."""
+    t = np.linspace(0.0, 1.0, 201)
+    rod = simulate(Scenario.paper("exploratory", "monotone", t_end=1.0), t_eval=t, rtol=1e-9, atol=1e-12)
+    k0, d0 = plants.bending_defaults(2)
+    errs = []
+    for f in (1e3, 1e4, 1e5):
+        sc = Scenario.paper("exploratory", "monotone", plant="elastic:2", t_end=1.0,
+                            k_bend=k0 * f, d_bend=d0 * math.sqrt(f))
+        tr = simulate(sc, t_eval=t, rtol=1e-9, atol=1e-12)
+        errs.append([np.max(np.abs(getattr(tr, v) - getattr(rod, v))) / np.max(np.abs(getattr(rod, v)))
+                     for v in ("phi", "k", "u")])
+    errs = np.array(errs)
+    rates = errs[:-1] / errs[1:]            # per factor 10 in k_bend: first order (measured
+    # 10.5, 9.5, 9.6 then 10.1, 9.8, 9.9 for phi, k, u; below f = 1e3 the pre-asymptotic
+    # range, where the bending mode's share in the torque still falls faster)
+    assert np.all(errs[-1] < [1e-5, 1e-5, 1e-3]), errs
+    assert np.all(rates > 8.0) and np.all(rates < 12.5), (errs, rates)
+
+
+def test_not_class2_is_refused_unless_allowed():
+    sc = Scenario.paper("exploratory", plant="elastic:2:tip", t_end=0.05)
+    with pytest.raises(ValueError, match="not of class \\(2\\).*high-frequency gain G.*not Hurwitz"):
+        simulate(sc)
+    try:
+        out = simulate(sc.replace(allow_not_class2=True))
+    except SimulationError as exc:   # what goes wrong is reported as a status
+        out = exc
+    assert out is not None
+
+
+def test_scenario_plant_fields():
+    sc = Scenario.paper("foveal", "dual", plant="elastic:3", k_bend=0.03)
+    assert sc.k_bend == 0.03 and sc.d_bend == plants.bending_defaults(3)[1]
+    assert Scenario.from_json(sc.to_json()) == sc
+    assert Scenario.from_dict(json.loads(sc.to_json())) == sc
+    p = sc.to_vector()
+    lay = sc.layout
+    assert p.shape == (lay.np,) and p[lay.index["k_bend"]] == 0.03 and p[lay.index["lam"]] == sc.lam
+    assert sc.x0.shape == (lay.nx,) == (7,)
+    # a rod scenario saved before plants existed loads as the rod
+    old = {k: v for k, v in Scenario().to_dict().items() if k not in ("plant", "plant_params", "allow_not_class2")}
+    assert Scenario.from_dict(old) == Scenario()
+    with pytest.raises(ValueError, match="Scenario.plant: unknown plant 'elastic:x'"):
+        Scenario(plant="elastic:x")
+    with pytest.raises(ValueError, match="no field 'k_bend'"):
+        Scenario().replace(k_bend=1.0)
+    with pytest.raises(ValueError, match="plant_params: unknown parameter 'm'.*Scenario field"):
+        Scenario(plant="elastic:2", plant_params={"m": 1.0})
+    with pytest.raises(ValueError, match="support height a"):
+        Scenario(plant="elastic:3", a=0.02)
+    with pytest.raises(ValueError, match="k_bend.*finite"):
+        Scenario(plant="elastic:2", plant_params={"k_bend": math.nan})
+
+
+def test_sweep_over_the_bending_stiffness_equals_simulate():
+    base = Scenario.paper("exploratory", "decay", plant="elastic:2", t_end=2.0)
+    ds = sweep(base, k_bend=[0.005, 0.05], workers=2)
+    assert (ds.status.values == 0).all()
+    for i, kb in enumerate(ds.k_bend.values):
+        tr = simulate(base.replace(k_bend=float(kb)), metrics=True)
+        assert float(ds.k_final.values[i]) == tr.metrics["k_final"]
+    with pytest.raises(ValueError, match="plant parameters of elastic:2: d_bend, k_bend"):
+        sweep(base, k_bnd=[1.0])
+
+
+def test_cli_plant(capsys):
+    from vibrissa.cli import main
+
+    assert main(["analyze", "--plant", "elastic:2", "--json"]) == 0
+    rep = json.loads(capsys.readouterr().out)
+    assert rep["class2"] and rep["zero_dynamics"]["dimension"] == 2 and rep["zero_dynamics"]["minimum_phase"]
+    assert main(["analyze", "--plant", "elastic:2:tip"]) == 0
+    assert "not Hurwitz" in capsys.readouterr().out
+    assert main(["simulate", "--plant", "elastic:3", "--mode", "foveal"]) == 0
+    assert json.loads(capsys.readouterr().out)["t_end"] == 40.0
+    assert main(["simulate", "--plant", "elastic:2:tip"]) == 2
+    assert "not of class (2)" in capsys.readouterr().err
+
+
+# -- a user-described plant, compiled at run time ----------------------------------------
+
+def _sprung_rod(name="sprung_rod_test") -> plants.Plant:
+    def build(par, F, M_u):
+        s = MultibodySystem(gravity=par["g"])
+        s.add_link("rod", par["m"], par["L"])
+        s.add_joint_spring("base_spring", "rod", par["k_base"])
+        s.add_joint_damper("base_damper", "rod", par["d_base"])
+        s.add_point_force("tip_force", "rod", par["L"], F)
+        s.add_joint_torque("control_torque", "rod", M_u)
+        return s
+    return plants.Plant(name, (plants.Parameter("m", "kg", 0.003), plants.Parameter("L", "m", 0.04),
+                               plants.Parameter("k_base", "N*m/rad", 2e-3), plants.Parameter("d_base", "N*m*s/rad", 1e-5),
+                               plants.Parameter("g", "m/s^2", 9.81)), build, coordinates=("phi",))
+
+
+@pytest.fixture()
+def cache(tmp_path, monkeypatch):
+    monkeypatch.setenv("VIBRISSA_CACHE", str(tmp_path))
+    return tmp_path
+
+
+def test_user_plant_against_scipy_on_a_hand_written_model(cache):
+    """J phi'' = (L/2) m g sin phi - k_base phi - d_base phi' + L cos phi F + M_u, J = m L^2/3,
+    with the lambda-tracker and the monotone law gamma max(0, |e| - lam)^2 (one smooth
+    field at hysteresis 0: no events needed), integrated by scipy."""
+    plant = _sprung_rod()
+    vibrissa.compile(plant)
+    sc = Scenario.paper("exploratory", "monotone", plant=plant.name, t_end=1.0, k_base=3e-3)
+    t = np.linspace(0, 1.0, 101)
+    tr = simulate(sc, t_eval=t, rtol=1e-10, atol=1e-13, hysteresis=0.0)
+
+    m, L, g, kb, db = sc.m, sc.L, sc.g, 3e-3, 1e-5
+    J = m * L**2 / 3
+    w = 2 * np.pi * sc.ref_freq
+
+    def f(t, x):
+        phi, dphi, k = x
+        e, de = phi - sc.ref_amp * np.sin(w * t), dphi - sc.ref_amp * w * np.cos(w * t)
+        kd = sc.gamma * max(0.0, abs(e) - sc.lam) ** 2
+        u = -(k * e + sc.kappa * (kd * e + k * de))
+        F = sc.F_amp * np.cos(sc.F_omega * t) + sc.gust_amp * np.exp(-((t - sc.gust_time) / sc.gust_width) ** 2)
+        return [dphi, ((L / 2) * m * g * np.sin(phi) - kb * phi - db * dphi + L * np.cos(phi) * F + u) / J, kd]
+
+    ref = solve_ivp(f, (0, 1.0), [0, 0, 0], method="Radau", t_eval=t, rtol=1e-11, atol=1e-14)
+    np.testing.assert_allclose(tr.phi, ref.y[0], atol=2e-8)
+    np.testing.assert_allclose(tr.k, ref.y[2], rtol=1e-6, atol=1e-12)
+
+
+def test_user_plant_cache_and_errors(cache, monkeypatch):
+    plant = _sprung_rod("sprung_rod_cache")
+    mod = compile_plant(plant)
+    built = list(cache.rglob("*.so"))
+    assert len(built) == 1 and mod.PLANT == plant.name and mod.NX == 3
+    mtime = built[0].stat().st_mtime_ns
+    # the same plant again: loaded, not rebuilt
+    from vibrissa import runtime_build
+
+    runtime_build._LOADED.clear()
+    compile_plant(plant)
+    assert built[0].stat().st_mtime_ns == mtime and len(list(cache.rglob("*.so"))) == 1
+    # a registered name cannot be taken by another plant, nor a shipped name
+    with pytest.raises(ValueError, match="another plant is registered"):
+        plants.register(plant.with_output(lambda q, par: 2 * q[0], plant.name))
+    with pytest.raises(ValueError, match="taken by a shipped plant"):
+        plants.register(_sprung_rod("elastic:7"))
+    # without a compiler: a clear error, no crash
+    runtime_build._LOADED.clear()
+    monkeypatch.setenv("CC", "/nonexistent/cc")
+    monkeypatch.setenv("PATH", str(cache))
+    monkeypatch.setattr(runtime_build.sysconfig, "get_config_var", lambda name: None)
+    with pytest.raises(CompilerError, match="no C compiler"):
+        compile_plant(_sprung_rod("sprung_rod_nocc"))
+
+
+def test_state_limit_is_enforced(cache):
+    limit = vibrissa.runtime_build.state_limit()
+    links = (limit - 1) // 2 + 1            # 2 N + 1 > limit
+    with pytest.raises(ValueError, match="more than the integrator's limit"):
+        compile_plant(plants.elastic(links))
