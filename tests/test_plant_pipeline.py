@@ -211,3 +211,17 @@ def test_state_limit_is_enforced(cache):
     links = (limit - 1) // 2 + 1            # 2 N + 1 > limit
     with pytest.raises(ValueError, match="more than the integrator's limit"):
         compile_plant(plants.elastic(links))
+
+
+def test_sweep_cli_over_a_plant_parameter(tmp_path):
+    import xarray as xr
+
+    from vibrissa.cli import main
+
+    out = tmp_path / "bend.nc"
+    assert main(["sweep", "--plant", "elastic:2", "--mode", "exploratory", "--k-bend", "0.005,0.05",
+                 "--t-end", "1", "--out", str(out), "--quiet"]) == 0
+    with xr.open_dataset(out) as ds:
+        assert ds.k_bend.attrs["units"] == "N m/rad" and list(ds.k_bend.values) == [0.005, 0.05]
+        assert (ds.status.values == 0).all()
+        assert Scenario.from_json(ds.attrs["base"]).plant == "elastic:2"

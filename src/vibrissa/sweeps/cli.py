@@ -32,7 +32,20 @@ from vibrissa.sweeps.grid import axis_units
 _log = logging.getLogger("vibrissa.sweeps")
 
 #: Scenario fields that take no --field option: noise is given by --noise-* options.
-_NO_OPTION = ("noise", "allow_noise_over_bound", "adaptor")
+_NO_OPTION = ("noise", "allow_noise_over_bound", "adaptor", "plant_params", "allow_not_class2")
+
+
+def _plant_parameter_options() -> tuple[str, ...]:
+    """The shipped plants' own parameters (not Scenario fields), e.g. k_bend, d_bend:
+    options of `vibrissa sweep` like the fields (a user plant's come from --scenario)."""
+    from vibrissa.codegen.emit import SHIPPED_PLANTS
+    from vibrissa.model.plants import plant
+
+    fields = set(scenario_fields())
+    names: list[str] = []
+    for spec in SHIPPED_PLANTS:
+        names += [n for n in plant(spec).parameter_names if n not in fields and n not in names]
+    return tuple(names)
 
 #: Metrics drawn by plot-sweep unless --metric is given.
 DEFAULT_PLOT_METRICS = ("e_rms", "fraction_outside", "k_max", "gust_k")
@@ -116,7 +129,7 @@ class _OrderedSpec(argparse.Action):
 
 
 def _field_kind(name: str) -> type:
-    if name in ("mode", "adaptor"):
+    if name in ("mode", "adaptor", "plant"):
         return str
     if name == "noise_seed":
         return int
@@ -141,13 +154,17 @@ def add_sweep_parsers(subparsers: Any, cmd_sweep: Callable[[argparse.Namespace],
                         "or the --scenario file's reference)")
     p.add_argument("--adaptor", dest="adaptor", action=_OrderedSpec, metavar="NAME[,NAME...]",
                    help=f"adaptor(s): {', '.join(ADAPTORS)}")
-    for name in scenario_fields():
-        if name in _NO_OPTION:
+    p.add_argument("--plant", dest="plant", action=_OrderedSpec, metavar="NAME[,NAME...]",
+                   help="plant(s): rod (default), elastic:N, ...; their parameters (--k-bend, "
+                        "--d-bend for elastic:N) are options like the fields")
+    for name in tuple(scenario_fields()) + _plant_parameter_options():
+        if name in _NO_OPTION or name == "plant":
             continue
         unit = udunits(axis_units(name)) if axis_units(name) else None
         p.add_argument(f"--{_dashed(name)}", dest=name, action=_OrderedSpec, metavar="SPEC",
                        help=argparse.SUPPRESS if name not in ("gamma", "sigma", "t_d", "lam",
-                                                              "dual_switch", "kappa", "t_end")
+                                                              "dual_switch", "kappa", "t_end",
+                                                              *_plant_parameter_options())
                        else f"Scenario.{name}" + (f" ({unit})" if unit else ""))
     p.add_argument("--noise-seed", dest="noise_seed", action=_OrderedSpec, metavar="SPEC",
                    help="seeds of Noise.smooth (a dimension, also for one value); needs --noise-bound")

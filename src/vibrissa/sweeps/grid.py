@@ -25,8 +25,18 @@ _EXTRA_UNITS = {"phi0": "rad", "dphi0": "rad/s", "k0": "N m/rad", "t_end": "s"}
 
 
 def axis_units(name: str) -> str:
-    """Units of a Scenario field ('' when it has none, or for ``mode``/``noise_seed``)."""
-    return UNITS.get(name, _EXTRA_UNITS.get(name, ""))
+    """Units of a Scenario field or of a shipped plant's parameter ('' when it has none,
+    or for ``mode``/``noise_seed``)."""
+    if name in UNITS or name in _EXTRA_UNITS:
+        return UNITS.get(name, _EXTRA_UNITS.get(name, ""))
+    from vibrissa.codegen.emit import SHIPPED_PLANTS
+    from vibrissa.model.plants import plant
+
+    for spec in SHIPPED_PLANTS:
+        units = plant(spec).units
+        if name in units:
+            return units[name]
+    return ""
 
 
 def as_scenario(obj: Any, what: str) -> Scenario:
