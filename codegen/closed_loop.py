@@ -55,19 +55,6 @@ def _noise_blocks(sym: Symbols):
     return sym.lay.unpack(sym.p)[1]
 
 
-def acceleration(sym: Symbols, q, dq, F, u) -> ca.SX:
-    """q'' (rad/s^2) of the layout's plant at (q, dq), tip force F (N), base torque u (N m),
-    with the parameters of ``sym``: the plant's derived equations M q'' = rhs."""
-    plant = sym.lay.plant
-    # derived on fresh symbols (Lagrange differentiates with respect to them), then
-    # evaluated at the given expressions
-    q0 = ca.vertcat(*(ca.SX.sym(c) for c in plant.coordinates))
-    dq0 = ca.vertcat(*(ca.SX.sym("d" + c) for c in plant.coordinates))
-    eom = plant.equations(sym.par, q0, dq0, F, u)
-    acc = eom.rhs / eom.M if plant.n == 1 else ca.solve(eom.M, eom.rhs)
-    return ca.substitute(acc, ca.vertcat(q0, dq0), ca.vertcat(q, dq))
-
-
 def time_signals(sym: Symbols, noisy: bool = True) -> ca.SX:
     """The vector :data:`TIME_SIGNALS` as expressions of t; n = 0 if not ``noisy``."""
     y_ref, dy_ref = signals.reference(sym.t, sym.par)
@@ -83,7 +70,7 @@ def mode_expressions(sym: Symbols, mode: str, chart: charts.Chart, *, jacobian_f
     pt = chart.point(sym.x, sym.sig, sym.sigma, sym.par, sym.lay)
     kdot = controller.gain_rate(mode, pt.s, pt.k, sym.par, jacobian_form=jacobian_form)
     u = controller.control(pt.e, pt.de, pt.k, kdot, sym.par)
-    qdd = acceleration(sym, pt.q, pt.dq, sym.T[0], u)
+    qdd = sym.lay.plant.acceleration(sym.par, pt.q, pt.dq, sym.T[0], u)
     return chart.rates(sym.x, sym.sig, sym.sigma, sym.par, sym.lay, qdd, kdot), pt.e, u
 
 

@@ -251,6 +251,16 @@ class Plant:
         dq = ca.vertcat(*(ca.SX.sym("d" + c) for c in self.coordinates)) if dq is None else dq
         return self.system(par, F, Mu).derive(q, dq)
 
+    def acceleration(self, par: Mapping[str, Scalar], q, dq, F: Scalar, Mu: Scalar) -> ca.SX:
+        """q'' (rad/s^2) from M(q) q'' = rhs at the coordinates ``q`` and rates ``dq`` (SX
+        expressions, not necessarily symbols), tip force F (N), base torque Mu (N m).
+        Lagrange's equations are derived on fresh symbols, then evaluated there."""
+        q0 = ca.vertcat(*(ca.SX.sym(c) for c in self.coordinates))
+        dq0 = ca.vertcat(*(ca.SX.sym("d" + c) for c in self.coordinates))
+        eom = self.equations(par, q0, dq0, F, Mu)
+        acc = eom.rhs / eom.M if self.n == 1 else ca.solve(eom.M, eom.rhs)
+        return ca.substitute(acc, ca.vertcat(q0, dq0), ca.vertcat(q, dq))
+
     def output_expr(self, q: ca.SX, par: Mapping[str, Scalar]) -> ca.SX:
         """The output y (``output_unit``) as an SX expression of q and ``par``."""
         return ca.SX(q[0] if self.output is None else self.output(q, par))

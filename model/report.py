@@ -124,10 +124,27 @@ def _sliding(scenario: Any) -> dict[str, Any] | None:
     at0 = {side: float(equivalent_gain_rate(scenario, 0.0, k0, sg)) for side, sg in (("+lam", 1.0), ("-lam", -1.0))}
     frac = {side: float(np.mean(equivalent_gain_rate(scenario, t, k0, sg) > 0))
             for side, sg in (("+lam", 1.0), ("-lam", -1.0))}
-    return dict(
+    out = dict(
         definition="kdot_eq = sigma e''|(kdot = 0, e = sigma lam, e' = 0) / (kappa G lam); the motion "
                    "can slide along |e| = lam while kdot_eq > 0",
         unit="N m/(rad s)", k=k0, at_t0=at0, fraction_possible=frac)
+    if scenario.layout.n > 1:
+        out["eta"] = "0 (the rest of the plant straight and at rest)"
+    return out
+
+
+def format_sliding(sl: dict[str, Any] | None) -> list[str]:
+    """Text lines of the ``sliding`` entry of a report (none if it is absent)."""
+    if not sl:
+        return []
+    out = ["", f"Sliding on the tube boundary: {sl['definition']}"]
+    if sl.get("eta"):
+        out.append(f"    (the other coordinates and rates eta at {sl['eta']})")
+    out.append(f"    at t = 0, k = {sl['k']:g}: kdot_eq = " + ", ".join(
+        f"{v:.6g} {sl['unit']} on {side}" for side, v in sl["at_t0"].items()))
+    out.append("    fraction of [0, t_end] where sliding is possible (k held): " + ", ".join(
+        f"{v:.3f} on {side}" for side, v in sl["fraction_possible"].items()))
+    return out
 
 
 def format_report(report: dict[str, Any]) -> str:
@@ -179,24 +196,18 @@ def format_report(report: dict[str, Any]) -> str:
     eig = ", ".join(f"{re:.6g}{im:+.6g}j" for re, im in ol["eigenvalues"])
     out.append(f"Open loop at the upright rest: eigenvalues {eig}; "
                f"{'unstable' if ol['upright_unstable'] else 'stable'}")
-    sl = report.get("sliding")
-    if sl:
-        out.append("")
-        out.append(f"Sliding on the tube boundary: {sl['definition']}")
-        out.append(f"    at t = 0, k = {sl['k']:g}: kdot_eq = " + ", ".join(
-            f"{v:.6g} {sl['unit']} on {side}" for side, v in sl["at_t0"].items()))
-        out.append("    fraction of [0, t_end] where sliding is possible (k held): " + ", ".join(
-            f"{v:.3f} on {side}" for side, v in sl["fraction_possible"].items()))
+    out += format_sliding(report.get("sliding"))
     for note in report.get("notes", []):
         out.append(f"Note: {note}")
     return "\n".join(out)
 
 
-def plant_report(check: Any) -> dict[str, Any]:
+def plant_report(check: Any, scenario: Any = None) -> dict[str, Any]:
     """A :class:`vibrissa.model.class2.Class2Report` as a JSON-serializable dict: plant,
     parameter values, state count, relative degree, G (expression, value at rest, proof),
     the zero dynamics (dimension, coordinates, A2 at rest, its eigenvalues, minimum phase),
-    the verdict and the failed conditions by name."""
+    the verdict and the failed conditions by name; with ``scenario``, the equivalent gain
+    rate on the tube boundary (``sliding``, as in :func:`analysis_report`)."""
     eig = None if check.A2_eigenvalues is None else [[float(np.real(e)), float(np.imag(e))]
                                                      for e in check.A2_eigenvalues]
     return dict(
@@ -208,4 +219,6 @@ def plant_report(check: Any) -> dict[str, Any]:
         zero_dynamics=dict(dimension=check.zero_dynamics_dim, coordinates=list(check.z_states),
                            A2=None if check.A2 is None else np.asarray(check.A2, float).tolist(),
                            eigenvalues=eig, minimum_phase=check.minimum_phase),
-        class2=check.is_class2, failed=list(check.failed), notes=list(check.notes))
+        class2=check.is_class2, failed=list(check.failed), notes=list(check.notes),
+        sliding=_sliding(scenario) if scenario is not None and check.relative_degree == 2
+        and scenario.layout.output_coordinate is not None else None)

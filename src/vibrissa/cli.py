@@ -51,7 +51,7 @@ def _add_case_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def cmd_analyze(args: argparse.Namespace) -> int:
-    from vibrissa.model.report import analysis_report, format_report, plant_report
+    from vibrissa.model.report import analysis_report, format_report, format_sliding, plant_report
 
     scenario = _scenario_from_args(args)
     if scenario.plant == "rod":
@@ -59,7 +59,9 @@ def cmd_analyze(args: argparse.Namespace) -> int:
         print(json.dumps(report, indent=2) if args.json else format_report(report))
         return 0
     check = scenario.plant_model.check(scenario.plant_values)
-    print(json.dumps(plant_report(check), indent=2) if args.json else check.summary())
+    report = plant_report(check, scenario)
+    print(json.dumps(report, indent=2) if args.json
+          else "\n".join([check.summary()] + format_sliding(report["sliding"])))
     return 0
 
 
