@@ -22,26 +22,9 @@ Two plants are provided: :func:`rod` (the rigid rod of eq. (1), through the same
 
 Examples
 --------
-A user-described plant in a few lines: a rod on a rotational spring at its base (no
-support spring), with a tip force and the base torque.
-
->>> from vibrissa.model.mechanics import MultibodySystem
->>> from vibrissa.model.plants import Parameter, Plant
->>> def build(par, F, M_u):
-...     s = MultibodySystem(gravity=par["g"])
-...     s.add_link("rod", par["m"], par["L"])
-...     s.add_joint_spring("base_spring", "rod", par["k"])
-...     s.add_point_force("tip_force", "rod", par["L"], F)
-...     s.add_joint_torque("control_torque", "rod", M_u)
-...     return s
->>> plant = Plant("sprung_rod", (Parameter("m", "kg", 0.003, "mass"),
-...                              Parameter("L", "m", 0.04, "length"),
-...                              Parameter("k", "N*m/rad", 1e-3, "base spring"),
-...                              Parameter("g", "m/s^2", 9.81, "gravity")),
-...               build, coordinates=("phi",))
->>> report = plant.check()
->>> report.relative_degree, report.zero_dynamics_dim, report.failed
-(2, 0, ())
+A plant of your own is a :class:`Plant` with its :class:`Parameter` s and a builder;
+the runnable example (described, checked, compiled and simulated) is in
+:mod:`vibrissa.plants`.
 
 The elastic two-segment whisker: base-angle output, non-empty zero dynamics (the
 bending of the clamped whisker), minimum phase at the defaults; the tip angle as output

@@ -27,6 +27,8 @@ lines (a rod on a rotational spring at its base instead of the support spring):
 ...                                      plants.Parameter("k_base", "N*m/rad", 1e-3, "base spring"),
 ...                                      plants.Parameter("g", "m/s^2", 9.81, "gravity")),
 ...                       build, coordinates=("phi",))
+>>> sprung.check().failed                        # class (2): relative degree 2, G > 0
+()
 >>> _ = plants.compile(sprung)                  # generate, compile, load; cached
 >>> tr = simulate(Scenario.paper("exploratory", plant="sprung_rod", k_base=2e-3, t_end=0.5))
 >>> tr.status, tr.scenario.k_base
