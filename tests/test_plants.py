@@ -1,8 +1,8 @@
 """Plants as data (vibrissa.model.plants) and their class-(2) check, against models
-written out by hand here: the rod against eq. (1), the two-segment chain against a
-double pendulum with springs from Lagrange's equations, N-segment chains against
-hand-written kinematics (mass matrix, energy), and the zero dynamics of the chain
-against hand derivations."""
+written out by hand: the rod against eq. (1), the two-segment chain against a double
+pendulum with springs from Lagrange's equations (both in handwritten.py), N-segment
+chains against hand-written kinematics (mass matrix, energy), and the zero dynamics of
+the chain against hand derivations."""
 from __future__ import annotations
 
 import casadi as ca
@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
-from handwritten import eq1_acceleration
+from handwritten import eq1_acceleration, hand_double_pendulum
 from vibrissa.model.mechanics import MultibodySystem
 from vibrissa.model.plant import PLANT_PARAMETERS, plant_symbols, rod_equations, vibrissa_io_model
 from vibrissa.model.plants import Parameter, Plant, elastic, rod
@@ -27,37 +27,6 @@ def _random_parameters(rng: np.random.Generator, links: int) -> np.ndarray:
 
 
 # -- hand-written models ----------------------------------------------------------------
-
-def hand_double_pendulum(q, dq, F, Mu, p, sin=np.sin, cos=np.cos):
-    """M and rhs of M q'' = rhs for two uniform rods (mass m/2, length L/2 each), written
-    out from Lagrange's equations in the absolute angles th1 = q1, th2 = q1 + q2:
-
-        T = A th1'^2 / 2 + C th2'^2 / 2 + B cos(th1 - th2) th1' th2',
-        A = m1 l1^2/3 + m2 l1^2,  B = m2 l1 l2 / 2,  C = m2 l2^2 / 3,
-        V = g (m1 l1/2 cos th1 + m2 (l1 cos th1 + l2/2 cos th2)) + k (th2 - th1)^2 / 2
-            + c (a sin th1)^2 / 2,
-        R = db (th2' - th1')^2 / 2 + d (a cos th1 th1')^2 / 2,
-        tip force F (horizontal) at l1 sin th1 + l2 sin th2, torque Mu on link 1.
-
-    Then transformed to the relative angles q (th = S q): M = S' M_abs S and
-    rhs = S' (Q_abs - gyroscopic terms).  ``sin``/``cos`` may be casadi's."""
-    m, c, d, L, a, g, k, db = p
-    m1 = m2 = m / 2
-    l1 = l2 = L / 2
-    th1, th2 = q[0], q[0] + q[1]
-    w1, w2 = dq[0], dq[0] + dq[1]
-    A, B, C = m1 * l1**2 / 3 + m2 * l1**2, m2 * l1 * l2 / 2, m2 * l2**2 / 3
-    cD, sD = cos(th1 - th2), sin(th1 - th2)
-    Mabs = [[A, B * cD], [B * cD, C]]
-    gyro = [B * sD * w2**2, -B * sD * w1**2]
-    Q1 = (g * (m1 * l1 / 2 + m2 * l1) * sin(th1) - c * a**2 * sin(th1) * cos(th1)
-          - d * a**2 * cos(th1) ** 2 * w1 + k * q[1] + db * dq[1] + F * l1 * cos(th1) + Mu)
-    Q2 = g * m2 * l2 / 2 * sin(th2) - k * q[1] - db * dq[1] + F * l2 * cos(th2)
-    M = [[Mabs[0][0] + 2 * Mabs[0][1] + Mabs[1][1], Mabs[0][1] + Mabs[1][1]],
-         [Mabs[0][1] + Mabs[1][1], Mabs[1][1]]]
-    rhs = [(Q1 - gyro[0]) + (Q2 - gyro[1]), Q2 - gyro[1]]
-    return M, rhs
-
 
 def hand_chain(q, dq, p, links):
     """Mass matrix, kinetic and potential energy of ``links`` uniform segments in
