@@ -1,14 +1,32 @@
-"""Independent reference of the closed loop: hand-written eq. (1), scipy Radau, Python automaton.
+"""Independent reference of the closed loop: hand-written plants, scipy Radau, Python automaton.
 
-Nothing here touches generated code, ``vibrissa.model`` or the extension.  The plant
-is :func:`handwritten.eq1_acceleration` (eq. (1) typed by hand); the signals, the
-lambda-tracker (7), the four adaptor modes, the switching logic of ``docs/hybrid.md``
-and the analytic Jacobian are written out below from the paper and that contract.
+Nothing here touches generated code, ``vibrissa.model``, ``vibrissa.codegen`` or the
+extension.  The plant is named by the field ``plant`` of the scenario (default "rod"),
+its extra parameters by the mapping ``plant_params``:
 
-Coordinates: the two-exponent adaptor is integrated in tube coordinates (s, s', k),
-s = sg e - lam (:class:`TubeChart`), the others in (phi, dphi, k); the square-root law
-slides at offsets |e| - lam of 1e-16 ... 1e-6 rad, which (phi, dphi) resolve only to
-~rtol |phi|.
+* ``"rod"``: :func:`handwritten.eq1_acceleration` (eq. (1) typed by hand), one
+  coordinate phi; no extra parameters.
+* ``"elastic:2"``: :func:`handwritten.double_pendulum_acceleration`, the elastic
+  two-segment vibrissa (two uniform segments of mass m/2 and length L/2, a rotational
+  spring k_bend and damper d_bend between them, the support c, d at height a <= L/2 on
+  the base segment, F at the tip, M_u at the base joint), coordinates
+  q = (phi, theta1); ``plant_params`` must hold k_bend (N m/rad) and d_bend (N m s/rad).
+
+The output is the base angle y = phi for both.  The closed-loop state is
+x = (q, q', k): (phi, dphi, k) for the rod, (phi, theta1, dphi, dtheta1, k) for
+elastic:2.  The signals, the lambda-tracker (7), the four adaptor modes, the switching
+logic of ``docs/hybrid.md`` and the Jacobians are written out below from the paper and
+that contract.  The rod's Jacobian is analytic; for elastic:2 the plant's part (the
+partial derivatives of q'' with respect to q, q' and M_u) is taken by complex-step
+differentiation of the hand-written acceleration (exact to rounding, no difference
+quotient), the controller's part analytically as for the rod.
+
+Coordinates: the two-exponent adaptor is integrated in tube coordinates, phi and dphi
+replaced by s and s' with s = sg e - lam (:class:`TubeChart`): (s, s', k) for the rod,
+(s, theta1, s', dtheta1, k) for elastic:2; the other adaptors in physical coordinates.
+The square-root law slides at offsets |e| - lam of 1e-16 ... 1e-6 rad, which (phi, dphi)
+resolve only to ~rtol |phi|.  ``simulate_reference(..., coordinates="physical" or
+"tube")`` forces one chart for every adaptor (for comparisons).
 
 Integration is piecewise: inside one mode the vector field is smooth, so
 ``scipy.integrate.solve_ivp(method='Radau')`` runs with the switching functions of
@@ -48,9 +66,9 @@ from scipy.integrate import solve_ivp
 from scipy.optimize import brentq
 
 try:  # imported as part of the tests directory package
-    from .handwritten import eq1_acceleration
+    from .handwritten import double_pendulum_acceleration, eq1_acceleration
 except ImportError:  # imported with tests/ itself on sys.path (pytest rootdir insertion)
-    from handwritten import eq1_acceleration
+    from handwritten import double_pendulum_acceleration, eq1_acceleration
 
 #: Field names (with the Scenario's defaults) the reference reads with getattr.
 DEFAULTS = dict(
@@ -65,6 +83,11 @@ GROW_SQ, GROW_SQRT, HOLD, DECAY = "grow_sq", "grow_sqrt", "hold", "decay"
 OUTSIDE = (GROW_SQ, GROW_SQRT)
 INSIDE = (HOLD, DECAY)
 ADAPTORS = ("monotone", "decay", "dual")
+#: Plants (field ``plant``) and the extra parameters each needs in ``plant_params``.
+PLANT_PARAMS = {"rod": (), "elastic:2": ("k_bend", "d_bend")}
+PLANTS = tuple(PLANT_PARAMS)
+#: Charts ``simulate_reference(coordinates=...)`` accepts (None: per adaptor).
+COORDINATES = ("physical", "tube")
 
 
 class TooManyEvents(RuntimeError):
@@ -76,7 +99,11 @@ def _param(p, name):
 
 
 class Params:
-    """Plain snapshot of the fields the reference uses (read once, with defaults)."""
+    """Plain snapshot of the fields the reference uses (read once, with defaults).
+
+    ``plant`` ("rod" default, or "elastic:2") selects the plant (:attr:`dynamics`, with
+    ``n`` coordinates); the extra parameters it needs are read from the mapping
+    ``plant_params`` and stored as attributes (k_bend, d_bend for elastic:2)."""
 
     def __init__(self, p):
         for name in DEFAULTS:
@@ -84,6 +111,25 @@ class Params:
         self.adaptor = str(self.adaptor)
         if self.adaptor not in ADAPTORS:
             raise ValueError(f"unknown adaptor {self.adaptor!r}")
+        plant = getattr(p, "plant", "rod")
+        if not isinstance(plant, str) or plant not in PLANTS:
+            raise ValueError(f"unknown plant {plant!r} in the field 'plant' (expected one of {PLANTS})")
+        self.plant = plant
+        extra = getattr(p, "plant_params", None)
+        extra = dict(extra) if extra else {}
+        for name in PLANT_PARAMS[plant]:
+            if name not in extra:
+                raise ValueError(f"plant {plant!r} needs {name!r} in the field 'plant_params'")
+            setattr(self, name, float(extra[name]))
+        unknown = sorted(set(extra) - set(PLANT_PARAMS[plant]))
+        if unknown:
+            raise ValueError(f"plant {plant!r} has no parameter {', '.join(map(repr, unknown))} "
+                             f"(field 'plant_params'; it takes {PLANT_PARAMS[plant] or 'none'})")
+        self.dynamics = DYNAMICS[plant]
+        self.n = self.dynamics.n
+        if plant == "elastic:2" and not self.a <= self.L / 2:
+            raise ValueError(f"elastic:2: the support height a = {self.a} m must lie on the base "
+                             f"segment, a <= L/2 = {self.L / 2} m")
         noise = np.asarray(self.noise, dtype=float).reshape(-1, 3) if len(self.noise) else np.zeros((0, 3))
         self.noise_amp = noise[:, 0].copy()
         self.noise_omega = noise[:, 1].copy()
@@ -171,40 +217,57 @@ def control(P, mode, t, phi, dphi, k):
 
 
 def rhs(P, mode):
+    """x' = (q', q'', k') of the closed loop in physical coordinates x = (q, q', k)."""
+    n, acc = P.n, P.dynamics.acceleration
+
     def f(t, y):
-        phi, dphi, k = y
-        u, kd, _, _ = control(P, mode, t, phi, dphi, k)
-        ddphi = eq1_acceleration(phi, dphi, force(P, t), u, P.m, P.c, P.d, P.L, P.a, P.g)
-        return np.array([dphi, ddphi, kd])
+        q, dq, k = y[:n], y[n:2 * n], y[2 * n]
+        u, kd, _, _ = control(P, mode, t, q[0], dq[0], k)
+        r = np.empty(2 * n + 1)
+        r[:n] = dq
+        r[n:2 * n] = acc(P, q, dq, force(P, t), u)
+        r[2 * n] = kd
+        return r
     return f
 
 
 def jacobian(P, mode):
-    """Analytic Jacobian of (phi', dphi', k') with respect to (phi, dphi, k).
+    """Jacobian of x' with respect to x = (q, q', k) (exact; :meth:`Rod.jacobian`,
+    :meth:`Elastic2.jacobian`)."""
+    dyn = P.dynamics
 
-    phi'' = A(t, phi, dphi) + u / J0 with
-    A = [(L/2) m g sin phi - a^2 c sin phi cos phi - a^2 d cos^2 phi dphi + L cos phi F] / J0,
-    u = -(k e + kappa (f e + k de)), f = kdot(s, k), s = |e| - lam, de/dphi = 0."""
     def jac(t, y):
-        return _jac_at(P, mode, t, y[0], y[1], y[2], None)
+        return dyn.jacobian(P, mode, t, y, None)
     return jac
 
 
-def _jac_at(P, mode, t, phi, dphi, k, s):
-    """The physical Jacobian at (t, phi, dphi, k); the law's derivative at the tube
-    distance ``s`` if given (the tube chart knows it exactly), else at |e| - lam."""
+def _control_partials(P, mode, t, phi, dphi, k, s):
+    """The controller (7) and its derivatives at (t, phi, dphi, k): (e, de, f, f_phi, f_k,
+    u_phi, u_dphi, u_k) with f = kdot, u = -(k e + kappa (f e + k de)), de/dphi = 0; the law's
+    derivative at the tube distance ``s`` if given (the tube chart knows it exactly),
+    else at |e| - lam."""
     e, de = error_signal(P, t, phi, dphi)
     sgn = 1.0 if e >= 0.0 else -1.0
     f, f_s, f_k = kdot_law(P, mode, abs(e) - P.lam if s is None else s, k)
     f_phi = f_s * sgn
+    u_phi = -(k + P.kappa * (f_phi * e + f))
+    u_dphi = -P.kappa * k
+    u_k = -(e + P.kappa * (f_k * e + de))
+    return e, de, f, f_phi, f_k, u_phi, u_dphi, u_k
+
+
+def _jac_at(P, mode, t, phi, dphi, k, s):
+    """The rod's physical Jacobian at (t, phi, dphi, k), analytic:
+
+    phi'' = A(t, phi, dphi) + u / J0 with
+    A = [(L/2) m g sin phi - a^2 c sin phi cos phi - a^2 d cos^2 phi dphi + L cos phi F] / J0;
+    the law's derivative at ``s`` (see :func:`_control_partials`)."""
+    e, de, f, f_phi, f_k, u_phi, u_dphi, u_k = _control_partials(P, mode, t, phi, dphi, k, s)
     sp, cp = math.sin(phi), math.cos(phi)
     F = force(P, t)
     A_phi = (0.5 * P.L * P.m * P.g * cp - P.S * P.c * (cp * cp - sp * sp)
              + 2.0 * P.S * P.d * sp * cp * dphi - P.L * sp * F) / P.J0
     A_dphi = -P.S * P.d * cp * cp / P.J0
-    u_phi = -(k + P.kappa * (f_phi * e + f))
-    u_dphi = -P.kappa * k
-    u_k = -(e + P.kappa * (f_k * e + de))
     return np.array([
         [0.0, 1.0, 0.0],
         [A_phi + u_phi / P.J0, A_dphi + u_dphi / P.J0, u_k / P.J0],
@@ -212,14 +275,101 @@ def _jac_at(P, mode, t, phi, dphi, k, s):
     ])
 
 
+#: Step of the complex-step derivatives (an imaginary increment: no cancellation, so
+#: it can be far below rounding; the error is O(h^2) relative).
+COMPLEX_STEP = 1e-30
+
+
+def plant_partials(P, q, dq, F, u):
+    """(A_q, A_dq, A_u): the partial derivatives of the plant's q'' = acc(q, q', F, M_u)
+    with respect to q (n x n), q' (n x n) and M_u (n), at F and M_u = u as given, by
+    complex-step differentiation of the hand-written acceleration:
+    d acc / dz = Im acc(z + i h) / h, exact to rounding for an analytic acc."""
+    n, acc, h = P.n, P.dynamics.acceleration, COMPLEX_STEP
+    q = np.asarray(q, dtype=float)
+    dq = np.asarray(dq, dtype=float)
+    A_q, A_dq = np.empty((n, n)), np.empty((n, n))
+    for j in range(n):
+        z = q.astype(complex)
+        z[j] += 1j * h
+        A_q[:, j] = acc(P, z, dq, F, u).imag / h
+        z = dq.astype(complex)
+        z[j] += 1j * h
+        A_dq[:, j] = acc(P, q, z, F, u).imag / h
+    A_u = acc(P, q, dq, F, u + 1j * h).imag / h
+    return A_q, A_dq, A_u
+
+
+def _jac_chain(P, mode, t, x, s):
+    """Physical Jacobian of a plant with n coordinates at (t, x), x = (q, q', k):
+    the controller's part analytically (:func:`_control_partials`; u depends on phi =
+    q[0], dphi = q'[0] and k), the plant's by :func:`plant_partials` at that u."""
+    n = P.n
+    N = 2 * n + 1
+    q, dq, k = x[:n], x[n:2 * n], x[2 * n]
+    e, de, f, f_phi, f_k, u_phi, u_dphi, u_k = _control_partials(P, mode, t, q[0], dq[0], k, s)
+    u = -(k * e + P.kappa * (f * e + k * de))
+    A_q, A_dq, A_u = plant_partials(P, q, dq, force(P, t), u)
+    J = np.zeros((N, N))
+    J[:n, n:2 * n] = np.eye(n)
+    J[n:2 * n, :n] = A_q
+    J[n:2 * n, n:2 * n] = A_dq
+    J[n:2 * n, 0] += A_u * u_phi
+    J[n:2 * n, n] += A_u * u_dphi
+    J[n:2 * n, 2 * n] = A_u * u_k
+    J[2 * n, 0] = f_phi
+    J[2 * n, 2 * n] = f_k
+    return J
+
+
+class Rod:
+    """Eq. (1): one coordinate phi, :func:`handwritten.eq1_acceleration`, analytic
+    Jacobian :func:`_jac_at`."""
+
+    name = "rod"
+    n = 1
+    coordinates = ("phi",)
+
+    @staticmethod
+    def acceleration(P, q, dq, F, u):
+        """phi'' (a scalar: it broadcasts to the one coordinate)."""
+        return eq1_acceleration(q[0], dq[0], F, u, P.m, P.c, P.d, P.L, P.a, P.g)
+
+    @staticmethod
+    def jacobian(P, mode, t, x, s):
+        return _jac_at(P, mode, t, x[0], x[1], x[2], s)
+
+
+class Elastic2:
+    """The two-segment vibrissa: q = (phi, theta1),
+    :func:`handwritten.double_pendulum_acceleration`, Jacobian :func:`_jac_chain`."""
+
+    name = "elastic:2"
+    n = 2
+    coordinates = ("phi", "theta1")
+
+    @staticmethod
+    def acceleration(P, q, dq, F, u):
+        return double_pendulum_acceleration(q, dq, F, u, P.m, P.c, P.d, P.L, P.a, P.g,
+                                            P.k_bend, P.d_bend)
+
+    @staticmethod
+    def jacobian(P, mode, t, x, s):
+        return _jac_chain(P, mode, t, x, s)
+
+
+DYNAMICS = {"rod": Rod, "elastic:2": Elastic2}
+
+
 def s_of(P, t, y):
-    e, _ = error_signal(P, t, y[0], y[1])
+    """s = |e| - lam at the physical state y."""
+    e, _ = error_signal(P, t, y[0], y[P.n])
     return abs(e) - P.lam
 
 
 # ----------------------------------------------------------------------------- charts
 class PhysicalChart:
-    """The state as y = (phi, dphi, k)."""
+    """The state as y = x = (q, q', k): (phi, dphi, k) for the rod."""
 
     sided = False
 
@@ -249,61 +399,83 @@ class PhysicalChart:
 
 
 class TubeChart:
-    """The state as y = (s, s', k) with s = sg e - lam (sg = +1 or -1 the side): the
-    tube distance is a state component, so it keeps its relative accuracy down to
-    offsets far below |phi| rtol. Written from the definition: phi = y_ref - n +
-    sg (lam + s), phi' = y_ref' - n' + sg s', and s'' = sg (phi'' - y_ref'' + n'');
-    the Jacobian is A J_phys A with A = diag(sg, sg, 1), the law's derivative taken at
-    the chart's s. Inside the tube the side changes (a restart, not an event) once
-    sg e < -lam / 2."""
+    """The state x = (q, q', k) with phi and phi' replaced by s and s', s = sg e - lam
+    (sg = +1 or -1 the side): y = (s, s', k) for the rod, (s, theta1, s', dtheta1, k)
+    for elastic:2. The tube distance is a state component, so it keeps its relative
+    accuracy down to offsets far below |phi| rtol. Written from the definition:
+    phi = y_ref - n + sg (lam + s), phi' = y_ref' - n' + sg s', and
+    s'' = sg (phi'' - y_ref'' + n''); the other components are the physical ones. The
+    Jacobian is A J_phys A with A = diag(sg at s and s', 1 elsewhere), the law's
+    derivative taken at the chart's s. Inside the tube the side changes (a restart, not
+    an event) once sg e < -lam / 2."""
 
     sided = True
-    #: absolute tolerance of (s, s', k) relative to the run's atol
+    #: absolute tolerance of s, s' and k relative to the run's atol (other components: 1)
     ATOL = (1e-9, 1e-6, 1.0)
 
     def __init__(self, P, sg):
         self.P, self.sg = P, float(sg)
 
     def to_phys(self, t, y):
-        P, sg = self.P, self.sg
+        P, sg, n = self.P, self.sg, self.P.n
         yr, dyr = reference_signal(P, t)
-        n, dn = noise_signal(P, t)
-        return np.array([yr - n + sg * (P.lam + y[0]), dyr - dn + sg * y[1], y[2]])
+        nz, dnz = noise_signal(P, t)
+        x = np.array(y, dtype=float)
+        x[0] = yr - nz + sg * (P.lam + y[0])
+        x[n] = dyr - dnz + sg * y[n]
+        return x
 
     def from_phys(self, t, y):
-        e, de = error_signal(self.P, t, y[0], y[1])
-        return np.array([self.sg * e - self.P.lam, self.sg * de, y[2]])
+        n = self.P.n
+        e, de = error_signal(self.P, t, y[0], y[n])
+        c = np.array(y, dtype=float)
+        c[0] = self.sg * e - self.P.lam
+        c[n] = self.sg * de
+        return c
 
     def s(self, t, y):
         lam = self.P.lam
         return y[0] if lam + y[0] >= 0.0 else -2.0 * lam - y[0]
 
     def ds(self, t, y):
-        return y[1] if self.P.lam + y[0] >= 0.0 else -y[1]
+        n = self.P.n
+        return y[n] if self.P.lam + y[0] >= 0.0 else -y[n]
 
     def rhs(self, mode):
-        P, sg = self.P, self.sg
+        P, sg, n, acc = self.P, self.sg, self.P.n, self.P.dynamics.acceleration
 
         def f(t, y):
-            s, ds, k = y
-            phi, dphi, _ = self.to_phys(t, y)
+            s, ds, k = y[0], y[n], y[2 * n]
+            x = self.to_phys(t, y)
+            q, dq = x[:n], x[n:2 * n]
             e, de = sg * (P.lam + s), sg * ds
             kd, _, _ = kdot_law(P, mode, self.s(t, y), k)
             u = -(k * e + P.kappa * (kd * e + k * de))
-            ddphi = eq1_acceleration(phi, dphi, force(P, t), u, P.m, P.c, P.d, P.L, P.a, P.g)
-            return np.array([ds, sg * (ddphi - reference_accel(P, t) + noise_accel(P, t)), kd])
+            r = np.empty(2 * n + 1)
+            r[:n] = dq
+            r[0] = ds
+            r[n:2 * n] = acc(P, q, dq, force(P, t), u)
+            r[n] = sg * (r[n] - reference_accel(P, t) + noise_accel(P, t))
+            r[2 * n] = kd
+            return r
         return f
 
     def jac(self, mode):
-        A = np.diag([self.sg, self.sg, 1.0])
+        n = self.P.n
+        a = np.ones(2 * n + 1)
+        a[0] = a[n] = self.sg
+        A = np.diag(a)
+        dyn = self.P.dynamics
 
         def j(t, y):
-            phi, dphi, k = self.to_phys(t, y)
-            return A @ _jac_at(self.P, mode, t, phi, dphi, k, self.s(t, y)) @ A
+            return A @ dyn.jacobian(self.P, mode, t, self.to_phys(t, y), self.s(t, y)) @ A
         return j
 
     def atol(self, atol):
-        return np.asarray(self.ATOL) * atol
+        n = self.P.n
+        scale = np.ones(2 * n + 1)
+        scale[0], scale[n], scale[2 * n] = self.ATOL
+        return scale * atol
 
     def flip_due(self, t, y):
         return y[0] + 1.5 * self.P.lam   # < 0: nearer the other side
@@ -313,12 +485,17 @@ class TubeChart:
         return other, other.from_phys(t, self.to_phys(t, y))
 
 
-def start_chart(P, t, y):
+def start_chart(P, t, y, coordinates=None):
     """The chart the reference integrates in, and the state in it: the tube chart on
-    the side of e for the two-exponent adaptor, physical coordinates otherwise."""
-    if P.adaptor != "dual":
+    the side of e for the two-exponent adaptor, physical coordinates otherwise; or the
+    chart named by ``coordinates`` ("physical", "tube") for every adaptor."""
+    if coordinates is None:
+        coordinates = "tube" if P.adaptor == "dual" else "physical"
+    if coordinates not in COORDINATES:
+        raise ValueError(f"unknown coordinates {coordinates!r} (expected None or one of {COORDINATES})")
+    if coordinates == "physical":
         return PhysicalChart(P), np.asarray(y, dtype=float)
-    e, _ = error_signal(P, t, y[0], y[1])
+    e, _ = error_signal(P, t, y[0], y[P.n])
     c = TubeChart(P, 1.0 if e >= 0.0 else -1.0)
     return c, c.from_phys(t, y)
 
@@ -332,7 +509,7 @@ def outside_mode(P, s):
 
 def _ds_dt(P, t, y):
     """Time derivative of s = |e| - lam along the solution: sign(e) de."""
-    e, de = error_signal(P, t, y[0], y[1])
+    e, de = error_signal(P, t, y[0], y[P.n])
     return de if e >= 0.0 else -de
 
 
@@ -379,15 +556,21 @@ class Segment:
     t1: float
     mode: str
     ts: np.ndarray      # accepted step points, last one the (exact) segment end
-    ys: np.ndarray      # states at ts in the chart's coordinates, shape (3, len(ts))
+    ys: np.ndarray      # states at ts in the chart's coordinates, shape (2 n + 1, len(ts))
     chart: object = None
 
 
 @dataclass
 class ReferenceResult:
+    """Outputs at the times ``t``: phi, dphi the base coordinate (the output y = phi)
+    and its rate, ``q``, ``dq`` all coordinates and rates (len(t) x n; for the rod
+    q[:, 0] = phi), the gain k, e and u = M_u; event times and statistics."""
+
     t: np.ndarray
     phi: np.ndarray
     dphi: np.ndarray
+    q: np.ndarray
+    dq: np.ndarray
     k: np.ndarray
     e: np.ndarray
     u: np.ndarray
@@ -400,19 +583,28 @@ class ReferenceResult:
     event_log: list = field(default_factory=list)   # (t, kind, state after) in order
     segments: list = field(default_factory=list)
     stats: dict = field(default_factory=dict)
+    plant: str = "rod"
+    coordinates: tuple = ("phi",)       # names of the columns of q
 
 
 def simulate_reference(p, t_eval=None, *, rtol=1e-10, atol=None, hysteresis=0.0, t_end=None,
-                       max_events=5000, exact_eval=True, guard=1e-13, keep_segments=True):
-    """Integrate the closed loop of ``p`` (anything with the Scenario's field names).
+                       max_events=5000, exact_eval=True, guard=1e-13, keep_segments=True,
+                       coordinates=None):
+    """Integrate the closed loop of ``p`` (anything with the Scenario's field names;
+    ``plant`` and ``plant_params`` select the plant, see :class:`Params`).
 
     Returns a :class:`ReferenceResult` with the state, error e and torque u = M_u at
     ``t_eval`` (default: 401 points on [0, t_end]), and the event times.  ``u`` at a
     time where the mode switches uses the mode after the switch.  ``atol`` defaults
-    to ``rtol * 1e-3`` on every component.  Raises :class:`TooManyEvents` when more
+    to ``rtol * 1e-3`` on every component.  The initial state is phi = phi0,
+    dphi = dphi0, k = k0 and every other coordinate and rate 0.  ``coordinates``
+    (None, "physical" or "tube") forces the chart that is integrated (None: tube for
+    the dual adaptor, physical otherwise).  Raises :class:`TooManyEvents` when more
     than ``max_events`` events occur.
     """
     P = Params(p)
+    if coordinates is not None and coordinates not in COORDINATES:
+        raise ValueError(f"unknown coordinates {coordinates!r} (expected None or one of {COORDINATES})")
     t_end = float(P.t_end if t_end is None else t_end)
     if atol is None:
         atol = rtol * 1e-3
@@ -420,7 +612,10 @@ def simulate_reference(p, t_eval=None, *, rtol=1e-10, atol=None, hysteresis=0.0,
     if h < 0:
         raise ValueError("hysteresis must be >= 0")
     t = 0.0
-    C, y = start_chart(P, t, np.array([P.phi0, P.dphi0, P.k0], dtype=float))
+    nq = P.n
+    x0 = np.zeros(2 * nq + 1)
+    x0[0], x0[nq], x0[2 * nq] = P.phi0, P.dphi0, P.k0
+    C, y = start_chart(P, t, x0, coordinates)
     s0 = C.s(t, y)
     entries, exits, decay_starts, expo = [], [], [], []
     log = []
@@ -511,7 +706,7 @@ def simulate_reference(p, t_eval=None, *, rtol=1e-10, atol=None, hysteresis=0.0,
     t_eval = np.asarray(t_eval, dtype=float)
     if t_eval.size and (t_eval.min() < 0.0 or t_eval.max() > t_end * (1 + 1e-14)):
         raise ValueError("t_eval outside [0, t_end]")
-    Y = np.empty((3, t_eval.size))
+    Y = np.empty((2 * nq + 1, t_eval.size))
     modes = [None] * t_eval.size
     starts = np.array([sg.t0 for sg in segments])
     for j, tq in enumerate(t_eval):
@@ -525,10 +720,11 @@ def simulate_reference(p, t_eval=None, *, rtol=1e-10, atol=None, hysteresis=0.0,
     e = np.empty(t_eval.size)
     u = np.empty(t_eval.size)
     for j, tq in enumerate(t_eval):
-        u[j], _, e[j], _ = control(P, modes[j], tq, Y[0, j], Y[1, j], Y[2, j])
+        u[j], _, e[j], _ = control(P, modes[j], tq, Y[0, j], Y[nq, j], Y[2 * nq, j])
 
     return ReferenceResult(
-        t=t_eval, phi=Y[0], dphi=Y[1], k=Y[2], e=e, u=u, mode=modes,
+        t=t_eval, phi=Y[0], dphi=Y[nq], q=Y[:nq].T.copy(), dq=Y[nq:2 * nq].T.copy(), k=Y[2 * nq],
+        e=e, u=u, mode=modes, plant=P.plant, coordinates=P.dynamics.coordinates,
         entries=np.array(entries), exits=np.array(exits), decay_starts=np.array(decay_starts),
         exponent_switches=np.array(expo), n_events=n_events, event_log=log,
         segments=segments if keep_segments else [], stats=stats)
