@@ -272,23 +272,29 @@ def test_forced_tube_chart_for_monotone_rod():
 
 # ----------------------------------------------------------------------------- convergence
 CONVERGENCE = {
-    # adaptor: (horizon s, extra fields, hysteresis rad)
-    "monotone": (0.3, {}, 0.0),
-    "decay": (0.3, dict(t_d=0.01), 0.0),
-    "dual": (0.033, {}, 1e-15),
+    # case: (adaptor, horizon s, extra fields, hysteresis rad, tolerances of the event
+    # times (s) and of u)
+    "monotone": ("monotone", 0.3, {}, 0.0, 1e-9, 1e-6),
+    "decay": ("decay", 0.3, dict(t_d=0.01), 0.0, 1e-9, 1e-6),
+    "dual": ("dual", 0.033, {}, 1e-15, 1e-9, 1e-6),
+    # the whole bounce sequence up to the onset of sliding (213 events): ~90 s
+    "dual-80ms": ("dual", 0.08, {}, 1e-15, 1e-8, 1e-5),
 }
 
 
-@pytest.mark.parametrize("adaptor", list(CONVERGENCE))
-def test_self_convergence_with_noise(adaptor):
+@pytest.mark.parametrize("case", [pytest.param(c, marks=pytest.mark.slow) if c == "dual-80ms" else c
+                                  for c in CONVERGENCE])
+def test_self_convergence_with_noise(case):
     """rtol 1e-8 against 1e-10, noise (1e-3 rad, 300 rad/s, 0.1 rad): the same event
     sequence, event times within 1e-9 s, the angles and k within 1e-7 of their maxima,
     the rates within 1e-6, u within 1e-6 of its scale before cancellation
-    (torque_scale).  Measured, monotone / decay: event times 1e-14 s, angles and k
+    (torque_scale); 1e-8 s and 1e-5 for the slow 80-ms dual case.  Measured, monotone / decay: event times 1e-14 s, angles and k
     <= 8e-12, rates <= 5e-11, u 1e-11; dual (18 events, the bounces after the first
     exit): event times 2.4e-11 s, angles 5.6e-10, k 1.4e-8, rates 6.3e-8, u 1.7e-7
-    (the square-root law amplifies the error of s in kdot)."""
-    T, extra, h = CONVERGENCE[adaptor]
+    (the square-root law amplifies the error of s in kdot); dual over 80 ms (slow; 213
+    events): event times 9.7e-10 s, angles 8.4e-10, k 4.5e-9, rates 5.7e-8, u 8.6e-7
+    of its maximum."""
+    adaptor, T, extra, h, dt_tol, u_tol = CONVERGENCE[case]
     t = np.linspace(0.0, T, 61)
     p = scenario(adaptor=adaptor, noise=NOISE, **EXPLORATORY, **ELASTIC, **extra)
     coarse, fine = (R.simulate_reference(p, t, t_end=T, rtol=rt, hysteresis=h, max_events=1000)
@@ -302,8 +308,8 @@ def test_self_convergence_with_noise(adaptor):
     else:
         assert len(kinds) >= 3
     dt = max(abs(a[0] - b[0]) for a, b in zip(coarse.event_log, fine.event_log))
-    assert dt < 1e-9, dt
+    assert dt < dt_tol, dt
     assert np.all(rel_dev(coarse.q, fine.q) < 1e-7), rel_dev(coarse.q, fine.q)
     assert np.all(rel_dev(coarse.dq, fine.dq) < 1e-6), rel_dev(coarse.dq, fine.dq)
     assert rel_dev(coarse.k, fine.k) < 1e-7
-    assert np.abs(coarse.u - fine.u).max() < 1e-6 * torque_scale(p, fine)
+    assert np.abs(coarse.u - fine.u).max() < u_tol * torque_scale(p, fine)
