@@ -26,16 +26,19 @@ def test_generation_is_byte_identical_on_rerun(tmp_path):
     a, b = tmp_path / "a", tmp_path / "b"
     emit.generate(a)
     emit.generate(b)
-    match, mismatch, errors = filecmp.cmpfiles(a, b, emit.FILES, shallow=False)
-    assert sorted(match) == sorted(emit.FILES) and not mismatch and not errors
+    for plant in emit.SHIPPED_PLANTS:
+        folder = emit.plant_folder(plant)
+        match, mismatch, errors = filecmp.cmpfiles(a / folder, b / folder, emit.FILES, shallow=False)
+        assert sorted(match) == sorted(emit.FILES) and not mismatch and not errors, plant
 
 
 def test_headers_name_generator_and_input_hash():
     digest = emit.input_hash()
-    for name in emit.FILES:
-        head = (REPO / "generated" / name).read_text().splitlines()[:3]
-        assert "vibrissa.codegen" in head[0]
-        assert digest in head[1]
+    for plant in emit.SHIPPED_PLANTS:
+        for name in emit.FILES:
+            head = (REPO / "generated" / emit.plant_folder(plant) / name).read_text().splitlines()[:3]
+            assert "vibrissa.codegen" in head[0]
+            assert digest in head[1]
 
 
 def _closed_loop_by_hand(mode, t, x, s: Scenario):
