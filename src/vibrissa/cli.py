@@ -90,7 +90,10 @@ def cmd_reproduce(args: argparse.Namespace) -> int:
     from vibrissa.reproduce import reproduce
 
     _offscreen_figures()
-    reproduce(Path(args.out), quick=args.quick)
+    if args.extended:
+        reproduce(Path(args.out), quick=args.quick, extended=True)
+    else:
+        reproduce(Path(args.out), quick=args.quick)
     return 0
 
 
@@ -133,6 +136,9 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("reproduce", help="reproduce the paper's figures and summary")
     p.add_argument("--out", default="out", metavar="DIR", help="output folder (default: out)")
     p.add_argument("--quick", action="store_true", help="shortened horizons (for tests)")
+    p.add_argument("--extended", action="store_true",
+                   help="also the elastic vibrissa (elastic:2, elastic:3) next to the rod in the paper's modes, "
+                        "monotone and two-exponent adaptors: figures ext_*, extended.md")
     p.set_defaults(func=cmd_reproduce)
 
     try:

@@ -170,13 +170,13 @@ def _clip_switch_on_peak(ax, t, q) -> None:
 
 
 def panel_signal(ax, traj, scenario: Scenario, name: str, D: float | None = None,
-                 strip: bool = False) -> None:
+                 strip: bool = False, color: str = "C0") -> None:
     """One panel: observable ``name`` ('phi', 'e', 'k', 'u') vs t, with the gust window
-    (and its D) and, for outputs and errors, the lambda-strip."""
+    (and its D) and, for outputs and errors, the lambda-strip; the curve in ``color``."""
     q = np.asarray(getattr(traj, name), dtype=float)
     if strip:
         lambda_strip(ax, scenario.lam)
-    _plot_signal(ax, traj.t, q, color="C0", label=SYMBOLS[name])
+    _plot_signal(ax, traj.t, q, color=color, label=SYMBOLS[name])
     gust_marks(ax, scenario, D, {"u": "M_u", "phi": r"\varphi"}.get(name, name))
     if strip:
         _limits_with_strip(ax, q, scenario.lam)
@@ -243,5 +243,208 @@ def fig_over_bound(traj, scenario: Scenario, D: dict, title: str) -> "plt.Figure
     a2.legend(loc="lower right", fontsize=7.5, ncol=3)
     panel_signal(a3, traj, scenario, "k", D.get("k"))
     panel_signal(a4, traj, scenario, "u", D.get("u"))
+    fig.suptitle(title, fontsize=10)
+    return fig
+
+
+# ----------------------------------------------------------------------------- plants side by side
+#: Colour of each plant in the figures that compare plants (``vibrissa reproduce --extended``).
+PLANT_COLORS = {"rod": "C0", "elastic:2": "C1", "elastic:3": "C2"}
+
+
+def plant_color(plant: str, index: int = 0) -> str:
+    """The colour of ``plant`` in a comparison (:data:`PLANT_COLORS`, else the
+    ``index``-th colour after them)."""
+    return PLANT_COLORS.get(plant, f"C{len(PLANT_COLORS) + index}")
+
+
+def chain_points(q, L: float) -> tuple[np.ndarray, np.ndarray]:
+    """Positions (m) of the joint points of a serial chain of equal segments.
+
+    The base is at the origin; segment i (of N, each of length L/N) stands at the
+    absolute angle q[0] + ... + q[i] from the upright (the joint angles relative to the
+    segment below, rad; q[0] = phi, the base angle), positive towards +x, so
+    x_j = sum_{i<j} (L/N) sin(abs_i) and z_j = sum_{i<j} (L/N) cos(abs_i).
+
+    Parameters
+    ----------
+    q : array_like, shape (..., N)
+        Joint coordinates (rad), e.g. one row of ``Trajectory.q`` or all of it.
+    L : float
+        Total length (m).
+
+    Returns
+    -------
+    x, z : ndarray, shape (..., N + 1)
+        The base (0, 0), the joints between segments, and the tip last.
+
+    >>> x, z = chain_points([0.0], 0.04)
+    >>> x.tolist(), z.tolist()
+    ([0.0, 0.0], [0.0, 0.04])
+    """
+    q = np.asarray(q, dtype=float)
+    if q.ndim == 0 or q.shape[-1] < 1:
+        raise ValueError(f"q must have at least one coordinate in its last axis, got shape {q.shape}")
+    seg = L / q.shape[-1]
+    absolute = np.cumsum(q, axis=-1)
+    base = np.zeros(q.shape[:-1] + (1,))
+    x = np.concatenate([base, np.cumsum(seg * np.sin(absolute), axis=-1)], axis=-1)
+    z = np.concatenate([base, np.cumsum(seg * np.cos(absolute), axis=-1)], axis=-1)
+    return x, z
+
+
+def coordinates_at(traj, when: float) -> np.ndarray:
+    """Every coordinate of ``traj`` (a row of ``traj.q``, rad) at time ``when`` (s),
+    linearly interpolated between the output samples."""
+    t = np.asarray(traj.t, dtype=float)
+    q = np.asarray(traj.q, dtype=float)
+    return np.array([np.interp(when, t, q[:, j]) for j in range(q.shape[1])])
+
+
+def _unify_ylim(axes) -> None:
+    """One y-range for ``axes``: the union of their ranges."""
+    lims = [ax.get_ylim() for ax in axes]
+    lo, hi = min(a for a, _ in lims), max(b for _, b in lims)
+    for ax in axes:
+        ax.set_ylim(lo, hi)
+
+
+def zoom_window(scenario: Scenario) -> tuple[float, float]:
+    """The time span (s) of the overlaid row of :func:`fig_plants`: the gust window G
+    widened by one gust width on each side, inside [0, t_end] (all of it if G is not)."""
+    from vibrissa.metrics import gust_window
+
+    lo, hi = gust_window(scenario.gust_time, scenario.gust_width)
+    lo, hi = max(0.0, lo - scenario.gust_width), min(scenario.t_end, hi + scenario.gust_width)
+    return (lo, hi) if hi > lo else (0.0, scenario.t_end)
+
+
+def fig_plants(trajs, scenarios, left: str, D, title: str) -> "plt.Figure":
+    """Plants side by side: one row per plant with ``left`` ('phi' or 'e') and the
+    lambda-strip | gain k | torque M_u (one y-range per column), and a last row with the
+    plants overlaid on the gust window (:func:`zoom_window`).
+
+    Parameters
+    ----------
+    trajs, scenarios : mapping plant name -> Trajectory / Scenario
+        In the order of the rows.
+    left : {'phi', 'e'}
+    D : mapping plant name -> mapping observable -> detectability
+        (``{'phi': .., 'e': .., 'k': .., 'u': ..}``, from the run metrics).
+    title : str
+    """
+    plants = list(trajs)
+    names = (left, "k", "u")
+    fig, axes = plt.subplots(len(plants) + 1, 3, figsize=(13.0, 2.6 * (len(plants) + 1)),
+                             constrained_layout=True, squeeze=False)
+    for i, plant in enumerate(plants):
+        traj, sc, Dp = trajs[plant], scenarios[plant], D[plant]
+        for j, name in enumerate(names):
+            ax = axes[i, j]
+            panel_signal(ax, traj, sc, name, Dp.get(name), strip=(j == 0), color=plant_color(plant, i))
+            ax.set_title(plant, loc="left", fontsize=9, fontweight="bold")
+            if i < len(plants) - 1:
+                ax.set_xlabel("")
+    for j in range(3):
+        _unify_ylim(axes[:len(plants), j])
+    axes[0, 0].legend(loc="lower right", fontsize=7)
+    # the plants overlaid around the gust
+    sc0 = scenarios[plants[0]]
+    lo, hi = zoom_window(sc0)
+    for j, name in enumerate(names):
+        ax = axes[-1, j]
+        if j == 0:
+            lambda_strip(ax, sc0.lam)
+        everything = []
+        for i, plant in enumerate(plants):
+            traj = trajs[plant]
+            t = np.asarray(traj.t, dtype=float)
+            q = np.asarray(getattr(traj, name), dtype=float)
+            sel = (t >= lo) & (t <= hi)
+            _plot_signal(ax, t[sel], q[sel], color=plant_color(plant, i), label=plant)
+            everything.append(q[sel])
+        gust_marks(ax, sc0)
+        if j == 0:
+            _limits_with_strip(ax, np.concatenate(everything), sc0.lam)
+        _style(ax, LABELS[name], sc0.t_end)
+        ax.set_xlim(lo, hi)
+        ax.set_title(f"overlaid, t in [{lo:.3g}, {hi:.3g}] s", loc="left", fontsize=9)
+    axes[-1, 0].legend(loc="lower right", fontsize=7, ncol=2)
+    fig.suptitle(title, fontsize=10)
+    return fig
+
+
+def snapshot_times(scenario: Scenario) -> list[tuple[str, np.ndarray]]:
+    """The instants (s) of :func:`fig_shapes`, in groups (label, times):
+
+    - ``around the gust``: gust_time + gust_width * (-2, -1, 0, 1, 2);
+    - ``steady oscillation``: four instants a quarter period apart over one period of
+      the fastest drive (the reference if it moves, else the excitation F), centred in
+      the tail after the gust window and T_tr.
+
+    Instants past t_end are dropped; a group left empty (a short horizon) is replaced by
+    t_end * (1/4, 1/2, 3/4, 1), labelled as such.
+    """
+    from vibrissa.metrics import T_TRANSIENT, gust_window
+
+    t_end = float(scenario.t_end)
+    gust = scenario.gust_time + scenario.gust_width * np.arange(-2.0, 3.0)
+    if scenario.ref_amp != 0.0 and scenario.ref_freq > 0:
+        period = 1.0 / scenario.ref_freq
+    else:
+        period = 2.0 * np.pi / scenario.F_omega
+    tail = max(gust_window(scenario.gust_time, scenario.gust_width)[1], T_TRANSIENT)
+    start = tail + 0.5 * (t_end - tail - period)
+    steady = start + period * np.arange(4) / 4.0 if start >= tail else np.array([])
+    groups = []
+    for label, times in (("around the gust", gust), ("steady oscillation", steady)):
+        times = times[(times >= 0.0) & (times <= t_end)]
+        if times.size == 0:
+            times = t_end * np.arange(1, 5) / 4.0
+            label = f"{label}: beyond t_end = {t_end:g} s, instants in [0, t_end] instead"
+        groups.append((label, times))
+    return groups
+
+
+def fig_shapes(trajs, scenarios, title: str) -> "plt.Figure":
+    """Snapshots of the whisker's shape (x-z positions of the joint points,
+    :func:`chain_points`, in mm): one column per plant, one row per group of
+    :func:`snapshot_times` (of the first plant's scenario), all panels at one scale
+    with equal axes. The upright rest position is drawn dashed, the joint points as dots,
+    the base as a square."""
+    import matplotlib as mpl
+
+    plants = list(trajs)
+    groups = snapshot_times(scenarios[plants[0]])
+    shapes = {(r, plant): [(when, *(1e3 * v for v in chain_points(coordinates_at(trajs[plant], when),
+                                                                   scenarios[plant].L)))
+                           for when in times]
+              for r, (_, times) in enumerate(groups) for plant in plants}
+    xs = np.concatenate([x for sh in shapes.values() for _, x, _ in sh] + [np.zeros(1)])
+    zs = np.concatenate([z for sh in shapes.values() for _, _, z in sh] + [np.zeros(1)])
+    pad = 0.06 * max(np.ptp(xs), np.ptp(zs))
+    xlim, zlim = (xs.min() - pad, xs.max() + pad), (zs.min() - pad, zs.max() + pad)
+    panel_w = 3.3
+    panel_h = min(max(panel_w * (zlim[1] - zlim[0]) / (xlim[1] - xlim[0]), 2.0), 6.0)
+    fig, axes = plt.subplots(len(groups), len(plants), figsize=(panel_w * len(plants) + 2.0,
+                                                                (panel_h + 0.9) * len(groups) + 0.4),
+                             constrained_layout=True, squeeze=False)
+    cmap = mpl.colormaps["viridis"]
+    for r, (label, times) in enumerate(groups):
+        colors = [cmap(v) for v in np.linspace(0.0, 0.85, len(times))]
+        for c, plant in enumerate(plants):
+            ax = axes[r, c]
+            ax.plot([0.0, 0.0], [0.0, 1e3 * scenarios[plant].L], color="0.6", lw=0.8, ls="--", label="upright")
+            for (when, x, z), col in zip(shapes[r, plant], colors):
+                ax.plot(x, z, "-o", color=col, lw=1.4, ms=3.0, label=f"t = {when:.4g} s")
+            ax.plot([0.0], [0.0], "ks", ms=4)
+            ax.set_title(f"{plant}: {label}", loc="left", fontsize=8)
+            ax.set_xlabel("x [mm]")
+            ax.set_ylabel("z [mm]")
+            ax.grid(alpha=0.3)
+            ax.set_xlim(*xlim)
+            ax.set_ylim(*zlim)
+            ax.set_aspect("equal", adjustable="box")
+        axes[r, -1].legend(loc="center left", bbox_to_anchor=(1.02, 0.5), fontsize=7)
     fig.suptitle(title, fontsize=10)
     return fig

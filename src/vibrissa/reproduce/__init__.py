@@ -11,6 +11,12 @@ Every simulation of Sections V and VI runs through the compiled extension
   (``docs/metrics.md``), and the paper's qualitative claims, each with the number from
   the simulation that decides whether it reproduces.
 
+With ``extended=True`` (``vibrissa reproduce --extended``) the elastic vibrissa of 2 and
+3 segments runs next to the rod in the paper's modes as well
+(:mod:`~vibrissa.reproduce.extended`: figures ``ext_*``, ``extended.md`` /
+``extended.csv``, and their metrics table appended to ``summary.md``); without it the
+reproduction is what it always was.
+
 The steps, one module each:
 
 - :mod:`~vibrissa.reproduce.cases`: the case table, the Section-VI noise, the output grid;
@@ -18,7 +24,8 @@ The steps, one module each:
   (:func:`case_metrics`) and derived numbers (:func:`case_extras`);
 - :mod:`~vibrissa.reproduce.claims`: the paper's claims, one function each, in a table;
 - :mod:`~vibrissa.reproduce.figure_jobs`: rendering the figures on a process pool;
-- :mod:`~vibrissa.reproduce.report`: the analysis report, ``summary.csv``, ``summary.md``.
+- :mod:`~vibrissa.reproduce.report`: the analysis report, ``summary.csv``, ``summary.md``;
+- :mod:`~vibrissa.reproduce.extended`: the elastic plants next to the rod (``--extended``).
 """
 from __future__ import annotations
 
@@ -40,7 +47,7 @@ from vibrissa.scenario import Scenario
 _log = logging.getLogger(__name__)
 
 __all__ = [
-    "reproduce",
+    "reproduce", "reproduce_extended",
     "Case", "cases", "HORIZON", "QUICK_HORIZON", "SAMPLES_PER_PERIOD", "MIN_RATE", "sample_rate",
     "sample_times", "in_bound_noise", "over_bound_noise",
     "CaseResult", "run_cases", "case_metrics", "case_extras", "decay_intervals", "k_tolerance",
@@ -50,7 +57,7 @@ __all__ = [
 
 
 def reproduce(out: Path, *, quick: bool = False, simulator: Callable | None = None,
-              progress: Callable[[str], None] | None = None) -> list[Path]:
+              progress: Callable[[str], None] | None = None, extended: bool = False) -> list[Path]:
     """Run every case, write the figures, their scenarios and the summary into ``out``.
 
     Parameters
@@ -66,6 +73,9 @@ def reproduce(out: Path, *, quick: bool = False, simulator: Callable | None = No
     progress : callable, optional
         Receives one line per step (default: INFO messages of the ``vibrissa.reproduce``
         logger).
+    extended : bool
+        Afterwards, also run :func:`reproduce_extended` (rod, elastic:2, elastic:3 in the
+        paper's modes) on the same horizon.
 
     Returns
     -------
@@ -93,4 +103,15 @@ def reproduce(out: Path, *, quick: bool = False, simulator: Callable | None = No
                                  wall=time.perf_counter() - t_start))
     progress(f"summary -> {out / 'summary.md'} ({sum(1 for c in claims if c.reproduced)}/{len(claims)} "
              f"claims reproduce); total {time.perf_counter() - t_start:.1f} s")
+    if extended:
+        written += reproduce_extended(out, t_end=QUICK_HORIZON if quick else HORIZON, progress=progress)
     return written
+
+
+def reproduce_extended(out: Path, *, t_end: float = HORIZON,
+                       progress: Callable[[str], None] | None = None) -> list[Path]:
+    """The elastic vibrissa next to the rod (:func:`vibrissa.reproduce.extended.reproduce_extended`:
+    figures ``ext_*``, ``extended.md`` / ``extended.csv``) into ``out``, horizon ``t_end`` (s)."""
+    from vibrissa.reproduce import extended
+
+    return extended.reproduce_extended(out, t_end=t_end, progress=progress)
