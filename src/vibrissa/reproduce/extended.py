@@ -105,11 +105,22 @@ def run_extended(selected: Sequence[ExtendedCase], *,
                  progress: Callable[[str], None] | None = None) -> list[ExtendedResult]:
     """Simulate each case with the integrator's defaults and ``metrics=True``, one at a
     time (so that each has its own wall time), on the output grid of its mode
-    (:func:`~vibrissa.reproduce.cases.sample_times`; the stepping does not depend on it)."""
+    (:func:`~vibrissa.reproduce.cases.sample_times`; the stepping does not depend on it).
+
+    Before the timed runs, each plant runs once for 1 ms: that loads its extension and
+    does (and caches) its class-(2) check, one-time costs that would otherwise land in
+    the first case of the plant."""
     from vibrissa import simulation
 
     progress = progress or _log.info
     selected = list(selected)
+    warm = {}
+    for case in selected:
+        warm.setdefault(case.plant, case.scenario.replace(t_end=1e-3))
+    t0 = time.perf_counter()
+    for sc in warm.values():
+        simulation.simulate(sc, t_eval=[], metrics=True)
+    progress(f"extended: plants {', '.join(warm)} loaded and checked in {time.perf_counter() - t0:.2f} s")
     results = []
     for i, case in enumerate(selected, 1):
         t_eval = sample_times(case.scenario)
@@ -315,7 +326,8 @@ def write_report(results: Sequence[ExtendedResult], out: Path, *, wall: float,
               ""]
     lines += markdown_table(results, METRICS_TABLE)
     lines += ["", "## Solver statistics and wall time", "",
-              "Each case simulated on its own (one thread); wall/step is the wall time per accepted step.", ""]
+              "Each case simulated on its own (one thread), after a 1-ms warm-up run per plant (loading its extension, "
+              "its class-(2) check); wall/step is the wall time per accepted step.", ""]
     lines += markdown_table(results, SOLVER_TABLE)
     lines += ["", "## Figures", ""]
     lines += [f"- `{stem}.png` / `.pdf`" for stem in figure_stems]
