@@ -7,7 +7,9 @@ For every plant x paper mode x adaptor (monotone, decay, dual; 40 s):
 
 * extension: ``vibrissa.simulate`` (compiled Radau IIA + event location, the plant's
   generated closed loop), median of ``--repeat`` runs after one warm-up (which also
-  loads the plant's extension and does its class-(2) check); accepted steps, nfev,
+  loads the plant's extension and does its class-(2) check), the plants' runs of one
+  mode and adaptor interleaved (rod, elastic:2, elastic:3, rod, ...) so that a drift of
+  the machine's speed affects them alike; accepted steps, nfev,
   njev, nlu from its stats; cost per step = wall time / accepted steps, and its ratio to
   the rod's in the same mode and adaptor;
 * scipy: ``solve_ivp(method='Radau')`` on the same closed loop, for the monotone
@@ -144,26 +146,33 @@ def main(argv=None):
     rows = []
     for mode in MODES:
         for adaptor in adaptors:
-            for pl in plants:
-                sc = vibrissa.Scenario.paper(mode, adaptor, plant=pl, t_end=T)
-                grid = np.linspace(0.0, T, 401)
-
-                def run_ext(s=sc, g=grid):
-                    return vibrissa.simulate(s, g, **opts)
-                run_ext()  # warm-up: extension loaded, class-(2) check cached
-                t_ext, tr = timed(run_ext, args.repeat)
+            scs = {pl: vibrissa.Scenario.paper(mode, adaptor, plant=pl, t_end=T) for pl in plants}
+            grid = np.linspace(0.0, T, 401)
+            for sc in scs.values():
+                vibrissa.simulate(sc, grid, **opts)  # warm-up: extension loaded, class-(2) check cached
+            # the plants' runs interleaved, so that a drift of the machine hits them alike
+            times = {pl: [] for pl in plants}
+            trs = {}
+            for _ in range(args.repeat):
+                for pl, sc in scs.items():
+                    t0 = time.perf_counter()
+                    trs[pl] = vibrissa.simulate(sc, grid, **opts)
+                    times[pl].append(time.perf_counter() - t0)
+            for pl, sc in scs.items():
+                t_ext, tr = statistics.median(times[pl]), trs[pl]
                 st = tr.stats
                 row = dict(plant=pl, mode=mode, adaptor=adaptor, horizon=T, rtol=args.rtol, atol=atol,
                            hysteresis=h, ext_s=t_ext, steps=st["accepted"], rejected=st["rejected"],
                            nfev=st["nfev"], njev=st["njev"], nlu=st["nlu"], events=st["events"],
                            us_per_step=1e6 * t_ext / st["accepted"])
                 if adaptor == "monotone" and not args.no_scipy:
-                    scs, gs = sc.replace(t_end=Ts), np.linspace(0.0, Ts, 401)
+                    sc_s, gs = sc.replace(t_end=Ts), np.linspace(0.0, Ts, 401)
                     if Ts != T:
-                        t_ext_s, tr_s = timed(lambda: vibrissa.simulate(scs, gs, **opts), args.repeat)
+                        vibrissa.simulate(sc_s, gs, **opts)
+                        t_ext_s, tr_s = timed(lambda: vibrissa.simulate(sc_s, gs, **opts), args.repeat)
                     else:
                         t_ext_s, tr_s = t_ext, tr
-                    run_sp = scipy_monotone(scs, gs, args.rtol, atol)
+                    run_sp = scipy_monotone(sc_s, gs, args.rtol, atol)
                     t_sp, (sig, sst) = timed(run_sp, args.scipy_repeat)
                     row.update(scipy_horizon=Ts, scipy_s=t_sp, ext_same_horizon_s=t_ext_s,
                                scipy_over_ext=t_sp / t_ext_s, scipy_steps=sst["steps"], scipy_nfev=sst["nfev"],
