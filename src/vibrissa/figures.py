@@ -361,7 +361,9 @@ def fig_plants(trajs, scenarios, left: str, D, title: str) -> "plt.Figure":
             t = np.asarray(traj.t, dtype=float)
             q = np.asarray(getattr(traj, name), dtype=float)
             sel = (t >= lo) & (t <= hi)
-            _plot_signal(ax, t[sel], q[sel], color=plant_color(plant, i), label=plant)
+            # the first plant on top: the chains' wider bands of fast oscillation stay visible under it
+            _plot_signal(ax, t[sel], q[sel], color=plant_color(plant, i), label=plant,
+                         zorder=3 + len(plants) - i)
             everything.append(q[sel])
         gust_marks(ax, sc0)
         if j == 0:
