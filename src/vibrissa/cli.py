@@ -149,7 +149,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--quick", action="store_true", help="shortened horizons (for tests)")
     p.add_argument("--extended", action="store_true",
                    help="also the elastic vibrissa (elastic:2, elastic:3) next to the rod in the paper's modes, "
-                        "monotone and two-exponent adaptors: figures ext_*, extended.md")
+                        "monotone and two-exponent adaptors: extra figures and extended.md")
     p.set_defaults(func=cmd_reproduce)
 
     try:
