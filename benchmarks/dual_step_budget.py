@@ -1,0 +1,73 @@
+"""Where the two-exponent adaptor's steps go: a budget by regime, against the decay adaptor.
+
+    python benchmarks/dual_step_budget.py [--modes exploratory foveal passive] [--t-end 40]
+
+For each paper mode, the accepted steps of the 40-s dual run (default options) are
+classified by the state at the step's end:
+
+* inside the tube (|e| < lam);
+* excursion: outside with s = |e| - lam >= 1e-5 rad;
+* quasi-steady sliding: 0 < s < 1e-5 rad and the law's rate gamma sqrt(s) within 1e-3
+  of the equivalent gain rate kdot_eq (vibrissa.model.sliding): the solution sits at its
+  offset s* = (kdot_eq / gamma)^2;
+* transient: 0 < s < 1e-5 rad, farther from kdot_eq (the bounce sequences at the onset
+  of sliding and the decay of the oscillation about s*).
+
+Printed per class: steps, time covered, median step. The quasi-steady share bounds what
+a reduced sliding model entered at the quasi-steady state could save; the last column is
+the dual/decay step ratio if those steps cost nothing.
+"""
+from __future__ import annotations
+
+import argparse
+
+import numpy as np
+
+from vibrissa import Scenario, simulate
+from vibrissa.model.sliding import equivalent_gain_rate
+
+S_SMALL = 1e-5      # rad: below this an outside state is near the boundary
+QUASI_STEADY = 1e-3  # relative mismatch of gamma sqrt(s) and kdot_eq
+
+
+def budget(mode: str, t_end: float) -> dict:
+    sc = Scenario.paper(mode, "dual", t_end=t_end)
+    tr = simulate(sc)
+    decay_steps = simulate(Scenario.paper(mode, "decay", t_end=t_end)).stats["accepted"]
+    t, s = tr.t, np.abs(tr.e) - sc.lam
+    h, s1 = np.diff(t), s[1:]
+    keq = equivalent_gain_rate(sc, t[1:], tr.k[1:], np.sign(tr.e[1:]))
+    with np.errstate(divide="ignore", invalid="ignore"):
+        mismatch = np.abs(sc.gamma * np.sqrt(np.maximum(s1, 0.0)) - keq) / np.abs(keq)
+    near = (s1 > 0) & (s1 < S_SMALL)
+    classes = {
+        "inside": s1 <= 0,
+        "excursion": s1 >= S_SMALL,
+        "quasi-steady": near & (mismatch < QUASI_STEADY),
+        "transient": near & ~(mismatch < QUASI_STEADY),
+    }
+    out = {"mode": mode, "steps": len(h), "decay_steps": decay_steps, "classes": {}}
+    for name, m in classes.items():
+        out["classes"][name] = (int(m.sum()), float(h[m].sum()), float(np.median(h[m])) if m.any() else 0.0)
+    return out
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--modes", nargs="+", default=["passive", "exploratory", "foveal"])
+    ap.add_argument("--t-end", type=float, default=40.0)
+    args = ap.parse_args()
+    print("| mode | class | steps | time (s) | median h (s) |")
+    print("|---|---|---:|---:|---:|")
+    for mode in args.modes:
+        b = budget(mode, args.t_end)
+        for name, (n, T, hm) in b["classes"].items():
+            print(f"| {mode} | {name} | {n} | {T:.3f} | {hm:.2e} |")
+        qs = b["classes"]["quasi-steady"][0]
+        print(f"| {mode} | all dual / decay | {b['steps']} / {b['decay_steps']} = "
+              f"{b['steps'] / b['decay_steps']:.1f} | | without quasi-steady: "
+              f"{(b['steps'] - qs) / b['decay_steps']:.1f} |")
+
+
+if __name__ == "__main__":
+    main()
