@@ -40,6 +40,17 @@ def test_elastic_runs_every_adaptor(plant, adaptor):
     assert len(tr.entries) > 0
 
 
+def test_elastic_results_do_not_depend_on_the_thread_count():
+    scs = [Scenario.paper(m, a, plant="elastic:3", t_end=0.5) for m in ("exploratory", "foveal") for a in ("decay", "dual")]
+    one = vibrissa.simulate_many(scs, workers=1)
+    two = vibrissa.simulate_many(scs, workers=2)
+    for a, b, sc in zip(one, two, scs):
+        np.testing.assert_array_equal(a.q, b.q)
+        np.testing.assert_array_equal(a.k, b.k)
+        assert a.stats == b.stats
+        np.testing.assert_array_equal(a.k, simulate(sc).k)
+
+
 def test_rod_is_the_default_and_unchanged():
     a = simulate(Scenario.paper("foveal", "decay", t_end=1.0))
     b = simulate(Scenario.paper("foveal", "decay", plant="rod", t_end=1.0))

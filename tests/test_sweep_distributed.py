@@ -125,6 +125,15 @@ def test_cluster_sweep_equals_the_local_threaded_sweep_bitwise(client, reference
         assert np.array_equal(pts[m].values, reference[m].values.ravel(), equal_nan=True), m
 
 
+def test_cluster_sweep_of_an_elastic_plant_equals_the_local_sweep(client):
+    """A shipped plant's sweep (its own extension module) on the workers: same bits."""
+    base = BASE.replace(plant="elastic:2", t_end=3.0)
+    axes = dict(k_bend=[0.005, 0.0132, 0.05], gamma=[20.0, 80.0])
+    local = sweep(base, workers=2, **KW, **axes)
+    assert (local.status.values == 0).all(), local.message.values
+    same(sweep(base, client=client, chunk=2, **KW, **axes), local)
+
+
 def test_cluster_arguments_are_checked_before_any_file(tmp_path, client):
     out = tmp_path / "s.zarr"
     with pytest.raises(TypeError, match="client must be a dask.distributed.Client or a scheduler address"):

@@ -32,7 +32,8 @@ class SimulationError(RuntimeError):
     t : float
         Time (s) where the integration stopped.
     state : numpy.ndarray
-        State (phi rad, dphi rad/s, k N m/rad) there.
+        The closed-loop state x = (q, q', k) there: the plant's coordinates (rad), their
+        rates (rad/s) and the gain (N m/rad); for the rod (phi, dphi, k).
     reason : str
         Short status name: ``step_too_small``, ``max_steps``, ``nonfinite``, ``k_max``,
         ``max_events``, ``model_error``, ``no_memory``.
