@@ -74,8 +74,9 @@ class Layout:
         if clash:
             raise ValueError(f"plant {pl.name!r}: parameter names {clash} are the controller's")
         object.__setattr__(self, "scalars", tuple((p.name, p.unit) for p in pl.parameters) + CONTROL)
-        coords = tuple(_A.Signal(q, "rad", f"coordinate {q}") for q in pl.coordinates)
-        rates = tuple(_A.Signal(f"d{q}", "rad/s", f"rate of {q}") for q in pl.coordinates)
+        names = pl.coordinate_names or tuple((f"coordinate {q}", f"rate of {q}") for q in pl.coordinates)
+        coords = tuple(_A.Signal(q, "rad", n[0]) for q, n in zip(pl.coordinates, names))
+        rates = tuple(_A.Signal(f"d{q}", "rad/s", n[1]) for q, n in zip(pl.coordinates, names))
         object.__setattr__(self, "state", coords + rates + (_A.GAIN_SIGNAL,))
         object.__setattr__(self, "output_coordinate", pl.output_coordinate())
 

@@ -119,6 +119,9 @@ class Plant:
     validate : callable or None
         ``validate(values)`` raises ``ValueError`` for a numeric parameter set that is
         outside the model's domain (called by :meth:`resolve`).
+    coordinate_names : tuple of (str, str)
+        Long names of each coordinate and of its rate (for the state's metadata, e.g.
+        netCDF ``long_name``); default "coordinate <name>", "rate of <name>".
     """
 
     name: str
@@ -129,6 +132,7 @@ class Plant:
     output_unit: str = "rad"
     description: str = ""
     validate: Callable[[Mapping[str, float]], None] | None = field(default=None, compare=False)
+    coordinate_names: tuple[tuple[str, str], ...] = ()
 
     #: Name and unit of the actuated input and of the disturbance.
     input_name = "M_u"
@@ -143,8 +147,12 @@ class Plant:
         if not self.coordinates or len(set(self.coordinates)) != len(self.coordinates):
             raise ValueError(f"plant {self.name!r}: coordinate names must be non-empty and "
                              f"unique, got {self.coordinates}")
+        if self.coordinate_names and len(self.coordinate_names) != len(self.coordinates):
+            raise ValueError(f"plant {self.name!r}: coordinate_names needs one (name, rate name) pair "
+                             f"per coordinate ({len(self.coordinates)})")
         object.__setattr__(self, "parameters", tuple(self.parameters))
         object.__setattr__(self, "coordinates", tuple(self.coordinates))
+        object.__setattr__(self, "coordinate_names", tuple(tuple(p) for p in self.coordinate_names))
 
     # -- parameters ------------------------------------------------------------------
     @property
@@ -396,7 +404,8 @@ def rod() -> Plant:
     coordinate phi (rad), parameters m, c, d, L, a, g at the paper's values, output
     y = phi."""
     return Plant("rod", _ROD_PARAMETERS, vibrissa_system, ("phi",),
-                 description="rigid rod on a viscoelastic support (eq. (1))")
+                 description="rigid rod on a viscoelastic support (eq. (1))",
+                 coordinate_names=(("rod angle", "rod angular rate"),))
 
 
 #: Material data of a rat macrovibrissa used for the elastic defaults (SI):
@@ -553,10 +562,13 @@ def elastic(links: int = 2, output: str = "base") -> Plant:
     )
     coords = ("phi",) + tuple(f"theta{i}" for i in range(1, links))
     name = f"elastic:{links}" + (":tip" if output == "tip" else "")
+    long = (("base segment angle", "base segment angular rate"),) + tuple(
+        (f"angle of segment {i + 1} relative to segment {i}", f"rate of the angle of segment {i + 1} relative to segment {i}")
+        for i in range(1, links))
     return Plant(name, params, _ElasticBuilder(links), coords,
                  output=tip_angle if output == "tip" else None,
                  description=f"{links} rigid segments joined by rotational springs and dampers",
-                 validate=_ElasticDomain(links))
+                 validate=_ElasticDomain(links), coordinate_names=long)
 
 
 #: Plants known by name to :func:`plant` besides the shipped ones (:func:`register`).

@@ -51,6 +51,24 @@ def test_elastic_results_do_not_depend_on_the_thread_count():
         np.testing.assert_array_equal(a.k, simulate(sc).k)
 
 
+def test_trajectory_files_carry_every_coordinate(tmp_path):
+    from vibrissa.trajectory import Trajectory
+
+    tr = simulate(Scenario.paper("exploratory", "decay", plant="elastic:3", t_end=0.2))
+    ds = tr.to_xarray()
+    assert list(ds.coordinate.values) == ["phi", "theta1", "theta2"]
+    assert ds.q.attrs["units"] == "rad" and ds.dq.attrs["units"] == "rad/s"
+    assert ds.phi.attrs["long_name"] == "base segment angle"
+    for name in ("a.npz", "a.nc"):
+        back = Trajectory.load(tr.save(tmp_path / name))
+        np.testing.assert_array_equal(back.q, tr.q)
+        np.testing.assert_array_equal(back.dq, tr.dq)
+        assert back.scenario == tr.scenario
+    rod = simulate(Scenario.paper("passive", t_end=0.2)).to_xarray()
+    assert rod.phi.attrs == {"long_name": "rod angle", "units": "rad"}
+    assert list(rod.coordinate.values) == ["phi"] and rod.q.shape == (rod.time.size, 1)
+
+
 def test_rod_is_the_default_and_unchanged():
     a = simulate(Scenario.paper("foveal", "decay", t_end=1.0))
     b = simulate(Scenario.paper("foveal", "decay", plant="rod", t_end=1.0))

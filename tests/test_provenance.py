@@ -155,8 +155,7 @@ def test_trajectory_to_xarray_has_units_and_long_names():
     ds = tr.to_xarray()
     assert ds.attrs["Conventions"] == "CF-1.10" and vibrissa.__version__ in ds.attrs["source"]
     assert ds.time.attrs["units"] == "s" and ds.time.attrs["standard_name"] == "time"
-    assert ds.phi.attrs == {"long_name": "output coordinate (the rod's angle, a chain's base angle)", "units": "rad"}
-    assert ds.q.attrs["units"] == "rad" and list(ds.coordinate.values) == ["phi"]
+    assert ds.phi.attrs == {"long_name": "rod angle", "units": "rad"}
     assert ds.k.attrs["units"] == "N m/rad" and ds.u.attrs["units"] == "N m"
     np.testing.assert_array_equal(ds.k.values, tr.k)
     np.testing.assert_array_equal(ds.time.values, tr.t)

@@ -17,11 +17,16 @@ def _package_version() -> str:
     return version()
 
 
-def _columns():
+def _columns(scenario: Any = None):
+    """The signals phi, dphi, k: the output coordinate, its rate and the gain, with the
+    plant's long names (the rod's when the scenario names no plant)."""
     from vibrissa.model import automaton as A
+    from vibrissa.model import parameters as P
 
-    return (A.Signal("phi", "rad", "output coordinate (the rod's angle, a chain's base angle)"),
-            A.Signal("dphi", "rad/s", "rate of the output coordinate"), A.GAIN_SIGNAL)
+    lay = getattr(scenario, "layout", P.ROD)
+    j = lay.output_coordinate if lay.output_coordinate is not None else 0
+    q, dq = lay.state[j], lay.state[lay.n + j]
+    return (A.Signal("phi", q.unit, q.long_name), A.Signal("dphi", dq.unit, dq.long_name), A.GAIN_SIGNAL)
 
 
 class SimulationError(RuntimeError):
@@ -250,7 +255,7 @@ class Trajectory:
 
         u = provenance.udunits
         data: dict[str, Any] = {}
-        for sig in _columns() + A.OUTPUTS:
+        for sig in _columns(self.scenario) + A.OUTPUTS:
             data[sig.name] = xr.Variable(("time",), np.asarray(getattr(self, sig.name), dtype=float),
                                          {"long_name": sig.long_name, "units": u(sig.unit)})
         for name, unit, what in (("q", "rad", "generalized coordinates"), ("dq", "rad/s", "their rates")):
