@@ -45,6 +45,16 @@ class Signal:
 #: :class:`vibrissa.model.parameters.Layout`); the run limit ``k_max`` bounds it.
 GAIN_SIGNAL = Signal("k", "N m/rad", "adaptive gain")
 GAIN = GAIN_SIGNAL.name
+
+
+def __getattr__(name: str):
+    # STATE: the default plant's (the rod's) closed-loop state, derived from its layout
+    # (vibrissa.model.parameters.ROD.state), not declared here
+    if name == "STATE":
+        from .parameters import ROD
+
+        return ROD.state
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 #: Closed-loop outputs y (evaluated in the mode active at each point), in vector order.
 OUTPUTS: tuple[Signal, ...] = (
     Signal("e", "rad", "tracking error"),

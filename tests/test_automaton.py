@@ -13,14 +13,12 @@ import pytest
 from vibrissa.codegen import docs
 from vibrissa.model import automaton as A
 from vibrissa.model import metrics as MET
-from vibrissa.model import parameters as P
-from vibrissa.model import plants
 
 REPO = Path(__file__).resolve().parents[1]
 
 #: Names the runtime must not know: adaptors, modes, events, states, outputs, parameters.
 DECLARED_NAMES = ({a.name for a in A.AUTOMATA} | {m.name for m in A.MODES} | {e.name for e in A.EVENTS}
-                  | {e.record for e in A.EVENTS} | set(P.STATE_NAMES) | {s.name for s in A.OUTPUTS}
+                  | {e.record for e in A.EVENTS} | {s.name for s in A.STATE + A.OUTPUTS}
                   | {g.name for g in A.SWITCHING if g.name != "tube"} | set(A.CLOCKS))
 
 
@@ -67,15 +65,8 @@ def test_extension_tables_match_the_declaration():
     assert _core.AUTOMATA == tuple(a.name for a in A.AUTOMATA)
     assert _core.MODE_NAMES == tuple(m.name for m in A.MODES)
     assert _core.EVENT_RECORDS == tuple(e.record for e in A.EVENTS)
-    assert _core.STATE_NAMES == P.STATE_NAMES == ("phi", "dphi", "k")
+    assert _core.STATE_NAMES == tuple(s.name for s in A.STATE)
     assert _core.MET_COUNT == len(MET.OBSERVED)
-    from vibrissa.runtime_build import core_for
-
-    for name in ("elastic:2", "elastic:3"):
-        core = core_for(name)
-        lay = P.layout(plants.plant(name))
-        assert core.PLANT == name and core.STATE_NAMES == lay.state_names and core.NP == lay.np
-        assert core.AUTOMATA == _core.AUTOMATA and core.MET_COUNT == _core.MET_COUNT
 
 
 def test_mode_sequence_agrees_with_the_event_lists():

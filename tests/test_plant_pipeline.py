@@ -69,6 +69,21 @@ def test_trajectory_files_carry_every_coordinate(tmp_path):
     assert list(rod.coordinate.values) == ["phi"] and rod.q.shape == (rod.time.size, 1)
 
 
+def test_each_plant_module_has_the_declared_tables():
+    from vibrissa import _core
+    from vibrissa.model import automaton as A
+    from vibrissa.model import metrics as MET
+    from vibrissa.runtime_build import core_for
+
+    assert _core.PLANT == "rod" and _core.STATE_NAMES == P.STATE_NAMES == ("phi", "dphi", "k")
+    for name in ("elastic:2", "elastic:3"):
+        core = core_for(name)
+        lay = P.layout(plants.plant(name))
+        assert core.PLANT == name and core.STATE_NAMES == lay.state_names and core.NP == lay.np
+        assert core.AUTOMATA == _core.AUTOMATA == tuple(a.name for a in A.AUTOMATA)
+        assert core.MET_COUNT == len(MET.OBSERVED)
+
+
 def test_rod_is_the_default_and_unchanged():
     a = simulate(Scenario.paper("foveal", "decay", t_end=1.0))
     b = simulate(Scenario.paper("foveal", "decay", plant="rod", t_end=1.0))
