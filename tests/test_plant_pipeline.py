@@ -250,6 +250,17 @@ def test_user_plant_cache_and_errors(cache, monkeypatch):
         compile_plant(_sprung_rod("sprung_rod_nocc"))
 
 
+def test_unwritable_cache_is_a_clear_error(tmp_path, monkeypatch):
+    from vibrissa import runtime_build
+
+    blocker = tmp_path / "file"
+    blocker.write_text("not a folder")
+    monkeypatch.setenv("VIBRISSA_CACHE", str(blocker))
+    runtime_build._LOADED.clear()
+    with pytest.raises(CompilerError, match="cache folder.*VIBRISSA_CACHE"):
+        compile_plant(_sprung_rod("sprung_rod_nocache"))
+
+
 def test_state_limit_is_enforced(cache):
     limit = vibrissa.runtime_build.state_limit()
     links = (limit - 1) // 2 + 1            # 2 N + 1 > limit

@@ -166,8 +166,12 @@ def _build(plant: "Plant") -> ModuleType:
     folder = cache_dir() / key[:20]
     target = folder / f"{module}{suffix}"
     if not target.is_file():
-        folder.mkdir(parents=True, exist_ok=True)
-        _compile(texts, src, folder, module, target)
+        try:
+            folder.mkdir(parents=True, exist_ok=True)
+            _compile(texts, src, folder, module, target)
+        except OSError as exc:
+            raise CompilerError(f"cannot build plant {plant.name!r} in the cache folder {folder} ({exc}); "
+                                "set $VIBRISSA_CACHE to a writable folder") from None
     spec = importlib.util.spec_from_file_location(f"vibrissa.{module}", target)
     mod = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(mod)
