@@ -2,9 +2,9 @@
 
     python benchmarks/hysteresis.py [MODE] [--horizon 40]      (default: exploratory)
 
-Per h: entries/exits at rtol 1e-6 and 1e-8 (the same numbers at both mean the events
-are resolved, not decided by the integration error), accepted steps and wall time at
-rtol 1e-6, and k(t_end) at both. The default h (vibrissa.SolverOptions().hysteresis)
+Per h: entries/exits at rtol 1e-6, 1e-8 and 1e-10 (the same numbers at all mean the
+events are resolved, not decided by the integration error), accepted steps and wall
+time at rtol 1e-6, and k(t_end) at each. The default h (vibrissa.SolverOptions().hysteresis)
 is the smallest h with equal counts in the paper's cases (docs/hybrid.md).
 """
 from __future__ import annotations
@@ -23,16 +23,19 @@ def main() -> None:
     a = ap.parse_args()
     sc = Scenario.paper(a.mode, "dual", t_end=a.horizon)
     print(f"{a.mode} / dual, {sc.t_end:g} s; default h = {SolverOptions().hysteresis:g} rad")
-    print("| h (rad) | entries/exits rtol 1e-6 | entries/exits rtol 1e-8 | steps (1e-6) | wall 1e-6 (s) "
-          "| k(t_end) 1e-6 | k(t_end) 1e-8 |")
-    print("|---|---|---|---:|---:|---|---|")
-    for h in (1e-8, 1e-12, 1e-14, 1e-15, 1e-16, 0.0):
-        t0 = time.perf_counter()
-        a6 = simulate(sc, hysteresis=h, rtol=1e-6, max_steps=10**9)
-        wall = time.perf_counter() - t0
-        a8 = simulate(sc, hysteresis=h, rtol=1e-8, max_steps=10**9)
-        print(f"| {h:g} | {len(a6.entries)}/{len(a6.exits)} | {len(a8.entries)}/{len(a8.exits)} | "
-              f"{a6.stats['accepted']} | {wall:.2f} | {a6.k[-1]:.10g} | {a8.k[-1]:.10g} |", flush=True)
+    rtols = (1e-6, 1e-8, 1e-10)
+    print("| h (rad) | entries/exits at rtol " + " / ".join(f"{r:g}" for r in rtols)
+          + " | steps (1e-6) | wall 1e-6 (s) | k(t_end) at " + " / ".join(f"{r:g}" for r in rtols) + " |")
+    print("|---|---|---:|---:|---|")
+    for h in (1e-12, 1e-13, 1e-14, 1e-15, 1e-16, 0.0):
+        runs, wall = [], 0.0
+        for rtol in rtols:
+            t0 = time.perf_counter()
+            runs.append(simulate(sc, hysteresis=h, rtol=rtol, max_steps=10**9))
+            wall = wall or time.perf_counter() - t0
+        print(f"| {h:g} | " + " / ".join(f"{len(r.entries)}/{len(r.exits)}" for r in runs)
+              + f" | {runs[0].stats['accepted']} | {wall:.2f} | "
+              + " / ".join(f"{r.k[-1]:.10g}" for r in runs) + " |", flush=True)
 
 
 if __name__ == "__main__":
