@@ -1,0 +1,67 @@
+"""Accuracy of every paper case against a tight integration of the unreduced law.
+
+    python benchmarks/dual_accuracy.py [--horizon 5] [--points 2001]
+
+For the nine paper cases (mode x adaptor) over the horizon: the extension at rtol 1e-6,
+1e-8, 1e-10 (atol 1e-3 rtol, default hysteresis) against the extension at rtol 1e-11 with
+hysteresis 0 (the paper's law exactly), on a grid of --points times: max |k - k_ref| /
+max |k_ref| and max |phi - phi_ref| (rad), and the entry counts of each run. (At rtol
+1e-12 the foveal dual case stops with the step below its floor, at t = 0.38 s.) A run
+that stops early is reported by its status; where the reference stops (the foveal dual
+case: step below its floor at t = 3.04 s), the case is compared on the horizon it
+reaches and the row says so.
+"""
+from __future__ import annotations
+
+import argparse
+
+import numpy as np
+
+from vibrissa import Scenario, SimulationError, simulate
+
+RTOLS = (1e-6, 1e-8, 1e-10)
+
+
+def errors(tr, ref) -> tuple[float, float]:
+    return (float(np.max(np.abs(tr.k - ref.k)) / max(np.max(np.abs(ref.k)), 1e-300)),
+            float(np.max(np.abs(tr.phi - ref.phi))))
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--horizon", type=float, default=5.0)
+    ap.add_argument("--points", type=int, default=2001)
+    ap.add_argument("--modes", nargs="+", default=["passive", "exploratory", "foveal"])
+    ap.add_argument("--adaptors", nargs="+", default=["monotone", "decay", "dual"])
+    a = ap.parse_args()
+    t = np.linspace(0.0, a.horizon, a.points)
+    cols = " | ".join(f"rtol {r:g}: k rel / phi (rad) / entries" for r in RTOLS)
+    print(f"| mode | adaptor | {cols} | ref entries |")
+    print("|---|---|" + "---|" * (len(RTOLS) + 1))
+    for mode in a.modes:
+        for adaptor in a.adaptors:
+            sc = Scenario.paper(mode, adaptor, t_end=a.horizon)
+            note, tt = "", t
+            try:
+                ref = simulate(sc, tt, rtol=1e-11, atol=1e-14, hysteresis=0.0, max_steps=10**9)
+            except SimulationError as exc:
+                # compared on the horizon the tight reference reaches
+                T = np.floor(exc.t * 10) / 10
+                note = f" (reference stopped: {exc.reason} at t = {exc.t:.4g} s; compared on [0, {T:g}] s)"
+                sc = sc.replace(t_end=T)
+                tt = t[t <= T]
+                ref = simulate(sc, tt, rtol=1e-11, atol=1e-14, hysteresis=0.0, max_steps=10**9)
+            cells = []
+            for r in RTOLS:
+                try:
+                    tr = simulate(sc, tt, rtol=r, atol=r * 1e-3, max_steps=10**9)
+                except SimulationError as exc:
+                    cells.append(f"stopped: {exc.reason}")
+                    continue
+                ek, ep = errors(tr, ref)
+                cells.append(f"{ek:.1e} / {ep:.1e} / {len(tr.entries)}")
+            print(f"| {mode} | {adaptor} | " + " | ".join(cells) + f" | {len(ref.entries)}{note} |", flush=True)
+
+
+if __name__ == "__main__":
+    main()
