@@ -7,9 +7,8 @@ For the nine paper cases (mode x adaptor) over the horizon: the extension at rto
 hysteresis 0 (the paper's law exactly), on a grid of --points times: max |k - k_ref| /
 max |k_ref| and max |phi - phi_ref| (rad), and the entry counts of each run. (At rtol
 1e-12 the foveal dual case stops with the step below its floor, at t = 0.38 s.) A run
-that stops early is reported by its status; where the reference stops (the foveal dual
-case: step below its floor at t = 3.04 s), the case is compared on the horizon it
-reaches and the row says so.
+that stops early is reported by its status; where the reference stops, the case is
+compared on the horizon it reaches and the row says so.
 """
 from __future__ import annotations
 

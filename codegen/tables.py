@@ -103,8 +103,8 @@ def source(lay: P.Layout = P.ROD) -> str:
     for c in CH.charts_of(lay):
         atol, hyst = c.scales(lay)
         out.append(f'    {{"{c.name}", {int(c.sided)}, {{' + ", ".join(repr(v) for v in atol)
-                   + "}, {" + ", ".join(repr(v) for v in hyst)
-                   + f"}}}}, /* x = {c.coordinates} */")
+                   + "}, {" + ", ".join(repr(v) for v in hyst) + f"}}, {c.atol_min!r}"
+                   + f"}}, /* x = {c.coordinates} */")
     out += ["};",
            "", "const hyb_automaton VIB_AUTOMATA[VIB_NAUTOMATA] = {"]
     for a in A.AUTOMATA:

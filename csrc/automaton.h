@@ -73,6 +73,7 @@ typedef struct {
     int sided;
     double atol_scale[VIB_NX];      /* absolute tolerance per component / the run's atol */
     double hysteresis_scale[VIB_NX];/* ... at least this times the run's hysteresis */
+    double atol_min;                /* the run's atol is taken as at least this (see charts.py) */
 } hyb_chart;
 
 typedef struct {

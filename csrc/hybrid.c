@@ -740,7 +740,7 @@ int hyb_run(const hyb_config *cfg, const double *p, int automaton, const double 
     }
     const int chart = cfg->chart >= 0 ? cfg->chart : VIB_AUTOMATA[automaton].chart;
     for (int i = 0; i < VIB_NX; ++i)
-        opt.atol[i] = fmax(cfg->atol * VIB_CHARTS[chart].atol_scale[i],
+        opt.atol[i] = fmax(fmax(cfg->atol, VIB_CHARTS[chart].atol_min) * VIB_CHARTS[chart].atol_scale[i],
                            cfg->hysteresis * VIB_CHARTS[chart].hysteresis_scale[i]);
     opt.max_steps = cfg->max_steps;
     opt.h_init = cfg->h_init;

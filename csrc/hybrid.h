@@ -47,7 +47,7 @@
  *
  * Coordinates: the integrator integrates x in the automaton's chart (automaton.h,
  * vibrissa.model.charts), with per-component absolute tolerances
- * max(atol * atol_scale, hysteresis * hysteresis_scale) of the chart; the switching functions are evaluated in it (the tube chart carries
+ * max(max(atol, atol_min) * atol_scale, hysteresis * hysteresis_scale) of the chart; the switching functions are evaluated in it (the tube chart carries
  * s = |e| - lam itself). Observers, hyb_dense and the result see the physical state.
  *
  * Per-step observers: hyb_run calls an optional observer once at the start and once per

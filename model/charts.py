@@ -55,6 +55,16 @@ TUBE_ATOL_SCALE = (1e-9, 1e-6, 1.0)
 #: at speed collapse below the step floor.
 TUBE_HYSTERESIS_SCALE = (1e-3, 0.0, 0.0)
 
+#: The tube chart takes the run's atol as at least this (in the units of each component
+#: before its scale): s is not resolved below 1e-22 rad, nor s' below 1e-19 rad/s. s''
+#: is the difference of the plant's and the reference's accelerations (up to ~5e3 rad/s^2
+#: in the foveal case), so its rounding (~1e-12 rad/s^2) sets how finely s' and s can be
+#: controlled near s = 0. Measured: the foveal dual case at rtol 1e-11 stops with its step
+#: below the floor right after an entry at t = 3.0019 s with atol 1e-14 (s to 1e-23 rad),
+#: and runs with atol 1e-13, 1e-12, 1e-11 (427 entries each, k(3.1 s) equal to 1.4e-12).
+#: Runs with atol >= 1e-13 (the default is 1e-9) are unaffected.
+TUBE_ATOL_MIN = 1e-13
+
 
 def tube_distance(e, par: Mapping):
     """s = |e| - lam (rad) from the error e: negative inside the tube."""
@@ -80,7 +90,8 @@ class Chart:
     :class:`vibrissa.model.parameters.Layout` ``lay``).
 
     Component i is integrated with the absolute tolerance
-    max(atol * atol_scale_i, h * hysteresis_scale_i) (h the run's exit hysteresis), where
+    max(max(atol, atol_min) * atol_scale_i, h * hysteresis_scale_i) (h the run's exit
+    hysteresis), where
     the scales are given for (the output coordinate's slot, its rate's slot, every other
     component) and expanded by :meth:`scales`.
     ``point(x, sig, sigma, par, lay)`` -> :class:`Point`;
@@ -96,6 +107,7 @@ class Chart:
     atol_scale: tuple[float, float, float]
     hysteresis_scale: tuple[float, float, float]
     needs_output_coordinate: bool
+    atol_min: float
     point: Callable
     rates: Callable
     from_physical: Callable
@@ -165,13 +177,13 @@ def _tube_from_physical(xp, sig, sigma, par, lay):
 
 
 CHARTS: tuple[Chart, ...] = (
-    Chart("physical", False, "(q, q', k)", (1.0, 1.0, 1.0), (0.0, 0.0, 0.0), False,
+    Chart("physical", False, "(q, q', k)", (1.0, 1.0, 1.0), (0.0, 0.0, 0.0), False, 0.0,
           _phys_point, _phys_rates,
           lambda xp, sig, sigma, par, lay: ca.vertcat(*[xp[i] for i in range(lay.nx)]),
           lambda x, sig, sigma, par, lay: 1 + 0 * x[0]),
     Chart("tube", True, "(q, q', k) with y, y' replaced by s, s'; s = sigma e - lam",
           (TUBE_ATOL_SCALE[0], TUBE_ATOL_SCALE[1], TUBE_ATOL_SCALE[2]),
-          (TUBE_HYSTERESIS_SCALE[0], TUBE_HYSTERESIS_SCALE[1], TUBE_HYSTERESIS_SCALE[2]), True,
+          (TUBE_HYSTERESIS_SCALE[0], TUBE_HYSTERESIS_SCALE[1], TUBE_HYSTERESIS_SCALE[2]), True, TUBE_ATOL_MIN,
           _tube_point, _tube_rates, _tube_from_physical,
           lambda x, sig, sigma, par, lay: x[lay.output_coordinate] + (1 + SIDE_FLIP) * par["lam"]),
 )
