@@ -40,6 +40,7 @@ import numpy as np
 
 import vibrissa
 from vibrissa.model.plants import plant as plant_model
+from _timing import deviation, timed  # noqa: E402  (benchmarks/_timing.py)
 
 MODES = ("passive", "exploratory", "foveal")
 ADAPTORS = ("monotone", "decay", "dual")
@@ -47,20 +48,8 @@ PLANTS = ("rod", "elastic:2", "elastic:3")
 SIGNALS = ("phi", "k", "u")
 
 
-def timed(fn, repeat):
-    """Median wall time (s) of ``repeat`` calls of ``fn`` and the last result."""
-    times, out = [], None
-    for _ in range(repeat):
-        t0 = time.perf_counter()
-        out = fn()
-        times.append(time.perf_counter() - t0)
-    return statistics.median(times), out
 
 
-def deviation(a, b):
-    """max over SIGNALS of |a - b| / max|b| (relative to b's largest magnitude)."""
-    return max(float(np.abs(np.asarray(getattr(a, n)) - getattr(b, n)).max()
-                     / max(np.abs(getattr(b, n)).max(), 1e-300)) for n in SIGNALS)
 
 
 def monotone_closed_loop(sc):

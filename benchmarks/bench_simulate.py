@@ -25,9 +25,7 @@ from __future__ import annotations
 
 import argparse
 import json
-import statistics
 import sys
-import time
 from pathlib import Path
 
 import numpy as np
@@ -38,24 +36,15 @@ import reference as R  # noqa: E402
 from handwritten import eq1_acceleration  # noqa: E402
 
 import vibrissa  # noqa: E402
+from _timing import deviation, timed  # noqa: E402  (benchmarks/_timing.py)
 
 MODES = ("passive", "exploratory", "foveal")
 ADAPTORS = ("monotone", "decay", "dual")
 SIGNALS = ("phi", "k", "u")
 
 
-def timed(fn, repeat):
-    times, out = [], None
-    for _ in range(repeat):
-        t0 = time.perf_counter()
-        out = fn()
-        times.append(time.perf_counter() - t0)
-    return statistics.median(times), out
 
 
-def deviation(a, b):
-    return max(float(np.abs(np.asarray(getattr(a, n)) - getattr(b, n)).max()
-                     / max(np.abs(getattr(b, n)).max(), 1e-300)) for n in SIGNALS)
 
 
 def cvodes_monotone(sc, t_grid, rtol, atol):

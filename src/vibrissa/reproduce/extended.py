@@ -37,6 +37,7 @@ from vibrissa import figures
 from vibrissa import metrics as M
 from vibrissa.reproduce.cases import ADAPTOR_LABEL, HORIZON, sample_times
 from vibrissa.reproduce.formatting import fmt
+from vibrissa.reproduce.report import _cell as summary_cell
 from vibrissa.scenario import Scenario
 
 _log = logging.getLogger("vibrissa.reproduce")
@@ -246,19 +247,15 @@ def row(r: ExtendedResult) -> dict[str, Any]:
 
 
 def _cell(key: str, v: Any) -> str:
-    if isinstance(v, str):
-        return v
-    if key.startswith("gust_"):
-        return M.format_D(v)
-    if key == "fraction_outside":
-        return f"{100 * v:.2f} %"
-    if key in ("exits",) + COUNTER_COLUMNS:
+    """A cell of the extended tables: the summary's format (:mod:`.report`), counts as
+    integers, times with fixed decimals."""
+    if key in ("exits",) + COUNTER_COLUMNS and not isinstance(v, str):
         return str(int(v))
     if key == "seconds":
         return f"{v:.3f}"
     if key == "us_per_step":
         return f"{v:.2f}"
-    return fmt(float(v), 4)
+    return summary_cell(key, v)
 
 
 def markdown_table(results: Sequence[ExtendedResult], columns: Sequence[str]) -> list[str]:
