@@ -39,6 +39,7 @@ is not of class (2):
 from __future__ import annotations
 
 import dataclasses
+from functools import lru_cache
 import math
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
@@ -399,6 +400,7 @@ _ROD_PARAMETERS: tuple[Parameter, ...] = (
 assert tuple(p.name for p in _ROD_PARAMETERS) == PLANT_PARAMETERS
 
 
+@lru_cache(maxsize=None)
 def rod() -> Plant:
     """The rigid rod of eq. (1) (:func:`vibrissa.model.plant.vibrissa_system`): one
     coordinate phi (rad), parameters m, c, d, L, a, g at the paper's values, output
@@ -501,6 +503,7 @@ class _ElasticDomain:
                              f"on the first segment (a <= L/{n} = {v['L'] / n} m)")
 
 
+@lru_cache(maxsize=64)
 def elastic(links: int = 2, output: str = "base") -> Plant:
     """An elastic vibrissa: ``links`` rigid uniform segments in series.
 

@@ -192,9 +192,8 @@ def _wrap(scenario, rec: dict, t_eval: np.ndarray | None, options: SolverOptions
     # phi, dphi: the output coordinate (the rod's angle, a chain's base angle) and its rate
     columns = {"phi": x[:, j].copy(), "dphi": x[:, lay.n + j].copy(), "k": x[:, lay.gain_index].copy()}
     columns.update({s.name: y[:, i].copy() for i, s in enumerate(_A.OUTPUTS)})
-    if lay.n > 1 or lay.state_names[0] != "phi":
-        columns["q"] = x[:, :lay.n].copy()
-        columns["dq"] = x[:, lay.n:2 * lay.n].copy()
+    columns["q"] = x[:, :lay.n].copy()
+    columns["dq"] = x[:, lay.n:2 * lay.n].copy()
     modes = tuple(P.MODES[i] for i in np.frombuffer(rec["mode_seq"], dtype=np.intc))
     return Trajectory(
         t=t, **columns, status=rec["status_name"], stats=dict(rec["stats"]),

@@ -157,14 +157,15 @@ def add_sweep_parsers(subparsers: Any, cmd_sweep: Callable[[argparse.Namespace],
     p.add_argument("--plant", dest="plant", action=_OrderedSpec, metavar="NAME[,NAME...]",
                    help="plant(s): rod (default), elastic:N, ...; their parameters (--k-bend, "
                         "--d-bend for elastic:N) are options like the fields")
-    for name in tuple(scenario_fields()) + _plant_parameter_options():
+    plant_options = _plant_parameter_options()
+    for name in tuple(scenario_fields()) + plant_options:
         if name in _NO_OPTION or name == "plant":
             continue
         unit = udunits(axis_units(name)) if axis_units(name) else None
         p.add_argument(f"--{_dashed(name)}", dest=name, action=_OrderedSpec, metavar="SPEC",
                        help=argparse.SUPPRESS if name not in ("gamma", "sigma", "t_d", "lam",
                                                               "dual_switch", "kappa", "t_end",
-                                                              *_plant_parameter_options())
+                                                              *plant_options)
                        else f"Scenario.{name}" + (f" ({unit})" if unit else ""))
     p.add_argument("--noise-seed", dest="noise_seed", action=_OrderedSpec, metavar="SPEC",
                    help="seeds of Noise.smooth (a dimension, also for one value); needs --noise-bound")
