@@ -1,9 +1,23 @@
 """Where the two-exponent adaptor's steps go: a budget by regime, against the decay adaptor.
 
-    python benchmarks/dual_step_budget.py [--modes exploratory foveal passive] [--t-end 40]
+    python benchmarks/dual_step_budget.py [--modes exploratory foveal passive] [--t-end 40] [--rtol 1e-6]
 
-For each paper mode, the accepted steps of the 40-s dual run (default options) are
-classified by the state at the step's end:
+For each paper mode, the accepted steps of the 40-s dual run are classified twice.
+
+By the interval of the hybrid solution that holds the step's end (first table):
+
+* inside the tube;
+* a bounce: an excursion outside shorter than BOUNCE_MAX (the outward half-oscillations
+  about the sliding offset of a bounce sequence, each one exit and one entry);
+* a sliding excursion: longer (one exit, the oscillation about the offset decaying, the
+  quasi-steady sliding, one entry).
+
+Printed per class: intervals, steps, steps per interval. The inside and bounce steps are
+what an integration that resolves the law's events needs even if the sliding
+excursions cost nothing: the last column is that floor as a ratio to the decay
+adaptor's steps.
+
+By the state at the step's end (second table):
 
 * inside the tube (|e| < lam);
 * excursion: outside with s = |e| - lam >= 1e-5 rad;
@@ -28,12 +42,31 @@ from vibrissa.model.sliding import equivalent_gain_rate
 
 S_SMALL = 1e-5      # rad: below this an outside state is near the boundary
 QUASI_STEADY = 1e-3  # relative mismatch of gamma sqrt(s) and kdot_eq
+BOUNCE_MAX = 1e-3    # s: excursions shorter than this are bounces
 
 
-def budget(mode: str, t_end: float) -> dict:
+def by_interval(tr, t_end: float) -> dict:
+    """Steps per inside interval, bounce and sliding excursion of one dual run."""
+    exits, entries = np.asarray(tr.exits), np.asarray(tr.entries)
+    later = np.searchsorted(entries, exits, side="right")
+    ends = np.where(later < len(entries), entries[np.minimum(later, len(entries) - 1)], t_end)
+    length = ends - exits
+    t1 = tr.t[1:]
+    j = np.searchsorted(exits, t1, side="left") - 1   # the last exit before the step's end
+    jj = np.maximum(j, 0)
+    outside = (j >= 0) & (t1 <= ends[jj])
+    bounce = outside & (length[jj] < BOUNCE_MAX)
+    return {
+        "inside": (len(entries), int((~outside).sum())),
+        "bounce": (int((length < BOUNCE_MAX).sum()), int(bounce.sum())),
+        "sliding excursion": (int((length >= BOUNCE_MAX).sum()), int((outside & ~bounce).sum())),
+    }
+
+
+def budget(mode: str, t_end: float, rtol: float) -> dict:
     sc = Scenario.paper(mode, "dual", t_end=t_end)
-    tr = simulate(sc)
-    decay_steps = simulate(Scenario.paper(mode, "decay", t_end=t_end)).stats["accepted"]
+    tr = simulate(sc, rtol=rtol)
+    decay_steps = simulate(Scenario.paper(mode, "decay", t_end=t_end), rtol=rtol).stats["accepted"]
     t, s = tr.t, np.abs(tr.e) - sc.lam
     h, s1 = np.diff(t), s[1:]
     keq = equivalent_gain_rate(sc, t[1:], tr.k[1:], np.sign(tr.e[1:]))
@@ -46,7 +79,8 @@ def budget(mode: str, t_end: float) -> dict:
         "quasi-steady": near & (mismatch < QUASI_STEADY),
         "transient": near & ~(mismatch < QUASI_STEADY),
     }
-    out = {"mode": mode, "steps": len(h), "decay_steps": decay_steps, "classes": {}}
+    out = {"mode": mode, "steps": len(h), "decay_steps": decay_steps, "classes": {},
+           "intervals": by_interval(tr, t_end)}
     for name, m in classes.items():
         out["classes"][name] = (int(m.sum()), float(h[m].sum()), float(np.median(h[m])) if m.any() else 0.0)
     return out
@@ -56,11 +90,23 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--modes", nargs="+", default=["passive", "exploratory", "foveal"])
     ap.add_argument("--t-end", type=float, default=40.0)
+    ap.add_argument("--rtol", type=float, default=1e-6)
     args = ap.parse_args()
+    runs = [budget(mode, args.t_end, args.rtol) for mode in args.modes]
+    print(f"rtol {args.rtol:g}, {args.t_end:g} s")
+    print("| mode | interval | intervals | steps | steps per interval |")
+    print("|---|---|---:|---:|---:|")
+    for b in runs:
+        for name, (n, k) in b["intervals"].items():
+            print(f"| {b['mode']} | {name} | {n} | {k} | {k / max(n, 1):.0f} |")
+        floor = b["intervals"]["inside"][1] + b["intervals"]["bounce"][1]
+        print(f"| {b['mode']} | inside + bounces / decay adaptor | | {floor} / {b['decay_steps']} | "
+              f"{floor / b['decay_steps']:.1f} |")
+    print()
     print("| mode | class | steps | time (s) | median h (s) |")
     print("|---|---|---:|---:|---:|")
-    for mode in args.modes:
-        b = budget(mode, args.t_end)
+    for b in runs:
+        mode = b["mode"]
         for name, (n, T, hm) in b["classes"].items():
             print(f"| {mode} | {name} | {n} | {T:.3f} | {hm:.2e} |")
         qs = b["classes"]["quasi-steady"][0]
