@@ -1,12 +1,18 @@
 """The two-exponent law near the tube boundary: the bounce sequence at the onset of
 sliding, and (optionally) the agreement with the scipy reference in tube coordinates.
 
-    python benchmarks/dual_dynamics.py [--horizon 0.1] [--reference]
+    python benchmarks/dual_dynamics.py [--mode exploratory] [--horizon 0.1] [--start 0]
+                                       [--rows 24] [--reference]
 
-Prints the exploratory dual case's alternation of inside/outside intervals (ms) from
-t = 0 (rtol 1e-8), the event counts at rtol 1e-6, 1e-8, 1e-10, and with --reference the
-reference's counts and max |k - k_ref| / max k_ref at each rtol (reference at rtol 1e-8;
-~30 s per 0.1 s of horizon).
+Prints a dual case's alternation of inside/outside intervals (ms) from the first event
+at or after --start (rtol 1e-8), the event counts on [0, horizon] at rtol 1e-6, 1e-8,
+1e-10, and with --reference the reference's counts and max |k - k_ref| / max k_ref at
+each rtol (reference at rtol 1e-8; ~30 s per 0.1 s of horizon).
+
+The onset of sliding in the exploratory case (the defaults) is a bounce sequence; so is
+the end of a short sliding excursion, e.g. ``--mode foveal --start 0.0976 --horizon
+0.104``: the oscillation about the sliding offset, not yet decayed, meets the falling
+offset.
 """
 from __future__ import annotations
 
@@ -21,14 +27,18 @@ import vibrissa
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--mode", default="exploratory")
     ap.add_argument("--horizon", type=float, default=0.1)
+    ap.add_argument("--start", type=float, default=0.0)
+    ap.add_argument("--rows", type=int, default=24)
     ap.add_argument("--reference", action="store_true")
     a = ap.parse_args()
-    sc = vibrissa.Scenario.paper("exploratory", "dual", t_end=a.horizon)
+    sc = vibrissa.Scenario.paper(a.mode, "dual", t_end=a.horizon)
     tr = vibrissa.simulate(sc, rtol=1e-8)
     ev = sorted([(t, "in ") for t in tr.entries] + [(t, "out") for t in tr.exits]) + [(a.horizon, "end")]
+    ev = [e for e in ev if e[0] >= a.start]
     print("interval  starts at (s)  lasts (ms)")
-    for (t0, kind), (t1, _) in list(zip(ev, ev[1:]))[:24]:
+    for (t0, kind), (t1, _) in list(zip(ev, ev[1:]))[:a.rows]:
         print(f"{kind}       {t0:.7f}      {1e3 * (t1 - t0):.4f}")
     t = np.linspace(0.0, a.horizon, 201)
     ref = None
