@@ -46,18 +46,17 @@ BOUNCE_MAX = 1e-3    # s: excursions shorter than this are bounces
 
 
 def by_interval(tr, t_end: float) -> dict:
-    """Steps per inside interval, bounce and sliding excursion of one dual run."""
-    exits, entries = np.asarray(tr.exits), np.asarray(tr.entries)
-    later = np.searchsorted(entries, exits, side="right")
-    ends = np.where(later < len(entries), entries[np.minimum(later, len(entries) - 1)], t_end)
-    length = ends - exits
+    """Steps per inside interval, bounce and sliding excursion of one dual run (the
+    excursions are the trajectory's outside intervals, Trajectory.intervals)."""
+    out = np.array(tr.intervals(inside=False, t_end=t_end)).reshape(-1, 2)
+    length = out[:, 1] - out[:, 0]
     t1 = tr.t[1:]
-    j = np.searchsorted(exits, t1, side="left") - 1   # the last exit before the step's end
+    j = np.searchsorted(out[:, 0], t1, side="left") - 1   # the last excursion starting before the step's end
     jj = np.maximum(j, 0)
-    outside = (j >= 0) & (t1 <= ends[jj])
+    outside = (j >= 0) & (t1 <= out[jj, 1])
     bounce = outside & (length[jj] < BOUNCE_MAX)
     return {
-        "inside": (len(entries), int((~outside).sum())),
+        "inside": (len(tr.intervals(inside=True, t_end=t_end)), int((~outside).sum())),
         "bounce": (int((length < BOUNCE_MAX).sum()), int(bounce.sum())),
         "sliding excursion": (int((length >= BOUNCE_MAX).sum()), int((outside & ~bounce).sum())),
     }
