@@ -199,6 +199,18 @@ def test_simulation_error_on_k_max():
     assert err.trajectory.t[-1] == err.t
 
 
+def test_failed_run_saves_and_loads_its_status_and_message(tmp_path):
+    """The partial trajectory of a failed run keeps its status and message in both file
+    formats (a reloaded failure does not say 'ok')."""
+    with pytest.raises(SimulationError) as info:
+        simulate(Scenario.paper("foveal"), max_steps=100)
+    tr = info.value.trajectory
+    assert tr.status == "max_steps" and "max_steps" in tr.message
+    for name in ("f.npz", "f.nc"):
+        back = Trajectory.load(tr.save(tmp_path / name))
+        assert (back.status, back.message) == (tr.status, tr.message)
+
+
 def test_simulation_error_on_max_steps_and_events():
     with pytest.raises(SimulationError) as info:
         simulate(Scenario.paper("foveal"), max_steps=100)

@@ -293,3 +293,19 @@ def test_plot_sweep_default_axes_skip_the_fixed_dimensions(tmp_path):
     files = plot_sweep(_stand_in_sweep((3, 2)), tmp_path / "b", metrics=["e_rms"],
                        fix={"gamma": ("value", 20.0)})  # one free dimension left: a line plot
     assert "line_e_rms_sigma.png" in {f.name for f in files}
+
+
+def test_interrupt_before_any_chunk_names_the_parts_folder(tmp_path, monkeypatch, capsys):
+    """A plain KeyboardInterrupt (no chunk saved, e.g. a second Ctrl-C while a cluster
+    starts) ends in the one-line hint and exit status 130, not a traceback."""
+    import vibrissa.sweeps.api as api
+
+    def interrupted(*args, **kwargs):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(api, "sweep", interrupted)
+    out = tmp_path / "s.zarr"
+    rc = main(["sweep", "--mode", "foveal", "--gamma", "10,20", "--t-end", "0.1", "--out", str(out)])
+    err = capsys.readouterr().err
+    assert rc == 130
+    assert "sweep interrupted before any chunk was saved" in err and "s.zarr.parts" in err

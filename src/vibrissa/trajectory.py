@@ -194,7 +194,7 @@ class Trajectory:
         np.savez_compressed(
             path, **{name: getattr(self, name) for name in self.ARRAYS},
             scenario=np.array(self.scenario.to_json()), status=np.array(self.status),
-            stats=np.array(json.dumps(self.stats)), options=np.array(json.dumps(self.options)),
+            message=np.array(self.message), stats=np.array(json.dumps(self.stats)), options=np.array(json.dumps(self.options)),
             modes=np.array(json.dumps(list(self.modes))),
             metrics=np.array(json.dumps(self.metrics)),
             vibrissa_version=np.array(_package_version()))
@@ -220,6 +220,8 @@ class Trajectory:
                 optional["metrics"] = json.loads(str(f["metrics"]))
             if "vibrissa_version" in f:  # nor had the version
                 optional["vibrissa_version"] = str(f["vibrissa_version"])
+            if "message" in f:  # nor the failure message
+                optional["message"] = str(f["message"])
             arrays = {name: f[name] for name in cls.ARRAYS if name in f}
             return cls(**arrays, status=str(f["status"]), stats=json.loads(str(f["stats"])),
                        scenario=Scenario.from_json(str(f["scenario"])),

@@ -388,7 +388,8 @@ def run_sweep_command(args: argparse.Namespace) -> int:
     import numpy as np
 
     from vibrissa.sweeps.api import sweep
-    from vibrissa.sweeps.store import SweepAborted, SweepExistsError, SweepStoreError, cli_message
+    from vibrissa.sweeps.store import (SweepAborted, SweepExistsError, SweepStoreError, cli_message,
+                                       parts_dir)
 
     base, axes, noise = sweep_request(args)
     if getattr(args, "cluster", None) is not None:
