@@ -134,6 +134,19 @@ def test_cluster_sweep_of_an_elastic_plant_equals_the_local_sweep(client):
     same(sweep(base, client=client, chunk=2, **KW, **axes), local)
 
 
+def test_cluster_sweep_over_plants_equals_the_local_sweep(client):
+    """A plant axis: every chunk size, also those that would straddle two plants, gives
+    the local sweep's bits (a task holds points of one plant)."""
+    base = BASE.replace(t_end=0.5)
+    axes = dict(gamma=[20.0, 80.0, 150.0], plant=["rod", "elastic:2"])
+    local = sweep(base, workers=2, **KW, **axes)
+    assert (local.status.values == 0).all(), local.message.values
+    for chunk in (2, 4, None):
+        same(sweep(base, client=client, chunk=chunk, **KW, **axes), local)
+    pts = [base.replace(plant=p, gamma=g) for g in (20.0, 80.0) for p in ("rod", "elastic:2", "rod")]
+    same(sweep_points(pts, client=client, chunk=5, **KW), sweep_points(pts, workers=2, **KW))
+
+
 def test_cluster_arguments_are_checked_before_any_file(tmp_path, client):
     out = tmp_path / "s.zarr"
     with pytest.raises(TypeError, match="client must be a dask.distributed.Client or a scheduler address"):

@@ -179,6 +179,14 @@ class ClusterChunks:
         opts = options.to_dict()
         todo = [list(r) for r in ranges if r[1] > r[0]]
         pending: dict[Any, tuple[int, int]] = {}
+        # a task integrates points of one plant (one extension): run_end[i] is where the
+        # run of points of scenarios[i]'s plant that holds i ends
+        run_end = [len(scenarios)] * len(scenarios)
+        for i in range(len(scenarios) - 2, -1, -1):
+            if scenarios[i + 1].plant == scenarios[i].plant:
+                run_end[i] = run_end[i + 1]
+            else:
+                run_end[i] = i + 1
 
         def remaining() -> int:
             return sum(b - a for a, b in todo)
@@ -188,7 +196,7 @@ class ClusterChunks:
             while todo and len(pending) < IN_FLIGHT_PER_THREAD * slots + 1:
                 first = todo[0]
                 a = first[0]
-                b = min(a + self._size(remaining(), slots), first[1])
+                b = min(a + self._size(remaining(), slots), first[1], run_end[a])
                 first[0] = b
                 if first[0] >= first[1]:
                     todo.pop(0)
