@@ -426,3 +426,37 @@ def test_no_temporary_survives_a_kill_during_the_final_write(backend, tmp_path, 
     assert backend.calls == calls  # every point was on disk: nothing computed
     same(resumed, sweep(BASE, **AXES))
     assert sorted(p.name for p in tmp_path.iterdir()) == sorted([out.name, unrelated.name])
+
+
+# ----------------------------------------------------------------------------- finished files
+@pytest.mark.parametrize("suffix", [".zarr", ".nc"])
+def test_a_finished_file_resumes_to_what_was_written_and_a_damaged_one_is_refused(backend, tmp_path, suffix):
+    """Resuming a finished sweep file checks the digest of its values: the file read back
+    is what the sweep returned; a lost .zarr chunk file (read back as the fill value, e.g.
+    every status 0 while the messages still name failures) or a changed value is refused."""
+    backend.fail_point = lambda s: s.gamma == 20
+    out = tmp_path / f"s{suffix}"
+    first = sweep(BASE, out=out, **AXES)
+    assert (first.status.values != 0).any()
+    assert first.attrs[store.DIGEST_ATTR] == store.data_digest(first)
+    calls = backend.calls
+    again = sweep(BASE, out=out, resume=True, **AXES)
+    same(again, first)
+    assert again.attrs[store.DIGEST_ATTR] == first.attrs[store.DIGEST_ATTR] and backend.calls == calls
+    if suffix == ".zarr":
+        lost = [p for p in (out / "status").rglob("*") if p.is_file() and not p.name.startswith(".")
+                and p.name != "zarr.json"]
+        assert lost
+        for p in lost:
+            p.unlink()
+    else:
+        import xarray as xr
+
+        ds = store.open_dataset(out)
+        ds["e_rms"].values[0, 0] += 1.0
+        out.unlink()
+        ds.to_netcdf(out, engine="h5netcdf")
+        xr.open_dataset(out, engine="h5netcdf").close()
+    with pytest.raises(SweepStoreError, match=r"is damaged: its values do not match the digest"):
+        sweep(BASE, out=out, resume=True, **AXES)
+    assert backend.calls == calls

@@ -261,6 +261,7 @@ def _open_store(out: Path, manifest: dict[str, Any], n: int, *, resume: bool,
             raise store.SweepStoreError.say(
                 "refusing to resume {out!r}: the stored sweep differs in {diff}; replace it "
                 "with {overwrite} or write this sweep elsewhere", out=str(out), diff="; ".join(diff))
+        store.check_digest(ds, out)
         return None, False, ds
     parts.create(manifest)
     return parts, True, None
@@ -293,7 +294,7 @@ def _run(scenarios: list[Scenario], manifest: dict[str, Any], build: Callable[..
                 metrics[a:b], status[a:b], messages[a:b] = res.metrics, res.status, res.messages
                 done += b - a
                 report(done, n)
-            return build(metrics, status, messages, manifest)
+            return _sealed(build(metrics, status, messages, manifest))
 
         parts, created, complete = _open_store(out, manifest, n, resume=resume, overwrite=overwrite)
         if parts is None:
@@ -320,7 +321,7 @@ def _run(scenarios: list[Scenario], manifest: dict[str, Any], build: Callable[..
                         "sweep interrupted; {done} of {n} points are saved in {where!r}; run "
                         "again with {resume} to complete it", done=done, n=n, where=str(parts.dir))
             metrics, status, messages = parts.assemble(n, n_metrics)
-            ds = build(metrics, status, messages, manifest)
+            ds = _sealed(build(metrics, status, messages, manifest))
             store.write_dataset(ds, out, scratch=parts.dir)
             parts.remove()
         except BaseException:
@@ -337,6 +338,13 @@ def _run(scenarios: list[Scenario], manifest: dict[str, Any], build: Callable[..
 def _metric_vars(dims: tuple[str, ...], shape: tuple[int, ...], metrics: np.ndarray,
                  status: np.ndarray, messages: list[str]) -> dict[str, Any]:
     return conventions.metric_variables(dims, shape, metrics, status, messages)
+
+
+def _sealed(ds: Any) -> Any:
+    """``ds`` with the digest of its values (:func:`store.data_digest`) as an attribute,
+    which resuming a finished sweep file checks."""
+    ds.attrs[store.DIGEST_ATTR] = store.data_digest(ds)
+    return ds
 
 
 def _common_attrs(manifest: dict[str, Any], options: SolverOptions, transient: float,
@@ -425,7 +433,8 @@ def sweep(base: Scenario, *, workers: int | None = None, chunk: int | None = Non
         (int, 0 = finished) and ``message`` (str, '' when finished), over the grid. Attributes:
         ``base`` (scenario JSON), ``axes`` (JSON list of the dimension names), ``noise``,
         ``solver`` (JSON of ``SolverOptions.to_dict()``), ``rtol``, ``atol``, ``hysteresis``,
-        ``transient``, ``sweep_manifest``, and the CF provenance (``Conventions``, ``title``,
+        ``transient``, ``sweep_manifest``, ``sweep_digest`` (SHA-256 of the values, which
+        ``resume`` checks on a finished file), and the CF provenance (``Conventions``, ``title``,
         ``history``, ``source``, ``date_created``, ``vibrissa_version``, ``solver_<option>``);
         every variable and coordinate has ``long_name`` and, when numeric, UDUNITS ``units``
         (:mod:`vibrissa.sweeps.conventions`); counters are int64, ``status`` a flag variable.

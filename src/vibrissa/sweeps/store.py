@@ -486,6 +486,40 @@ def write_dataset(ds: Any, out: Path, scratch: Path | None = None) -> None:
         shutil.rmtree(tmp, ignore_errors=True)
 
 
+#: Attribute of a finished sweep file: :func:`data_digest` of its variables when written.
+DIGEST_ATTR = "sweep_digest"
+
+
+def data_digest(ds: Any) -> str:
+    """SHA-256 over every variable and coordinate of ``ds`` (name, dims, dtype, values; text
+    as UTF-8), in name order: what a resumed sweep file must still hold. A chunk file lost
+    from a .zarr (read back as its fill value) or a changed value changes it."""
+    h = hashlib.sha256()
+    for name in sorted(map(str, ds.variables)):
+        var = ds.variables[name]
+        values = np.asarray(var.values)
+        h.update(json.dumps([name, list(var.dims), list(values.shape)]).encode())
+        if values.dtype.kind in ("T", "U", "S", "O"):
+            h.update(b"text")
+            for v in values.ravel():
+                h.update(str(v).encode("utf-8") + b"\0")
+        else:
+            h.update(values.dtype.str.encode())
+            h.update(np.ascontiguousarray(values).tobytes())
+    return h.hexdigest()
+
+
+def check_digest(ds: Any, out: Path) -> None:
+    """Raise :class:`SweepStoreError` if the finished sweep ``ds`` read from ``out`` no
+    longer holds what was written (files written without a digest are not checked)."""
+    stored = ds.attrs.get(DIGEST_ATTR)
+    if stored is not None and data_digest(ds) != stored:
+        raise SweepStoreError.say(
+            "{out!r} is damaged: its values do not match the digest written with them (a "
+            "chunk file lost or changed); replace it with {overwrite} or write this sweep "
+            "elsewhere", out=str(out))
+
+
 def open_dataset(path: Path) -> Any:
     """Load a finished sweep file fully into memory (the file is closed afterwards)."""
     import xarray as xr
