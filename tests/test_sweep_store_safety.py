@@ -460,3 +460,18 @@ def test_a_finished_file_resumes_to_what_was_written_and_a_damaged_one_is_refuse
     with pytest.raises(SweepStoreError, match=r"is damaged: its values do not match the digest"):
         sweep(BASE, out=out, resume=True, **AXES)
     assert backend.calls == calls
+
+
+def test_a_negative_zero_is_a_named_difference_not_a_damaged_part(backend, tmp_path):
+    """-0.0 and 0.0 give different sweep ids (the ids hash the JSON text): resuming with
+    the other one names the field instead of calling the stored parts unreadable, and a
+    finished file is not returned for the other request."""
+    out = tmp_path / "s.zarr"
+    interrupted(out, backend)
+    other = BASE.replace(phi0=-0.0)
+    with pytest.raises(SweepStoreError, match=r"differs .*base") as info:
+        sweep(other, out=out, resume=True, **AXES)
+    assert "phi0" in str(info.value) and "unreadable" not in str(info.value)
+    sweep(BASE, out=out, resume=True, **AXES)
+    with pytest.raises(SweepStoreError, match=r"refusing to resume .*base.*phi0"):
+        sweep(other, out=out, resume=True, **AXES)

@@ -165,7 +165,8 @@ def describe_differences(stored: Any, requested: Any, where: str = "") -> list[s
             else:
                 out.extend(describe_differences(stored[key], requested[key], sub))
         return out
-    if stored != requested:
+    # compared as the JSON text the sweep id hashes (-0.0 and 0.0, 1 and 1.0 differ there)
+    if json.dumps(stored) != json.dumps(requested):
         return [f"{where or 'value'} (stored {_short(stored)}, requested {_short(requested)})"]
     return []
 
