@@ -167,10 +167,12 @@ def test_ctrl_c_saves_the_current_chunk_then_stops(backend, tmp_path):
 def test_second_ctrl_c_stops_at_once_losing_only_the_current_chunk(backend, tmp_path):
     out = tmp_path / "s.zarr"
 
-    def twice(i):
+    def twice(i):  # two presses during the chunk (signals sent together may merge into one)
         if i == 2:
             os.kill(os.getpid(), signal.SIGINT)
+            time.sleep(0.5)
             os.kill(os.getpid(), signal.SIGINT)
+            time.sleep(0.5)
     backend.on_call = twice
     with pytest.raises(KeyboardInterrupt):
         sweep(BASE, out=out, chunk=4, **AXES)

@@ -475,3 +475,52 @@ def test_a_negative_zero_is_a_named_difference_not_a_damaged_part(backend, tmp_p
     sweep(BASE, out=out, resume=True, **AXES)
     with pytest.raises(SweepStoreError, match=r"refusing to resume .*base.*phi0"):
         sweep(other, out=out, resume=True, **AXES)
+
+
+# ----------------------------------------------------------------------------- signals
+def _signals_later(*delays_and_signals):
+    """Send this process each (delay, signal) from a timer thread, as a terminal would."""
+    import threading
+
+    for delay, sig in delays_and_signals:
+        threading.Timer(delay, os.kill, (os.getpid(), sig)).start()
+
+
+def test_a_second_ctrl_c_stops_at_once_during_a_long_chunk(backend, tmp_path):
+    """Signals are handled while a chunk computes (the chunk runs in a background
+    thread): two Ctrl-C during a 30-s chunk stop the sweep long before the chunk ends,
+    with the chunks saved before it kept."""
+    out = tmp_path / "s.zarr"
+
+    def slow(i):
+        if i == 2:
+            _signals_later((0.3, signal.SIGINT), (0.6, signal.SIGINT))
+            time.sleep(30.0)
+
+    backend.on_call = slow
+    t0 = time.monotonic()
+    with pytest.raises(KeyboardInterrupt):
+        sweep(BASE, out=out, chunk=4, **AXES)
+    assert time.monotonic() - t0 < 15.0
+    assert len(parts(out)) == 1
+    backend.on_call = None
+    same(sweep(BASE, out=out, resume=True, **AXES), sweep(BASE, **AXES))
+
+
+def test_sigterm_saves_the_current_chunk_like_ctrl_c(backend, tmp_path):
+    out = tmp_path / "s.zarr"
+    backend.on_call = lambda i: os.kill(os.getpid(), signal.SIGTERM) if i == 2 else None
+    with pytest.raises(store.SweepInterrupted, match=r"8 of 12 points are saved"):
+        sweep(BASE, out=out, chunk=4, **AXES)
+    assert signal.getsignal(signal.SIGTERM) is signal.SIG_DFL  # the default is back
+    backend.on_call = None
+    same(sweep(BASE, out=out, resume=True, **AXES), sweep(BASE, **AXES))
+
+
+def test_ctrl_c_during_the_last_chunk_still_writes_the_finished_sweep(backend, tmp_path):
+    out = tmp_path / "s.zarr"
+    backend.on_call = lambda i: os.kill(os.getpid(), signal.SIGINT) if i == 3 else None
+    ds = sweep(BASE, out=out, chunk=4, **AXES)
+    assert out.exists() and not store.parts_dir(out).exists()
+    backend.on_call = None
+    same(ds, sweep(BASE, **AXES))

@@ -51,35 +51,69 @@ ProgressCallback = Callable[[int, int], None]
 
 # ----------------------------------------------------------------------------- running
 class _DeferredInterrupt:
-    """While active, a first SIGINT is remembered (``pending``) instead of raised, so that the
-    chunk being computed is still saved; the sweep raises KeyboardInterrupt after saving it.
-    A second SIGINT raises at once. Only installed in the main thread and over Python's
-    default handler (an application's own SIGINT handler is left alone)."""
+    """While active, a first SIGINT or SIGTERM is remembered (``pending``) instead of acted
+    on, so that the chunk being computed is still saved; the sweep raises KeyboardInterrupt
+    (:class:`SweepInterrupted`) after saving it. A second one raises KeyboardInterrupt at
+    once. Only installed in the main thread and over Python's default handlers (an
+    application's own handlers are left alone). The chunks run in a background thread
+    (:func:`_in_background`), so the handler runs within ~0.1 s of the signal."""
+
+    #: signal -> the default handler this guard replaces
+    SIGNALS = {signal.SIGINT: signal.default_int_handler, signal.SIGTERM: signal.SIG_DFL}
 
     def __init__(self, enabled: bool):
         self.enabled = enabled
         self.pending = False
-        self._old: Any = None
+        self._old: dict[int, Any] = {}
 
     def __enter__(self) -> "_DeferredInterrupt":
-        if (self.enabled and threading.current_thread() is threading.main_thread()
-                and signal.getsignal(signal.SIGINT) is signal.default_int_handler):
-            self._old = signal.signal(signal.SIGINT, self._handler)
+        if self.enabled and threading.current_thread() is threading.main_thread():
+            for sig, default in self.SIGNALS.items():
+                if signal.getsignal(sig) is default:
+                    self._old[sig] = signal.signal(sig, self._handler)
         return self
 
     def _handler(self, signum: int, frame: Any) -> None:
         if self.pending:
-            signal.signal(signal.SIGINT, self._old)
+            self._restore()
             raise KeyboardInterrupt
         self.pending = True
+        what = "interrupt" if signum == signal.SIGINT else signal.Signals(signum).name
         logging.getLogger("vibrissa.sweeps").warning(
-            "vibrissa sweep: interrupt received; saving the current chunk "
+            f"vibrissa sweep: {what} received; saving the current chunk "
             "(press Ctrl-C again to stop at once)")
 
+    def _restore(self) -> None:
+        for sig, old in self._old.items():
+            signal.signal(sig, old)
+        self._old = {}
+
     def __exit__(self, *exc: Any) -> None:
-        if self._old is not None:
-            signal.signal(signal.SIGINT, self._old)
-            self._old = None
+        self._restore()
+
+
+def _in_background(fn: Callable[..., Any], *args: Any) -> Any:
+    """``fn(*args)`` in a daemon thread while this thread waits in short slices, so that
+    signal handlers (which Python runs in the main thread, between bytecodes) are not held
+    off until a long extension call returns. The result or exception is ``fn``'s. A
+    KeyboardInterrupt while waiting abandons the call (the thread ends with the process)."""
+    box: dict[str, Any] = {}
+    done = threading.Event()
+
+    def target() -> None:
+        try:
+            box["value"] = fn(*args)
+        except BaseException as exc:  # noqa: BLE001 - handed to the waiting thread
+            box["error"] = exc
+        finally:
+            done.set()
+
+    threading.Thread(target=target, name="vibrissa-sweep-chunk", daemon=True).start()
+    while not done.wait(0.1):
+        pass
+    if "error" in box:
+        raise box["error"]
+    return box["value"]
 
 
 def _evaluate_chunk(scenarios: Sequence[Scenario], options: SolverOptions, transient: float,
@@ -147,7 +181,8 @@ class _LocalChunks:
                     return
                 end = min(start + sizer.size(), b)
                 sizer.start()
-                res = _evaluate_chunk(scenarios[start:end], options, transient, self.workers)
+                res = _in_background(_evaluate_chunk, scenarios[start:end], options, transient,
+                                     self.workers)
                 sizer.finished(end - start)
                 yield start, end, res
                 start = end
@@ -316,7 +351,7 @@ def _run(scenarios: list[Scenario], manifest: dict[str, Any], build: Callable[..
                         "the sweep stopped: {why}; {done} of {n} points are saved in {where!r}; "
                         "run again with {resume} to complete it", why=exc, done=done, n=n,
                         where=str(parts.dir)) from None
-                if guard.pending:
+                if guard.pending and parts.missing(n):
                     raise store.SweepInterrupted.say(
                         "sweep interrupted; {done} of {n} points are saved in {where!r}; run "
                         "again with {resume} to complete it", done=done, n=n, where=str(parts.dir))
