@@ -41,6 +41,7 @@ from __future__ import annotations
 import dataclasses
 from functools import lru_cache
 import math
+import re
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 
@@ -503,6 +504,11 @@ class _ElasticDomain:
                              f"on the first segment (a <= L/{n} = {v['L'] / n} m)")
 
 
+#: Most segments of an elastic chain: the symbolic derivation and its class-(2) check
+#: grow steeply with N (minutes beyond ~8 segments), and N x N defaults are built eagerly.
+MAX_LINKS = 64
+
+
 @lru_cache(maxsize=64)
 def elastic(links: int = 2, output: str = "base") -> Plant:
     """An elastic vibrissa: ``links`` rigid uniform segments in series.
@@ -518,8 +524,8 @@ def elastic(links: int = 2, output: str = "base") -> Plant:
     Parameters
     ----------
     links : int
-        Number of segments N >= 1 (N = 1 is the rigid rod, without bending elements
-        acting).
+        Number of segments, 1 <= N <= :data:`MAX_LINKS` (N = 1 is the rigid rod,
+        without bending elements acting).
     output : {"base", "tip"}
         y = phi (the base angle, collocated with M_u), or the tip segment's absolute
         angle phi + theta1 + ... (not of class (2): a counter-example).
@@ -554,8 +560,8 @@ def elastic(links: int = 2, output: str = "base") -> Plant:
     The defaults are numbers for the default m and L; changing m or L leaves them as
     they are.
     """
-    if not isinstance(links, int) or links < 1:
-        raise ValueError(f"links must be an integer >= 1, got {links!r}")
+    if not isinstance(links, int) or isinstance(links, bool) or not 1 <= links <= MAX_LINKS:
+        raise ValueError(f"links must be an integer in 1..{MAX_LINKS}, got {links!r}")
     if output not in ("base", "tip"):
         raise ValueError(f"output must be 'base' or 'tip', got {output!r}")
     k, d = bending_defaults(links)
@@ -578,7 +584,9 @@ def elastic(links: int = 2, output: str = "base") -> Plant:
 _REGISTERED: dict[str, Plant] = {}
 
 #: The plant specifications :func:`plant` understands, for messages.
-SPEC_FORMS = "'rod', 'elastic:N' (N >= 1 segments), 'elastic:N:tip' or the name of a registered plant"
+SPEC_FORMS = (f"'rod', 'elastic:N' (N = 1..{MAX_LINKS} segments, written without leading zeros), "
+              "'elastic:N:tip' or the name of a registered plant")
+_ELASTIC_NAME = re.compile(r"elastic:([1-9][0-9]*)(:tip)?")
 
 
 def plant(spec: "str | Plant") -> Plant:
@@ -597,10 +605,9 @@ def plant(spec: "str | Plant") -> Plant:
         return rod()
     if spec in _REGISTERED:
         return _REGISTERED[spec]
-    parts = spec.split(":")
-    if parts[0] == "elastic" and len(parts) in (2, 3) and parts[1].isdigit() and int(parts[1]) >= 1 \
-            and (len(parts) == 2 or parts[2] == "tip"):
-        return elastic(int(parts[1]), "tip" if len(parts) == 3 else "base")
+    m = _ELASTIC_NAME.fullmatch(spec) if spec.isascii() else None
+    if m and len(m.group(1)) <= 4 and int(m.group(1)) <= MAX_LINKS:
+        return elastic(int(m.group(1)), "tip" if m.group(2) else "base")
     raise ValueError(f"unknown plant {spec!r}: use {SPEC_FORMS}")
 
 

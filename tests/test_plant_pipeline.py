@@ -115,6 +115,36 @@ def test_stiff_chain_converges_to_the_rod():
     assert np.all(rates > 8.0) and np.all(rates < 12.5), (errs, rates)
 
 
+def test_a_plant_beyond_the_integrators_state_is_refused_before_its_symbolic_check():
+    """elastic:8 has 17 states (the integrator holds 16): refused at once, before the
+    class-(2) check, which takes minutes at that size."""
+    import time
+
+    sc = Scenario.paper("foveal", "dual", plant="elastic:8", t_end=0.05)
+    t0 = time.perf_counter()
+    with pytest.raises(ValueError, match=r"'elastic:8': its closed-loop state has 17 components .* limit 16"):
+        simulate(sc)
+    assert time.perf_counter() - t0 < 20.0
+
+
+@pytest.mark.parametrize("name", ["elastic:0", "elastic:02", "elastic:\u00b2", "elastic:\u0661",
+                                  "elastic:65", "elastic:10000000", "elastic:2:foo", "elastic:-1",
+                                  "elastic: 2", "Elastic:2"])
+def test_plant_names_are_canonical_and_bounded(name):
+    with pytest.raises(ValueError, match=r"Scenario.plant: unknown plant .*N = 1\.\.64"):
+        Scenario(plant=name)
+
+
+def test_a_sweep_with_a_point_not_of_class2_is_refused_before_any_integration(tmp_path):
+    from vibrissa import sweep
+
+    sc = Scenario.paper("foveal", "dual", plant="elastic:2", t_end=0.05)
+    out = tmp_path / "s.nc"
+    with pytest.raises(ValueError, match=r"sweep point 2: Scenario.plant 'elastic:2' is not of class \(2\)"):
+        sweep(sc, k_bend=[0.0132, 0.02, 1e-300], chunk=1, workers=1, out=out)
+    assert list(tmp_path.iterdir()) == []
+
+
 def test_not_class2_is_refused_unless_allowed():
     sc = Scenario.paper("exploratory", plant="elastic:2:tip", t_end=0.05)
     with pytest.raises(ValueError, match="not of class \\(2\\).*high-frequency gain G.*not Hurwitz"):

@@ -83,6 +83,17 @@ def state_limit() -> int:
     return int(m.group(1))
 
 
+def check_state_size(plant: "Plant") -> None:
+    """Refuse (ValueError) a plant whose closed-loop state exceeds :func:`state_limit`."""
+    from vibrissa.model import parameters as P
+
+    lay = P.layout(plant)
+    limit = state_limit()
+    if lay.nx > limit:
+        raise ValueError(f"plant {plant.name!r}: its closed-loop state has {lay.nx} components "
+                         f"(2 x {lay.n} coordinates + the gain), more than the integrator's limit {limit}")
+
+
 def cache_dir() -> Path:
     """Where run-time built plants are kept."""
     root = os.environ.get("VIBRISSA_CACHE") or os.path.join(os.path.expanduser("~"), ".cache", "vibrissa")
@@ -146,10 +157,7 @@ def _build(plant: "Plant") -> ModuleType:
     from vibrissa.model import parameters as P
 
     lay = P.layout(plant)
-    limit = state_limit()
-    if lay.nx > limit:
-        raise ValueError(f"plant {plant.name!r}: its closed-loop state has {lay.nx} components "
-                         f"(2 x {lay.n} coordinates + the gain), more than the integrator's limit {limit}")
+    check_state_size(plant)
     texts = emit.plant_texts(lay, emit.input_hash())
     src = csrc_dir()
     csrc = {p.name: p.read_text() for p in sorted(src.glob("*.[ch]"))}

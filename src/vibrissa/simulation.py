@@ -52,8 +52,14 @@ _CLASS2: dict[tuple, "object"] = {}
 def check_plant(scenario: Scenario) -> None:
     """Refuse a scenario whose plant is not of class (2) at its parameter values
     (ValueError naming the failed conditions), unless ``allow_not_class2`` is set. The
-    verdict is cached per plant and parameter values."""
-    if scenario.plant == "rod" or scenario.allow_not_class2:
+    verdict is cached per plant and parameter values. A plant with more states than the
+    integrator holds is refused first (its symbolic check would only take long)."""
+    if scenario.plant == "rod":
+        return
+    from vibrissa.runtime_build import check_state_size
+
+    check_state_size(scenario.plant_model)
+    if scenario.allow_not_class2:
         return
     values = scenario.plant_values
     key = (scenario.plant, tuple(sorted(values.items())))
