@@ -109,3 +109,13 @@ def test_parameter_vector_layout():
     assert list(p[P.NOISE_OMEGA:P.NOISE_OMEGA + 2]) == [2.0, 3.0]
     assert list(p[P.NOISE_PHASE:P.NOISE_PHASE + 2]) == [0.5, 1.5]
     assert set(PAPER_MODES) == {"passive", "exploratory", "foveal"}
+
+
+def test_deeply_nested_json_and_non_string_parameter_names_are_value_errors():
+    with pytest.raises(ValueError, match="nested too deeply"):
+        Scenario.from_json("[" * 100000 + "]" * 100000)
+    for bad in ([[[1], 2]], {(1,): 2.0}, [[3, 0.1]]):
+        with pytest.raises(ValueError, match=r"Scenario.plant_params: parameter names must be strings"):
+            Scenario(plant="elastic:2", plant_params=bad)
+    with pytest.raises(ValueError, match=r"parameter names must be strings"):
+        Scenario.from_json('{"plant": "elastic:2", "plant_params": [[[1], 2]]}')

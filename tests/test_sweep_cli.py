@@ -309,3 +309,26 @@ def test_interrupt_before_any_chunk_names_the_parts_folder(tmp_path, monkeypatch
     err = capsys.readouterr().err
     assert rc == 130
     assert "sweep interrupted before any chunk was saved" in err and "s.zarr.parts" in err
+
+
+def test_plot_sweep_refuses_a_file_that_is_not_a_sweep_and_a_non_finite_fix(tmp_path, capsys):
+    import vibrissa
+
+    traj = vibrissa.simulate(Scenario.paper("passive", t_end=0.05)).save(tmp_path / "t.nc")
+    assert main(["plot-sweep", str(traj), "--out", str(tmp_path / "p")]) == 2
+    err = capsys.readouterr().err.strip()
+    assert "is not a vibrissa sweep (no status or message variable)" in err and "\n" not in err
+    assert main(["plot-sweep", str(traj), "--fix", "sigma=nan"]) == 2
+    assert "--fix 'sigma=nan': the value must be finite" in capsys.readouterr().err
+
+
+def test_a_scheduler_address_without_a_port_is_refused_at_once(tmp_path, capsys):
+    pytest.importorskip("distributed")
+    import time
+
+    t0 = time.perf_counter()
+    assert main(["sweep", "--t-end", "0.05", "--gamma", "10,20", "--out", str(tmp_path / "x.nc"),
+                 "--scheduler", "foo"]) == 2
+    assert "client 'foo' is not a dask scheduler address (missing port number" in capsys.readouterr().err
+    assert time.perf_counter() - t0 < 20.0
+    assert list(tmp_path.iterdir()) == []

@@ -291,6 +291,9 @@ class Scenario:
             data = json.loads(text)
         except ValueError as exc:  # JSONDecodeError, bad UTF-8, ints over 4300 digits
             raise ValueError(f"a Scenario JSON must be valid JSON: {exc}") from None
+        except RecursionError:
+            raise ValueError("a Scenario JSON must be an object of field values, got arrays or "
+                             "objects nested too deeply to read") from None
         return cls.from_dict(data)
 
 
@@ -334,6 +337,8 @@ def _check_plant(sc: "Scenario") -> PlantParams:
     own = tuple(n for n in pl.parameter_names if n not in _FIELD_NAMES)
     values = {}
     for name, v in items:
+        if not isinstance(name, str):
+            raise ValueError(f"Scenario.plant_params: parameter names must be strings, got {show(name)}")
         if name not in own:
             hint = (f"; {name} is the Scenario field Scenario.{name}" if name in _FIELD_NAMES
                     else f"; plant {pl.name!r} has {list(own) if own else 'no such parameters'}")

@@ -445,9 +445,13 @@ def _parse_fix(items: Sequence[str]) -> dict[str, Any]:
                 raise ValueError(f"--fix {item!r}: index {value[1:]!r} is not an integer") from None
         else:
             try:
-                fix[dim] = ("value", float(value))
+                number = float(value)
             except ValueError:
                 fix[dim] = ("value", value)
+            else:
+                if not math.isfinite(number):
+                    raise ValueError(f"--fix {item!r}: the value must be finite")
+                fix[dim] = ("value", number)
     return fix
 
 

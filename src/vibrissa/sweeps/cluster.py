@@ -71,6 +71,24 @@ def _distributed() -> Any:
     return distributed
 
 
+def _check_address(distributed: Any, address: str) -> None:
+    """ValueError for an address dask cannot parse (unknown scheme, a network address
+    without its port), before a Client is made: a Client that fails in its constructor
+    is closed only at interpreter exit, after a connect timeout."""
+    from distributed.comm import get_address_host_port, parse_address
+
+    try:
+        scheme, _ = parse_address(address, strict=False)
+        if scheme in ("tcp", "tls", "ws", "wss"):
+            get_address_host_port(address)
+        else:
+            from distributed.comm.registry import get_backend
+
+            get_backend(scheme)
+    except ValueError as exc:
+        raise ValueError(f"client {address!r} is not a dask scheduler address ({exc})") from None
+
+
 def connect(client: Any, timeout: float | None = None) -> tuple[Any, bool]:
     """``(Client, owned)`` for ``client``: a ``distributed.Client`` (used as it is) or a
     scheduler address such as ``'tcp://host:8786'`` (connected here; ``owned``: close it
@@ -85,6 +103,7 @@ def connect(client: Any, timeout: float | None = None) -> tuple[Any, bool]:
         if not client.strip():
             raise ValueError("client must be a dask.distributed.Client or a scheduler address "
                              "such as 'tcp://host:8786', got ''")
+        _check_address(distributed, client)
         try:
             extra = {} if timeout is None else {"timeout": timeout}
             return distributed.Client(client, set_as_default=False, **extra), True

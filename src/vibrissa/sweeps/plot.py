@@ -29,7 +29,17 @@ def load(path: str | Path) -> Any:
     """A finished sweep file (.zarr or .nc) as an in-memory Dataset."""
     from vibrissa.sweeps.store import open_dataset
 
-    return open_dataset(Path(path))
+    ds = open_dataset(Path(path))
+    _check_sweep(ds, f"{str(path)!r}")
+    return ds
+
+
+def _check_sweep(ds: Any, what: str = "the dataset") -> None:
+    """ValueError unless ``ds`` has the variables every sweep has (status, message)."""
+    missing = [v for v in ("status", "message") if v not in ds.variables]
+    if missing:
+        raise ValueError(f"{what} is not a vibrissa sweep (no {' or '.join(missing)} variable); "
+                         "plot-sweep reads the .zarr / .nc written by vibrissa sweep")
 
 
 def _dims(ds: Any) -> list[str]:
@@ -434,6 +444,7 @@ def plot_sweep(source: Any, out_dir: str | Path, *, x: str | None = None, y: str
     refused (ValueError).
     """
     ds = load(source) if isinstance(source, (str, Path)) else source
+    _check_sweep(ds)
     dims = _dims(ds)
     for m in metrics:
         if m not in ds.data_vars or m in ("status", "message"):
