@@ -153,11 +153,20 @@ def test_sweep_points_dimension_and_varying_fields(spy):
     (dict(mode=["foveal", "sleepy"]), r"axis 'mode': value 'sleepy' is not one of passive"),
     (dict(mode=["foveal"], ref_amp=[0.1]), r"'mode' and 'ref_amp'"),
     (dict(noise_seed=[1, 2]), r"'noise_seed' needs noise="),
+    (dict(noise_seed=[1, 2**63], noise=dict(bound=0.01, band=(10, 100), count=3)),
+     r"'noise_seed': value 9223372036854775808 must be an integer in 0..2\*\*63 - 1"),
 ])
 def test_invalid_axes_are_refused_before_any_work(spy, axes, match):
     with pytest.raises(ValueError, match=match):
         sweep(BASE, **axes)
     assert spy.calls == []
+
+
+def test_noise_options_take_numpy_scalars_like_numbers(spy):
+    noise = dict(bound=np.array(0.01), band=(np.float64(10), 100), count=np.array(3))
+    ds = sweep(BASE, noise_seed=[np.int64(2), 5], noise=noise)
+    assert json.loads(ds.attrs["noise"]) == {"bound": 0.01, "band": [10.0, 100.0], "count": 3}
+    assert ds["noise_seed"].values.tolist() == [2, 5]
 
 
 def test_invalid_grid_point_names_the_point(spy):
@@ -172,6 +181,11 @@ def test_invalid_grid_point_names_the_point(spy):
     (dict(noise=dict(bound=0.1, band=(1, 5))), r"noise needs 'count'"),
     (dict(noise=dict(bound=0.1, band=(1, 5), count=2, seed=3)), r"noise has no option 'seed'"),
     (dict(noise=dict(bound=0.1, band=(5, 1), count=2)), r"band must satisfy"),
+    (dict(noise=dict(bound=10**400, band=(1, 5), count=2)), r"noise bound \(rad\) must be a real number, finite, got an integer of about 401"),
+    (dict(noise=dict(bound=0.1, band=(1, 10**400), count=2)), r"noise band\[1\] \(rad/s\) must be a real number, finite"),
+    (dict(noise=dict(bound=0.1, band="12", count=2)), r"noise band must be \(omega_lo, omega_hi\)"),
+    (dict(noise=dict(bound=0.1, band=(True, 5), count=2)), r"noise band\[0\] \(rad/s\) must be"),
+    (dict(noise=dict(bound=0.1, band=(1, 5), count=2.0)), r"noise count must be a positive integer"),
     (dict(rtol=0.0), r"rtol must be in \[2.22e-15, 1\)"),
     (dict(transient=-1.0), r"transient must be finite and >= 0"),
     (dict(hysteresis=-1.0), r"hysteresis must be finite and >= 0"),

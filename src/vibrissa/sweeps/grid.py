@@ -13,6 +13,7 @@ import numpy as np
 
 from vibrissa.model.parameters import UNITS
 from vibrissa.noise import Noise
+from vibrissa.options import as_real, check_count
 from vibrissa.scenario import PAPER_MODES, Scenario, scenario_fields
 
 __all__ = ["SPECIAL_AXES", "grid_scenarios", "check_axes", "build_grid", "as_scenario", "axis_units"]
@@ -20,6 +21,8 @@ __all__ = ["SPECIAL_AXES", "grid_scenarios", "check_axes", "build_grid", "as_sce
 #: Axes that are not Scenario fields: the paper mode (sets ref_amp and ref_freq from
 #: ``PAPER_MODES``) and the seed of ``Noise.smooth`` (with the ``noise=`` keyword).
 SPECIAL_AXES = ("mode", "noise_seed")
+#: Largest noise seed: the seeds are an int64 coordinate of the sweep's Dataset.
+MAX_SEED = 2**63 - 1
 
 _EXTRA_UNITS = {"phi0": "rad", "dphi0": "rad/s", "k0": "N m/rad", "t_end": "s"}
 
@@ -79,18 +82,12 @@ def _noise_options(noise: Mapping[str, Any] | None) -> dict[str, Any] | None:
     absent = sorted(keys - set(noise))
     if absent:
         raise ValueError(f"noise needs {absent[0]!r} (noise=dict(bound=..., band=(lo, hi), count=...))")
-    try:
-        band = [float(v) for v in noise["band"]]
-    except (TypeError, ValueError):
-        raise ValueError(f"noise band must be (omega_lo, omega_hi) rad/s, got {noise['band']!r}") from None
-    if len(band) != 2:
-        raise ValueError(f"noise band must be (omega_lo, omega_hi) rad/s, got {noise['band']!r}")
-    opts = {"bound": noise["bound"], "band": band, "count": noise["count"]}
-    if isinstance(opts["bound"], bool) or not isinstance(opts["bound"], (int, float, np.integer, np.floating)):
-        raise ValueError(f"noise bound must be a real number (rad), got {opts['bound']!r}")
-    opts["bound"] = float(opts["bound"])
-    if isinstance(opts["count"], np.integer):
-        opts["count"] = int(opts["count"])
+    raw = noise["band"]
+    if isinstance(raw, (str, bytes)) or not hasattr(raw, "__len__") or len(raw) != 2:
+        raise ValueError(f"noise band must be (omega_lo, omega_hi) rad/s, got {raw!r}")
+    band = [as_real(f"noise band[{i}] (rad/s)", v) for i, v in enumerate(raw)]
+    opts = {"bound": as_real("noise bound (rad)", noise["bound"]), "band": band,
+            "count": check_count("noise count", noise["count"])}
     Noise.smooth(opts["bound"], tuple(band), opts["count"], seed=0)  # validates, names the rule
     return opts
 
@@ -107,8 +104,11 @@ def _axis_changes(base: Scenario, name: str, values: list[Any],
             ref_amp, ref_freq = PAPER_MODES[v]
             change = {"ref_amp": ref_amp, "ref_freq": ref_freq}
         elif name == "noise_seed":
-            if isinstance(v, bool) or not isinstance(v, int) or v < 0:
-                raise ValueError(f"sweep axis 'noise_seed': value {v!r} must be an integer >= 0")
+            if isinstance(v, np.integer):
+                v = int(v)
+            if isinstance(v, bool) or not isinstance(v, int) or not 0 <= v <= MAX_SEED:
+                raise ValueError(f"sweep axis 'noise_seed': value {v!r} must be an integer in "
+                                 f"0..2**63 - 1")
             assert noise is not None
             change = {"noise": Noise.smooth(noise["bound"], tuple(noise["band"]), noise["count"], seed=v)}
         else:
