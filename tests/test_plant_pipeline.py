@@ -268,6 +268,17 @@ def test_user_plant_cache_and_errors(cache, monkeypatch):
     runtime_build._LOADED.clear()
     compile_plant(plant)
     assert built[0].stat().st_mtime_ns == mtime and len(list(cache.rglob("*.so"))) == 1
+    # readable by all (umask permitting), no temporaries left, the generated C kept
+    import stat
+
+    assert stat.S_IMODE(built[0].stat().st_mode) == 0o755 & ~runtime_build._umask()
+    assert not [p for p in cache.rglob("*") if p.name.startswith((".build-", "tmp"))]
+    assert (built[0].parent / "generated" / "vib_model.c").is_file()
+    # a damaged cache entry (a new file: the loaded one stays mapped) is built again, once
+    built[0].unlink()
+    built[0].write_bytes(b"not an ELF file")
+    runtime_build._LOADED.clear()
+    assert compile_plant(plant).NX == 3 and built[0].stat().st_size > 0
     # a registered name cannot be taken by another plant, nor a shipped name
     with pytest.raises(ValueError, match="another plant is registered"):
         plants.register(plant.with_output(lambda q, par: 2 * q[0], plant.name))
@@ -278,8 +289,37 @@ def test_user_plant_cache_and_errors(cache, monkeypatch):
     monkeypatch.setenv("CC", "/nonexistent/cc")
     monkeypatch.setenv("PATH", str(cache))
     monkeypatch.setattr(runtime_build.sysconfig, "get_config_var", lambda name: None)
+    before = sorted(cache.rglob("*"))
     with pytest.raises(CompilerError, match="no C compiler"):
         compile_plant(_sprung_rod("sprung_rod_nocc"))
+    assert sorted(cache.rglob("*")) == before  # nothing written without a compiler
+
+
+CONCURRENT_BUILD = """
+import sys
+sys.path.insert(0, sys.argv[1])
+from test_plant_pipeline import _sprung_rod
+import vibrissa
+mod = vibrissa.compile(_sprung_rod("sprung_rod_race"))
+print(mod.NX)
+"""
+
+
+def test_concurrent_builds_of_one_plant_in_two_processes(cache, tmp_path):
+    """Two processes build the same new plant at the same time: both load a whole
+    extension (each builds in its own temporary folder; the output is renamed in)."""
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    here = str(Path(__file__).parent)
+    procs = [subprocess.Popen([sys.executable, "-c", CONCURRENT_BUILD, here], stdout=subprocess.PIPE,
+                              stderr=subprocess.PIPE, text=True) for _ in range(2)]
+    outs = [p.communicate(timeout=300) for p in procs]
+    assert [p.returncode for p in procs] == [0, 0], [o[1][-2000:] for o in outs]
+    assert [o[0].strip() for o in outs] == ["3", "3"]
+    assert len(list(cache.rglob("*.so"))) == 1
+    assert not [p for p in cache.rglob("*") if p.name.startswith(".build-")]
 
 
 def test_unwritable_cache_is_a_clear_error(tmp_path, monkeypatch):

@@ -18,6 +18,7 @@ nothing but the standard library.
 """
 from __future__ import annotations
 
+import contextlib
 import hashlib
 import importlib
 import importlib.machinery
@@ -173,40 +174,81 @@ def _build(plant: "Plant") -> ModuleType:
     suffix = importlib.machinery.EXTENSION_SUFFIXES[0]
     folder = cache_dir() / key[:20]
     target = folder / f"{module}{suffix}"
-    if not target.is_file():
+    for attempt in (1, 2):
+        if not target.is_file():
+            cc = _compiler()  # before anything is written
+            try:
+                folder.mkdir(parents=True, exist_ok=True)
+            except OSError as exc:
+                raise CompilerError(f"cannot build plant {plant.name!r} in the cache folder {folder} "
+                                    f"({exc}); set $VIBRISSA_CACHE to a writable folder") from None
+            _compile(cc, texts, src, folder, module, target)
         try:
-            folder.mkdir(parents=True, exist_ok=True)
-            _compile(texts, src, folder, module, target)
-        except OSError as exc:
-            raise CompilerError(f"cannot build plant {plant.name!r} in the cache folder {folder} ({exc}); "
-                                "set $VIBRISSA_CACHE to a writable folder") from None
-    spec = importlib.util.spec_from_file_location(f"vibrissa.{module}", target)
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    mod._vib_plant = plant
-    return mod
+            spec = importlib.util.spec_from_file_location(f"vibrissa.{module}", target)
+            mod = importlib.util.module_from_spec(spec)
+            spec.loader.exec_module(mod)
+        except ImportError as exc:
+            if attempt == 2:
+                raise CompilerError(f"the extension built for plant {plant.name!r} does not load "
+                                    f"({exc})") from None
+            # a damaged cache entry (e.g. copied in part): build it again, once
+            with contextlib.suppress(OSError):
+                target.unlink()
+            continue
+        mod._vib_plant = plant
+        return mod
+    raise AssertionError("unreachable")  # pragma: no cover
 
 
-def _compile(texts: dict[str, str], src: Path, folder: Path, module: str, target: Path) -> None:
-    """Write the generated C into ``folder`` and build ``target`` from it and ``src``
-    (into a temporary name first, renamed when complete: concurrent builds are safe)."""
-    gen = folder / "generated"
-    gen.mkdir(exist_ok=True)
-    for fname, text in texts.items():
-        (gen / fname).write_text(text)
-    include = sysconfig.get_paths()["include"]
-    sources = [str(p) for p in sorted(src.glob("*.c"))] + [str(gen / f) for f in sorted(texts) if f.endswith(".c")]
-    fd, tmp = tempfile.mkstemp(suffix=".so", dir=folder)
-    os.close(fd)
-    cmd = (_compiler() + ["-shared", "-fPIC", *COMPILE_ARGS, f"-DVIB_MODULE={module}", f"-I{include}",
-                          f"-I{src}", f"-I{gen}", *sources, "-o", tmp, *LINK_ARGS])
+def _umask() -> int:
+    """The process's umask, read without changing it (Linux /proc), else the usual 022."""
     try:
-        res = subprocess.run(cmd, capture_output=True, text=True, timeout=COMPILE_TIMEOUT)
-    except subprocess.TimeoutExpired:
-        os.unlink(tmp)
-        raise CompilerError(f"compiling {module} took more than {COMPILE_TIMEOUT:.0f} s") from None
-    if res.returncode != 0:
-        os.unlink(tmp)
-        raise CompilerError(f"compiling the plant failed ({cmd[0]} exit {res.returncode}):\n"
-                            + res.stderr[-4000:])
-    os.replace(tmp, target)
+        for line in Path("/proc/self/status").read_text().splitlines():
+            if line.startswith("Umask:"):
+                return int(line.split()[1], 8)
+    except (OSError, ValueError, IndexError):
+        pass
+    return 0o022
+
+
+def _compile(cc: list[str], texts: dict[str, str], src: Path, folder: Path, module: str,
+             target: Path) -> None:
+    """Build ``target`` from the generated C ``texts`` and ``src`` with the compiler ``cc``.
+
+    Every build works in a private temporary folder inside ``folder`` (its own copy of the
+    generated C and its own output), which is removed afterwards; the output is renamed
+    to ``target`` only when complete, readable by all (umask permitting). So builds of one
+    plant in several processes at once cannot read each other's half-written files, and
+    ``target`` is either absent or whole. The generated C of the last build is kept in
+    ``folder / "generated"`` for reading."""
+    work = Path(tempfile.mkdtemp(prefix=".build-", dir=folder))
+    try:
+        gen = work / "generated"
+        gen.mkdir()
+        for fname, text in texts.items():
+            (gen / fname).write_text(text)
+        include = sysconfig.get_paths()["include"]
+        sources = [str(p) for p in sorted(src.glob("*.c"))] + [str(gen / f) for f in sorted(texts) if f.endswith(".c")]
+        out = work / f"{module}.so"
+        cmd = (cc + ["-shared", "-fPIC", *COMPILE_ARGS, f"-DVIB_MODULE={module}", f"-I{include}",
+                     f"-I{src}", f"-I{gen}", *sources, "-o", str(out), *LINK_ARGS])
+        try:
+            res = subprocess.run(cmd, capture_output=True, text=True, timeout=COMPILE_TIMEOUT)
+        except subprocess.TimeoutExpired:
+            raise CompilerError(f"compiling {module} took more than {COMPILE_TIMEOUT:.0f} s") from None
+        except OSError as exc:
+            raise CompilerError(f"cannot run the C compiler {cmd[0]!r} ({exc}); set $CC to a working "
+                                "compiler") from None
+        if res.returncode != 0 or not out.is_file():
+            raise CompilerError(f"compiling the plant failed ({cmd[0]} exit {res.returncode}):\n"
+                                + res.stderr[-4000:])
+        os.chmod(out, 0o755 & ~_umask())  # mkstemp-like 0700 would lock out other users
+        try:
+            os.replace(out, target)
+        except OSError as exc:
+            raise CompilerError(f"cannot build in the cache folder {folder} ({exc}); set "
+                                "$VIBRISSA_CACHE to a writable folder") from None
+        with contextlib.suppress(OSError):  # for reading only; another build may have kept it
+            os.rename(gen, folder / "generated")
+    finally:
+        shutil.rmtree(work, ignore_errors=True)
