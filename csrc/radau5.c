@@ -707,9 +707,9 @@ int r5_step(r5_solver *s, double t_stop) {
 
 int r5_redo(r5_solver *s, double t_new) {
     const int n = s->n;
+    if (t_new > s->t_step_end) t_new = s->t_step_end; /* before h: the step must end at s->t */
     double h = t_new - s->t_prev;
     double z[3 * R5_NMAX], ynew[R5_NMAX], fnew[R5_NMAX];
-    if (t_new > s->t_step_end) t_new = s->t_step_end;
     if (t_new == s->t) return 1; /* nothing to change */
     int recomputed = 0;
     if (h > 0.0 && factor(s, h) == 0) {
