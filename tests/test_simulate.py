@@ -294,3 +294,37 @@ def test_core_accepts_int64_adaptors_and_empty_batches():
     assert out[0]["status"] == 0
     empty = core_args(0)
     assert _core.simulate_batch(**empty) == []
+
+
+def test_malformed_trajectory_files_are_value_errors(tmp_path):
+    """Trajectory.load refuses what Trajectory.save did not write, naming the problem."""
+    tr = simulate(Scenario.paper("passive", adaptor="dual", t_end=0.05))
+    for name in ("good.npz", "good.nc"):
+        back = Trajectory.load(tr.save(tmp_path / name))
+        assert back.modes == tr.modes and np.array_equal(back.mode_times, tr.mode_times)
+    good = dict(np.load(tmp_path / "good.npz"))
+
+    def variant(name, **change):
+        data = {k: v for k, v in {**good, **change}.items() if v is not None}
+        np.savez(tmp_path / name, **data)
+        return tmp_path / name
+
+    cases = {
+        variant("no_scenario.npz", scenario=None): r"not a trajectory written by Trajectory.save \(KeyError",
+        variant("no_t.npz", t=None): r"not a trajectory written by Trajectory.save \(TypeError",
+        variant("short_t.npz", t=good["t"][:3]): r"not a consistent trajectory: phi has shape",
+        variant("modes.npz", modes=np.array("5")): r"not a trajectory written by Trajectory.save",
+        variant("metrics.npz", metrics=np.array("[1]")): r"metrics must be a JSON object",
+        variant("options.npz", options=np.array("null")): r"stats and options must be JSON objects",
+    }
+    (tmp_path / "empty.npz").write_bytes(b"")
+    (tmp_path / "cut.npz").write_bytes((tmp_path / "good.npz").read_bytes()[:200])
+    np.save(tmp_path / "array.npy", np.zeros(3))
+    (tmp_path / "array.npy").rename(tmp_path / "array.npz")
+    for name in ("empty.npz", "cut.npz", "array.npz"):
+        cases[tmp_path / name] = r"not a trajectory written by Trajectory.save"
+    for path, match in cases.items():
+        with pytest.raises(ValueError, match=match):
+            Trajectory.load(path)
+    with pytest.raises(OSError):
+        Trajectory.load(tmp_path / "missing.npz")

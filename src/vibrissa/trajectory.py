@@ -202,7 +202,47 @@ class Trajectory:
 
     @classmethod
     def load(cls, path: str | os.PathLike[str]) -> "Trajectory":
-        """Read a file written by :meth:`save` (``.npz`` or ``.nc``)."""
+        """Read a file written by :meth:`save` (``.npz`` or ``.nc``). A file that is not
+        such a trajectory (missing or malformed entries, arrays of inconsistent lengths)
+        is a ValueError naming what is wrong; a missing file an OSError."""
+        import json
+        import zipfile
+
+        try:
+            tr = cls._read(path)
+        except (KeyError, TypeError, AttributeError, IndexError, EOFError, zipfile.BadZipFile,
+                json.JSONDecodeError) as exc:
+            raise ValueError(f"{os.fspath(path)!r} is not a trajectory written by Trajectory.save "
+                             f"({type(exc).__name__}: {exc})") from None
+        tr._check_consistent(os.fspath(path))
+        return tr
+
+    def _check_consistent(self, where: str) -> None:
+        """ValueError naming the first entry of a loaded trajectory that does not fit."""
+        def bad(what: str) -> ValueError:
+            return ValueError(f"{where!r} is not a consistent trajectory: {what}")
+
+        n = np.shape(self.t)
+        if len(n) != 1:
+            raise bad(f"t has shape {n}, expected one dimension")
+        for name in ("phi", "dphi", "k", "e", "u"):
+            if np.shape(getattr(self, name)) != n:
+                raise bad(f"{name} has shape {np.shape(getattr(self, name))}, t has {n}")
+        for name in ("q", "dq"):
+            shape = np.shape(getattr(self, name))
+            if len(shape) != 2 or shape[0] != n[0]:
+                raise bad(f"{name} has shape {shape}, expected ({n[0]}, coordinates)")
+        if not isinstance(self.status, str) or not isinstance(self.message, str):
+            raise bad("status and message must be text")
+        if not isinstance(self.stats, dict) or not isinstance(self.options, dict):
+            raise bad("stats and options must be JSON objects")
+        if self.metrics is not None and not isinstance(self.metrics, dict):
+            raise bad("metrics must be a JSON object or absent")
+        if self.modes and len(self.modes) != len(self.mode_times):
+            raise bad(f"{len(self.modes)} modes for {len(self.mode_times)} mode_times")
+
+    @classmethod
+    def _read(cls, path: str | os.PathLike[str]) -> "Trajectory":
         import json
 
         from vibrissa.scenario import Scenario
