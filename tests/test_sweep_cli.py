@@ -332,3 +332,13 @@ def test_a_scheduler_address_without_a_port_is_refused_at_once(tmp_path, capsys)
     assert "client 'foo' is not a dask scheduler address (missing port number" in capsys.readouterr().err
     assert time.perf_counter() - t0 < 20.0
     assert list(tmp_path.iterdir()) == []
+
+
+@pytest.mark.parametrize("argv", [["--mode", "foveal,passive", "--ref-amp", "0.1"],
+                                  ["--ref-amp", "0.1", "--mode", "foveal"],
+                                  ["--mode", "foveal", "--ref-freq", "2,3"]])
+def test_mode_and_an_explicit_reference_exclude_each_other(argv, tmp_path, capsys):
+    assert main(["sweep", *argv, "--gamma", "10,20", "--out", str(tmp_path / "s.zarr")]) == 2
+    err = capsys.readouterr().err
+    assert "--mode sets ref_amp and ref_freq" in err and "given twice" not in err
+    assert list(tmp_path.iterdir()) == []

@@ -285,6 +285,11 @@ def sweep_request(args: argparse.Namespace) -> tuple[Scenario, dict[str, list[An
     base = Scenario.from_json(Path(args.scenario).read_text()) if args.scenario else Scenario()
     axes: dict[str, list[Any]] = {}
     changes: dict[str, Any] = {}
+    given = [name for name, _ in args.sweep_specs or []]
+    clash = [n for n in ("ref_amp", "ref_freq") if n in given]
+    if "mode" in given and clash:
+        raise ValueError(f"--mode sets ref_amp and ref_freq (the paper's modes) and cannot be combined "
+                         f"with --{_dashed(clash[0])}; give one or the other")
     for name, text in args.sweep_specs or []:
         values, is_axis = parse_spec(text, _field_kind(name), name)
         if name in axes or name in changes:
