@@ -307,3 +307,16 @@ def test_run_limits_are_validated_and_passed_on(spy):
     with pytest.raises(ValueError, match="k_max must be > 0"):
         sweep(BASE, gamma=[1.0], k_max=-1.0)
     assert spy.calls == []
+
+
+def test_points_shorter_than_the_transient_are_warned_about(spy, caplog):
+    import logging
+
+    with caplog.at_level(logging.WARNING, logger="vibrissa.sweeps"):
+        sweep(BASE.replace(t_end=2.0), gamma=[1.0, 2.0])
+    assert "2 of 2 points end at or before the transient T_tr = 5 s" in caplog.text
+    assert "fraction_outside, e_max, e_rms" in caplog.text
+    caplog.clear()
+    with caplog.at_level(logging.WARNING, logger="vibrissa.sweeps"):
+        sweep(BASE.replace(t_end=2.0), gamma=[1.0, 2.0], transient=1.0)
+    assert "transient" not in caplog.text

@@ -60,7 +60,10 @@ def snapshot(folder: Path) -> dict[str, bytes]:
 
 
 def one_line(text: str) -> str:
-    text = text.strip()
+    # BASE ends (3 s) before the default transient (5 s): a run that computed logs that
+    # once; the refusal that follows it must still be one line
+    text = "\n".join(line for line in text.splitlines()
+                     if "points end at or before the transient" not in line).strip()
     assert text and "\n" not in text, text
     assert "Traceback" not in text and "allow_pickle" not in text, text
     return text

@@ -302,6 +302,20 @@ def _open_store(out: Path, manifest: dict[str, Any], n: int, *, resume: bool,
     return parts, True, None
 
 
+def _warn_short_runs(scenarios: list[Scenario], transient: float) -> None:
+    """Log a warning when points end at or before the transient (their metrics over
+    [T_tr, t_end] are NaN): once, when the sweep starts computing."""
+    short = sum(1 for sc in scenarios if sc.t_end <= transient)
+    if short:
+        from vibrissa.model.metrics import METRICS as declared
+
+        late = ", ".join(m.name for m in declared if m.window == "late")
+        logging.getLogger("vibrissa.sweeps").warning(
+            f"vibrissa sweep: {short} of {len(scenarios)} points end at or before the transient "
+            f"T_tr = {transient:g} s: their metrics after the transient ({late}) are NaN; "
+            "pass a smaller transient= (--transient)")
+
+
 def _run(scenarios: list[Scenario], manifest: dict[str, Any], build: Callable[..., Any], *,
          out: str | Path | None, resume: bool, overwrite: bool, workers: int | None,
          chunk: int | None, progress: ProgressCallback | None, options: SolverOptions,
@@ -332,6 +346,7 @@ def _run(scenarios: list[Scenario], manifest: dict[str, Any], build: Callable[..
             messages = [""] * n
             done = 0
             report(done, n)
+            _warn_short_runs(scenarios, transient)
             for a, b, res in executor.run(scenarios, [(0, n)], options, transient, lambda: False):
                 metrics[a:b], status[a:b], messages[a:b] = res.metrics, res.status, res.messages
                 done += b - a
@@ -346,6 +361,8 @@ def _run(scenarios: list[Scenario], manifest: dict[str, Any], build: Callable[..
             todo = parts.missing(n)
             done = n - sum(b - a for a, b in todo)
             report(done, n)
+            if todo:
+                _warn_short_runs(scenarios, transient)
             with _DeferredInterrupt(enabled=True) as guard:
                 try:
                     for a, b, res in executor.run(scenarios, todo, options, transient,
