@@ -209,6 +209,14 @@ def test_a_worker_with_another_vibrissa_refuses_the_chunk(client):
         fut.result()
 
 
+def test_results_of_a_worker_with_another_vibrissa_version_are_refused(client, monkeypatch):
+    from vibrissa.sweeps import cluster
+
+    monkeypatch.setattr(cluster, "_client_version", lambda: "0.0.0+other")
+    with pytest.raises(RuntimeError, match=r"has vibrissa .*, the client 0.0.0\+other: install the same"):
+        sweep(BASE.replace(t_end=0.2), client=client, gamma=[10.0, 20.0], **KW)
+
+
 # ----------------------------------------------------------------------------- the client dies
 CHILD = textwrap.dedent(r"""
     import json, sys, time

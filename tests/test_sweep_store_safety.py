@@ -527,3 +527,29 @@ def test_ctrl_c_during_the_last_chunk_still_writes_the_finished_sweep(backend, t
     assert out.exists() and not store.parts_dir(out).exists()
     backend.on_call = None
     same(ds, sweep(BASE, **AXES))
+
+
+def test_an_interrupted_sweep_is_not_completed_by_another_vibrissa_version(backend, tmp_path, monkeypatch):
+    from vibrissa import provenance
+
+    out = tmp_path / "s.zarr"
+    interrupted(out, backend)
+    monkeypatch.setattr(provenance, "version", lambda: "0.0.0+other")
+    with pytest.raises(SweepStoreError, match=r"differs .*vibrissa_version"):
+        sweep(BASE, out=out, resume=True, **AXES)
+    monkeypatch.undo()
+    monkeypatch.setattr(sweeps_backend, "evaluate", backend)
+    same(sweep(BASE, out=out, resume=True, **AXES), sweep(BASE, **AXES))
+
+
+def test_a_failed_start_releases_the_lock(backend, tmp_path, monkeypatch):
+    out = tmp_path / "s.zarr"
+
+    def refuse(self, manifest):
+        raise PermissionError("no room")
+    monkeypatch.setattr(store.PartsStore, "write_manifest", refuse)
+    with pytest.raises(PermissionError):
+        sweep(BASE, out=out, **AXES)
+    monkeypatch.undo()
+    monkeypatch.setattr(sweeps_backend, "evaluate", backend)
+    same(sweep(BASE, out=out, overwrite=True, **AXES), sweep(BASE, **AXES))

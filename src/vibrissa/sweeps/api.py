@@ -302,6 +302,15 @@ def _open_store(out: Path, manifest: dict[str, Any], n: int, *, resume: bool,
     return parts, True, None
 
 
+def _manifest_common(options: SolverOptions, transient: float, n_points: int) -> dict[str, Any]:
+    """The manifest entries of every sweep besides what it sweeps: the store format, the
+    solver options, the transient, the metric columns, the size, and the vibrissa version
+    (a sweep interrupted under one version is not completed under another)."""
+    return {"format": store.FORMAT, "options": options.to_dict(), "transient": transient,
+            "metrics": list(backend.METRICS), "n_points": n_points,
+            "vibrissa_version": provenance.version()}
+
+
 def _warn_short_runs(scenarios: list[Scenario], transient: float) -> None:
     """Log a warning when points end at or before the transient (their metrics over
     [T_tr, t_end] are NaN): once, when the sweep starts computing."""
@@ -548,10 +557,9 @@ def sweep(base: Scenario, *, workers: int | None = None, chunk: int | None = Non
     dims = tuple(name for name, _ in order)
     shape = tuple(len(c) for _, c in order)
     manifest = {
-        "format": store.FORMAT, "kind": "grid", "base": base.to_dict(),
+        "kind": "grid", "base": base.to_dict(),
         "axes": [[name, coords] for name, coords in order], "noise": noise_opts,
-        "options": options.to_dict(), "transient": transient, "metrics": list(backend.METRICS),
-        "n_points": len(scenarios),
+        **_manifest_common(options, transient, len(scenarios)),
     }
 
     def build(metrics, status, messages, manifest):
@@ -601,11 +609,8 @@ def sweep_points(scenarios: Sequence[Scenario], *, workers: int | None = None,
         raise ValueError("sweep_points needs at least one scenario")
     dicts = [s.to_dict() for s in scenarios]
     digest = hashlib.sha256(json.dumps(dicts, sort_keys=True).encode()).hexdigest()
-    manifest = {
-        "format": store.FORMAT, "kind": "points", "scenarios_sha256": digest,
-        "options": options.to_dict(), "transient": transient, "metrics": list(backend.METRICS),
-        "n_points": len(scenarios),
-    }
+    manifest = {"kind": "points", "scenarios_sha256": digest,
+                **_manifest_common(options, transient, len(scenarios))}
     varying = [f for f in scenario_fields() if any(d[f] != dicts[0][f] for d in dicts)]
 
     def build(metrics, status, messages, manifest):

@@ -139,6 +139,12 @@ def evaluate_chunk(start: int, stop: int, params: np.ndarray, codes: np.ndarray,
             "version": vibrissa.__version__}
 
 
+def _client_version() -> str:
+    import vibrissa
+
+    return vibrissa.__version__
+
+
 class ClusterLost(RuntimeError):
     """The cluster cannot go on with the sweep (the scheduler was lost, or a chunk took
     down every worker that ran it); the chunks saved so far stay saved."""
@@ -260,6 +266,10 @@ class ClusterChunks:
                         or res.metrics.shape != (n, len(backend.METRICS)) or len(res.messages) != n):
                     raise RuntimeError(f"the worker {out.get('worker')} returned a result of the "
                                        f"wrong shape for the points {a}..{b}")
+                if out.get("version") != _client_version():
+                    raise RuntimeError(f"the worker {out.get('worker')} has vibrissa {out.get('version')}, "
+                                       f"the client {_client_version()}: install the same vibrissa "
+                                       "wheel on the workers as on the client")
                 self.log.append((a, b, float(out["seconds"]), str(out["worker"])))
                 yield a, b, res
 

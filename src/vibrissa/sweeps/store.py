@@ -198,14 +198,18 @@ class PartsStore:
         removed, unless another process holds its lock (then SweepStoreError)."""
         self.dir.mkdir(parents=True, exist_ok=True)
         self.acquire()
-        for path in self.dir.iterdir():
-            if path.name == "lock":
-                continue
-            if path.is_dir() and not path.is_symlink():
-                shutil.rmtree(path)
-            else:
-                path.unlink()
-        self.write_manifest(manifest)
+        try:
+            for path in self.dir.iterdir():
+                if path.name == "lock":
+                    continue
+                if path.is_dir() and not path.is_symlink():
+                    shutil.rmtree(path)
+                else:
+                    path.unlink()
+            self.write_manifest(manifest)
+        except BaseException:
+            self.release()  # a failed start must not leave this process holding the lock
+            raise
 
     def write_manifest(self, manifest: dict[str, Any]) -> None:
         atomic_write_bytes(self.dir / "manifest.json",
