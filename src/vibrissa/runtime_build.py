@@ -113,6 +113,28 @@ def _compiler() -> list[str]:
     return cmd
 
 
+_IDENTITY: dict[tuple[str, ...], str] = {}
+
+
+def _compiler_identity() -> str:
+    """The compiler's command and the first line of its ``--version`` (part of the cache
+    key: an extension built by another compiler is not reused); '' without a compiler
+    (the build then reports that)."""
+    try:
+        cc = _compiler()
+    except CompilerError:
+        return ""
+    key = tuple(cc)
+    if key not in _IDENTITY:
+        try:
+            res = subprocess.run(cc + ["--version"], capture_output=True, text=True, timeout=30)
+            first = (res.stdout or res.stderr).strip().splitlines()[:1]
+        except (OSError, subprocess.TimeoutExpired):
+            first = []
+        _IDENTITY[key] = " ".join(cc) + " | " + (first[0] if first else "?")
+    return _IDENTITY[key]
+
+
 def core_for(plant: "str | Plant") -> ModuleType:
     """The extension module that integrates the closed loop of ``plant`` (a name of
     :func:`vibrissa.model.plants.plant` or a Plant): imported for a shipped plant,
@@ -169,6 +191,7 @@ def _build(plant: "Plant") -> ModuleType:
             h.update(items[fname].encode())
     h.update(" ".join(COMPILE_ARGS + LINK_ARGS).encode())
     h.update(sys.version.encode())
+    h.update(_compiler_identity().encode())
     key = h.hexdigest()
     module = f"_plant_{key[:20]}"
     suffix = importlib.machinery.EXTENSION_SUFFIXES[0]
