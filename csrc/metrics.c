@@ -76,10 +76,15 @@ static void window_sample(met_one *m, double t, double q) {
     }
 }
 
-/* The signals q at one point, in `mode`. Returns 0 on success. */
+/* The signals q at one point, in `mode`. Returns 0 on success; on a failure of the
+ * generated outputs they are NaN (so the metrics that use them are NaN, never values
+ * read from uninitialised memory). */
 static int signals(int mode, double t, const double *x, const double *p, double *q) {
     memcpy(q, x, sizeof(double) * VIB_NX);
-    return vib_out(mode, t, x, p, q + VIB_NX);
+    int rc = vib_out(mode, t, x, p, q + VIB_NX);
+    if (rc != 0)
+        for (int i = VIB_NX; i < NQ; ++i) q[i] = NAN;
+    return rc;
 }
 
 /* Extrema, final values and window ranges at one sample; q as from signals(). */
