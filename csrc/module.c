@@ -724,19 +724,33 @@ static PyObject *name_tuple(int n, const char *const *names, int automata) {
     return t;
 }
 
+/* Add `value` (a new reference, or NULL after a failure) to `m` as `name`; on failure
+ * the reference is dropped. Returns 0 on success. */
+static int add_object(PyObject *m, const char *name, PyObject *value) {
+    if (!value) return -1;
+    if (PyModule_AddObject(m, name, value) < 0) {
+        Py_DECREF(value);
+        return -1;
+    }
+    return 0;
+}
+
 PyMODINIT_FUNC VIB_INIT(VIB_MODULE)(void) {
     PyObject *m = PyModule_Create(&moddef);
     if (!m) return NULL;
-    PyModule_AddStringConstant(m, "PLANT", VIB_PLANT);
-    PyModule_AddIntConstant(m, "NX", VIB_NX);
-    PyModule_AddIntConstant(m, "NP", VIB_NP);
-    PyModule_AddIntConstant(m, "NOUT", VIB_NOUT);
-    PyModule_AddIntConstant(m, "MET_COUNT", VIB_NMET);
-    PyModule_AddObject(m, "STATUS_NAMES", name_tuple(HYB_NSTATUS, NULL, 0));
-    PyModule_AddObject(m, "EVENT_RECORDS", name_tuple(VIB_NEVENTS, VIB_EVENT_RECORDS + 1, 0));
-    PyModule_AddObject(m, "MODE_NAMES", name_tuple(VIB_NMODES, VIB_MODE_NAMES, 0));
-    PyModule_AddObject(m, "STATE_NAMES", name_tuple(VIB_NX, VIB_STATE_NAMES, 0));
-    PyModule_AddObject(m, "AUTOMATA", name_tuple(VIB_NAUTOMATA, NULL, 1));
-    PyModule_AddObject(m, "COUNTER_NAMES", name_tuple(HYB_NCOUNTERS, HYB_COUNTER_NAMES, 0));
+    if (PyModule_AddStringConstant(m, "PLANT", VIB_PLANT) < 0 ||
+        PyModule_AddIntConstant(m, "NX", VIB_NX) < 0 ||
+        PyModule_AddIntConstant(m, "NP", VIB_NP) < 0 ||
+        PyModule_AddIntConstant(m, "NOUT", VIB_NOUT) < 0 ||
+        PyModule_AddIntConstant(m, "MET_COUNT", VIB_NMET) < 0 ||
+        add_object(m, "STATUS_NAMES", name_tuple(HYB_NSTATUS, NULL, 0)) ||
+        add_object(m, "EVENT_RECORDS", name_tuple(VIB_NEVENTS, VIB_EVENT_RECORDS + 1, 0)) ||
+        add_object(m, "MODE_NAMES", name_tuple(VIB_NMODES, VIB_MODE_NAMES, 0)) ||
+        add_object(m, "STATE_NAMES", name_tuple(VIB_NX, VIB_STATE_NAMES, 0)) ||
+        add_object(m, "AUTOMATA", name_tuple(VIB_NAUTOMATA, NULL, 1)) ||
+        add_object(m, "COUNTER_NAMES", name_tuple(HYB_NCOUNTERS, HYB_COUNTER_NAMES, 0))) {
+        Py_DECREF(m);
+        return NULL;
+    }
     return m;
 }
