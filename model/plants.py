@@ -84,6 +84,16 @@ class Parameter:
     default: float
     description: str = ""
 
+    def __post_init__(self) -> None:
+        if not isinstance(self.name, str) or not self.name.isidentifier():
+            raise ValueError(f"a parameter's name must be an identifier, got {self.name!r}")
+        if not isinstance(self.unit, str):
+            raise ValueError(f"parameter {self.name}: unit must be a string, got {self.unit!r}")
+        d = self.default
+        if isinstance(d, (bool, str, bytes)) or not isinstance(d, (int, float, np.integer, np.floating)) \
+                or not math.isfinite(float(d)):
+            raise ValueError(f"parameter {self.name}: default must be a finite real number, got {d!r}")
+
 
 def base_angle(q: ca.SX, par: Mapping[str, Scalar]) -> ca.SX:
     """Output map: the base joint's angle q[0] (rad) from the upright."""
@@ -143,6 +153,13 @@ class Plant:
     disturbance_unit = "N"
 
     def __post_init__(self) -> None:
+        if not isinstance(self.name, str) or not self.name.strip():
+            raise ValueError(f"a plant's name must be a non-empty string, got {self.name!r}")
+        if isinstance(self.parameters, (str, bytes)) or not all(
+                isinstance(p, Parameter) for p in self.parameters):
+            raise ValueError(f"plant {self.name!r}: parameters must be Parameter objects")
+        if not callable(self.build):
+            raise ValueError(f"plant {self.name!r}: build must be a function build(par, F, M_u)")
         names = [p.name for p in self.parameters]
         if len(set(names)) != len(names):
             raise ValueError(f"plant {self.name!r}: duplicate parameter names in {names}")
@@ -217,7 +234,14 @@ class Plant:
         missing = [k for k in self.parameter_names if k not in par]
         if missing:
             raise ValueError(f"plant {self.name!r}: missing parameters {missing}")
-        sys = self.build(par, F, Mu)
+        try:
+            sys = self.build(par, F, Mu)
+        except Exception as exc:  # noqa: BLE001 - a user's builder: report it as the plant's
+            raise ValueError(f"plant {self.name!r}: its builder failed ({type(exc).__name__}: "
+                             f"{exc})") from exc
+        if not isinstance(sys, MultibodySystem):
+            raise ValueError(f"plant {self.name!r}: the builder must return a MultibodySystem, "
+                             f"got {type(sys).__name__}")
         if len(sys.links) != self.n:
             raise ValueError(f"plant {self.name!r}: the builder made {len(sys.links)} links "
                              f"but {self.n} coordinates are declared")

@@ -352,3 +352,23 @@ def test_sweep_cli_over_a_plant_parameter(tmp_path):
         assert ds.k_bend.attrs["units"] == "N m/rad" and list(ds.k_bend.values) == [0.005, 0.05]
         assert (ds.status.values == 0).all()
         assert Scenario.from_json(ds.attrs["base"]).plant == "elastic:2"
+
+
+def test_bad_user_plants_are_value_errors_naming_the_plant(cache):
+    good = _sprung_rod("sprung_rod_bad")
+    with pytest.raises(ValueError, match=r"a plant's name must be a non-empty string"):
+        plants.Plant(5, good.parameters, good.build, coordinates=("phi",))
+    with pytest.raises(ValueError, match=r"a plant's name must be a non-empty string"):
+        plants.Plant(" ", good.parameters, good.build, coordinates=("phi",))
+    with pytest.raises(ValueError, match=r"parameter k: default must be a finite real number, got 'abc'"):
+        plants.Parameter("k", "N*m/rad", "abc")
+    with pytest.raises(ValueError, match=r"a parameter's name must be an identifier"):
+        plants.Parameter("k bend", "N*m/rad", 1.0)
+
+    def broken(par, F, M_u):
+        return par["nope"]
+    bad = plants.Plant("sprung_rod_broken", good.parameters, broken, coordinates=("phi",))
+    plants.register(bad)
+    with pytest.raises(ValueError, match=r"plant 'sprung_rod_broken': its builder failed \(KeyError: 'nope'\)"):
+        simulate(Scenario.paper("exploratory", plant="sprung_rod_broken", t_end=0.05))
+    assert list(cache.rglob("*.so")) == []  # refused before anything was compiled
