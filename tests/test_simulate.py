@@ -328,3 +328,13 @@ def test_malformed_trajectory_files_are_value_errors(tmp_path):
             Trajectory.load(path)
     with pytest.raises(OSError):
         Trajectory.load(tmp_path / "missing.npz")
+
+
+def test_intervals_check_their_arguments():
+    tr = simulate(Scenario.paper("passive", adaptor="dual", t_end=0.05))
+    assert tr.intervals(inside=np.bool_(False)) == tr.intervals(inside=False)
+    for bad, match in ((dict(inside="yes"), r"inside must be True or False"),
+                       (dict(inside=False, t_end=float("nan")), r"t_end must be finite and >= 0"),
+                       (dict(inside=False, t_end=-1.0), r"t_end must be finite and >= 0")):
+        with pytest.raises(ValueError, match=match):
+            tr.intervals(**bad)

@@ -342,3 +342,20 @@ def test_mode_and_an_explicit_reference_exclude_each_other(argv, tmp_path, capsy
     err = capsys.readouterr().err
     assert "--mode sets ref_amp and ref_freq" in err and "given twice" not in err
     assert list(tmp_path.iterdir()) == []
+
+
+def test_scenario_file_and_noise_flag_errors_name_the_flag(tmp_path, capsys):
+    bad = tmp_path / "bad.json"
+    bad.write_bytes(b"\xff\xfe")
+    for argv, match in (
+            (["--scenario", str(tmp_path / "missing.json")], "--scenario '"),
+            (["--scenario", str(bad)], "is not UTF-8 text"),
+            (["--noise-seed", "0,1", "--noise-bound", "0.01", "--noise-band", "100,10"],
+             "--noise-bound / --noise-band / --noise-count: "),
+            (["--noise-seed", "0,1", "--noise-bound", "0.01", "--noise-count", "17"],
+             "--noise-bound / --noise-band / --noise-count: ")):
+        assert main(["sweep", *argv, "--gamma", "10,20", "--out", str(tmp_path / "s.zarr")]) == 2
+        err = capsys.readouterr().err
+        assert match in err and err.count("\n") == 1, err
+    assert main(["simulate", "--scenario", str(tmp_path / "missing.json")]) == 2
+    assert "--scenario '" in capsys.readouterr().err and not (tmp_path / "s.zarr").exists()

@@ -11,7 +11,7 @@ from typing import NoReturn, Sequence
 
 from vibrissa.model.parameters import ADAPTORS
 from vibrissa.options import add_solver_arguments, check_cli_args
-from vibrissa.scenario import PAPER_MODES, Scenario
+from vibrissa.scenario import PAPER_MODES, Scenario, read_scenario
 
 #: The top-level ``--help`` text (plain text: argparse shows it as it is).
 DESCRIPTION = ("An animal whisker under adaptive lambda-tracking control: normal-form analysis, "
@@ -34,7 +34,7 @@ class _Parser(argparse.ArgumentParser):
 
 def _scenario_from_args(args: argparse.Namespace) -> Scenario:
     if getattr(args, "scenario", None):
-        sc = Scenario.from_json(Path(args.scenario).read_text())
+        sc = read_scenario(args.scenario, "--scenario")
         return sc.replace(plant=args.plant) if getattr(args, "plant", None) else sc
     return Scenario.paper(args.mode, adaptor=args.adaptor, plant=getattr(args, "plant", None) or "rod")
 

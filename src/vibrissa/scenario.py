@@ -8,7 +8,9 @@ from __future__ import annotations
 import dataclasses
 import json
 import math
+import os
 from dataclasses import dataclass, field, fields
+from pathlib import Path
 from typing import TYPE_CHECKING, Any, Iterable, Mapping
 
 import numpy as np
@@ -295,6 +297,23 @@ class Scenario:
             raise ValueError("a Scenario JSON must be an object of field values, got arrays or "
                              "objects nested too deeply to read") from None
         return cls.from_dict(data)
+
+
+def read_scenario(path: str | os.PathLike[str], what: str = "scenario file") -> "Scenario":
+    """The Scenario in the JSON file ``path``; every failure (unreadable, not UTF-8,
+    not a valid scenario) is a ValueError starting with ``what`` and the path (the
+    command line passes its flag, ``--scenario``)."""
+    where = f"{what} {os.fspath(path)!r}"
+    try:
+        text = Path(path).read_text(encoding="utf-8")
+    except UnicodeDecodeError:
+        raise ValueError(f"{where} is not UTF-8 text") from None
+    except OSError as exc:
+        raise ValueError(f"{where}: cannot read it ({exc.strerror or exc})") from None
+    try:
+        return Scenario.from_json(text)
+    except ValueError as exc:
+        raise ValueError(f"{where}: {exc}") from None
 
 
 #: ``plant_params`` as stored: (name, value) pairs in the plant's parameter order.

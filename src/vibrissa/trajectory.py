@@ -1,6 +1,7 @@
 """The result of one closed-loop simulation, and the error a failed one raises."""
 from __future__ import annotations
 
+import math
 import os
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any
@@ -160,8 +161,17 @@ class Trajectory:
             for m in wanted:
                 A.mode(m)  # ValueError for an unknown name
         else:
-            wanted = {m.name for m in A.MODES if m.inside == bool(inside)}
-        end = float(self.t[-1]) if t_end is None else float(t_end)
+            from vibrissa.options import as_flag
+
+            wanted = {m.name for m in A.MODES if m.inside == as_flag("inside", inside)}
+        if t_end is None:
+            end = float(self.t[-1])
+        else:
+            from vibrissa.options import as_real
+
+            end = as_real("t_end", t_end, "finite and >= 0 (s)")
+            if not (math.isfinite(end) and end >= 0.0):
+                raise ValueError(f"t_end must be finite and >= 0 (s), got {end!r}")
         starts = [float(x) for x in self.mode_times] + [end]
         out: list[tuple[float, float]] = []
         for name, a, b in zip(self.modes, starts[:-1], starts[1:]):

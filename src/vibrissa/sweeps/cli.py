@@ -26,7 +26,7 @@ from typing import Any, Callable, Iterator, Sequence, TextIO
 from vibrissa.model.parameters import ADAPTORS
 from vibrissa.options import T_TRANSIENT, add_solver_arguments, check_count, solver_options_from_args
 from vibrissa.provenance import udunits
-from vibrissa.scenario import PAPER_MODES, Scenario, scenario_fields
+from vibrissa.scenario import PAPER_MODES, Scenario, read_scenario, scenario_fields
 from vibrissa.sweeps.grid import axis_units
 
 _log = logging.getLogger("vibrissa.sweeps")
@@ -282,7 +282,7 @@ class ProgressBar:
 # ----------------------------------------------------------------------------- commands
 def sweep_request(args: argparse.Namespace) -> tuple[Scenario, dict[str, list[Any]], dict | None]:
     """The base scenario, the ordered axes and the noise options of a parsed command line."""
-    base = Scenario.from_json(Path(args.scenario).read_text()) if args.scenario else Scenario()
+    base = read_scenario(args.scenario, "--scenario") if args.scenario else Scenario()
     axes: dict[str, list[Any]] = {}
     changes: dict[str, Any] = {}
     given = [name for name, _ in args.sweep_specs or []]
@@ -316,6 +316,12 @@ def sweep_request(args: argparse.Namespace) -> tuple[Scenario, dict[str, list[An
         if len(band) != 2:
             raise ValueError(f"--noise-band must be LO,HI, got {args.noise_band!r}")
         noise = {"bound": args.noise_bound, "band": tuple(band), "count": args.noise_count}
+        from vibrissa.sweeps.grid import check_noise_options
+
+        try:
+            check_noise_options(noise)
+        except ValueError as exc:
+            raise ValueError(f"--noise-bound / --noise-band / --noise-count: {exc}") from None
     elif args.noise_bound is not None:
         raise ValueError("--noise-bound needs --noise-seed (the seeds of the noise dimension)")
     return base, axes, noise

@@ -70,7 +70,9 @@ def _axis_list(name: str, values: Any) -> list[Any]:
     return list(values)
 
 
-def _noise_options(noise: Mapping[str, Any] | None) -> dict[str, Any] | None:
+def check_noise_options(noise: Mapping[str, Any] | None) -> dict[str, Any] | None:
+    """The noise options of a ``noise_seed`` axis, checked and normalised (None: none):
+    ``dict(bound=rad, band=(omega_lo, omega_hi) rad/s, count=components)``."""
     if noise is None:
         return None
     if not isinstance(noise, Mapping):
@@ -140,7 +142,7 @@ def check_axes(base: Scenario, axes: Mapping[str, Any], noise: Mapping[str, Any]
         for clash in ("ref_amp", "ref_freq"):
             if clash in axes:
                 raise ValueError(f"sweep axes 'mode' and {clash!r} both set {clash}; sweep only one")
-    opts = _noise_options(noise)
+    opts = check_noise_options(noise)
     if "noise_seed" in axes and opts is None:
         raise ValueError("sweep axis 'noise_seed' needs noise=dict(bound=..., band=(lo, hi), count=...)")
     if opts is not None and "noise_seed" not in axes:
