@@ -129,17 +129,22 @@ def _evaluate_chunk(scenarios: Sequence[Scenario], options: SolverOptions, trans
     return backend.BatchResult(metrics=metrics, status=status.astype(np.int64), messages=messages)
 
 
+#: Work per chunk (s) the adaptive chunk size of a local sweep aims at (a cluster's:
+#: :data:`vibrissa.sweeps.cluster.TARGET_SECONDS`).
+LOCAL_CHUNK_SECONDS = 8.0
+
+
 class _ChunkSizer:
     """Points per backend call: the given ``chunk``, or (``None``) a size adapted to the
     measured throughput so that a chunk takes about ``target`` seconds: long enough to keep
     every worker busy and the per-call overhead small, short enough for frequent progress
     reports and a quick save on Ctrl-C. The size never changes any result."""
 
-    def __init__(self, chunk: int | None, workers: int, target: float = 8.0):
+    def __init__(self, chunk: int | None, workers: int, target: float | None = None):
         self.fixed = chunk
         self.current = 4 * workers
         self.lo, self.hi = 2 * workers, 4096
-        self.target = target
+        self.target = LOCAL_CHUNK_SECONDS if target is None else target
         self._t0 = 0.0
 
     def size(self) -> int:

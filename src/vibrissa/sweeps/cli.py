@@ -189,8 +189,12 @@ def add_sweep_parsers(subparsers: Any, cmd_sweep: Callable[[argparse.Namespace],
     dask.add_argument("--cluster", metavar="local[:N]",
                       help="run the chunks on a dask LocalCluster of N worker processes with one "
                            "thread each (default N: all available cores)")
+    from vibrissa.sweeps.api import LOCAL_CHUNK_SECONDS
+    from vibrissa.sweeps.cluster import TARGET_SECONDS
+
     p.add_argument("--chunk", type=int, metavar="N",
-                   help="points per batch and per saved part (default: about 8 s of work)")
+                   help=f"points per batch and per saved part (default: about {LOCAL_CHUNK_SECONDS:g} s "
+                        f"of work, {TARGET_SECONDS:g} s per task with --scheduler/--cluster)")
     p.add_argument("--transient", type=float, default=T_TRANSIENT, metavar="SECONDS",
                    help=f"transient T_tr of the metrics (s; default {T_TRANSIENT:g})")
     p.add_argument("--quiet", action="store_true", help="no progress output")
