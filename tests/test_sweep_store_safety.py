@@ -553,3 +553,24 @@ def test_a_failed_start_releases_the_lock(backend, tmp_path, monkeypatch):
     monkeypatch.undo()
     monkeypatch.setattr(sweeps_backend, "evaluate", backend)
     same(sweep(BASE, out=out, overwrite=True, **AXES), sweep(BASE, **AXES))
+
+
+@pytest.mark.parametrize("suffix", [".zarr", ".nc"])
+def test_finished_files_of_every_kind_resume_with_their_digest(backend, tmp_path, suffix):
+    """Text axes (mode, adaptor, plant), a noise_seed axis and a point list read back
+    with the digest they were written with."""
+    from vibrissa.sweeps import sweep_points
+
+    runs = [
+        (lambda out, **kw: sweep(BASE, out=out, mode=["foveal", "passive"], adaptor=["dual", "decay"],
+                                 plant=["rod", "elastic:2"], **kw)),
+        (lambda out, **kw: sweep(BASE, out=out, noise_seed=[0, 3],
+                                 noise=dict(bound=0.01, band=(10, 100), count=3), **kw)),
+        (lambda out, **kw: sweep_points([BASE.replace(gamma=g, plant=p) for g in (10.0, 30.0)
+                                         for p in ("rod", "elastic:2")], out=out, **kw)),
+    ]
+    for i, run in enumerate(runs):
+        out = tmp_path / f"s{i}{suffix}"
+        first = run(out)
+        again = run(out, resume=True)
+        assert again.attrs[store.DIGEST_ATTR] == first.attrs[store.DIGEST_ATTR]
