@@ -68,3 +68,37 @@ def test_simulate_reruns_a_saved_scenario(tmp_path, capsys):
     saved, again = Trajectory.load(out), simulate(Scenario.from_json(path.read_text()))
     np.testing.assert_array_equal(saved.k, again.k)
     assert saved.scenario == again.scenario and saved.stats == again.stats
+
+
+def test_simulate_out_must_name_a_trajectory_file(tmp_path, capsys):
+    from vibrissa.cli import main
+
+    for out in (str(tmp_path) + "/", "t.json", "", str(tmp_path / ".npz")):
+        assert main(["simulate", "--mode", "passive", "--out", out]) == 2
+        assert "--out must name a file FILE.npz or FILE.nc" in capsys.readouterr().err
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_a_failed_simulate_saves_what_was_computed(tmp_path, capsys):
+    import vibrissa
+    from vibrissa.cli import main
+
+    out = tmp_path / "failed.nc"
+    assert main(["simulate", "--mode", "foveal", "--max-steps", "100", "--out", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert "simulation failed (max_steps)" in err and "wrote the trajectory up to t = " in err
+    back = vibrissa.Trajectory.load(out)
+    assert back.status == "max_steps" and back.t[-1] > 0
+
+
+def test_a_non_utf8_argument_is_recorded_escaped(tmp_path, capsys):
+    import os
+
+    import vibrissa
+    from vibrissa.cli import main
+
+    out = os.fsdecode(os.fsencode(str(tmp_path)) + b"/odd\xff.nc")
+    assert main(["simulate", "--mode", "passive", "--out", out]) == 0
+    capsys.readouterr()
+    back = vibrissa.Trajectory.load(out)
+    assert back.t.size > 1 and [p.name for p in tmp_path.iterdir()] == [os.path.basename(out)]

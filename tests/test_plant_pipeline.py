@@ -271,7 +271,9 @@ def test_user_plant_cache_and_errors(cache, monkeypatch):
     # readable by all (umask permitting), no temporaries left, the generated C kept
     import stat
 
-    assert stat.S_IMODE(built[0].stat().st_mode) == 0o755 & ~runtime_build._umask()
+    from vibrissa._files import umask
+
+    assert stat.S_IMODE(built[0].stat().st_mode) == 0o755 & ~umask()
     assert not [p for p in cache.rglob("*") if p.name.startswith((".build-", "tmp"))]
     assert (built[0].parent / "generated" / "vib_model.c").is_file()
     # a damaged cache entry (a new file: the loaded one stays mapped) is built again, once

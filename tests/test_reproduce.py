@@ -177,3 +177,70 @@ def test_full_reproduce(tmp_path):
     rows = list(csv.DictReader(open(tmp_path / "summary.csv")))
     assert all(float(r["t_end"]) == R.HORIZON for r in rows)
     assert wall < 60.0, f"the full reproduction took {wall:.1f} s"
+
+
+# ----------------------------------------------------------------------------- robustness
+def test_figures_are_renamed_into_place_and_their_pdf_bytes_repeat(tmp_path):
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    def draw():
+        fig, ax = plt.subplots()
+        ax.plot([0, 1], [0, 1])
+        return fig
+    first = figures.save(draw(), tmp_path, "f")
+    pdf = (tmp_path / "f.pdf").read_bytes()
+    figures.save(draw(), tmp_path, "f")
+    assert (tmp_path / "f.pdf").read_bytes() == pdf  # no creation date in it
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["f.pdf", "f.png"] == [p.name for p in sorted(first)]
+
+
+def test_a_claim_whose_deciding_number_is_nan_is_undecided():
+    from vibrissa.reproduce.claims import ClaimCheck, Verdict
+
+    check = ClaimCheck("x", "here", "a claim", "a reading", lambda runs: Verdict(True, "D_u = nan"))
+    claim = check.evaluate({})
+    assert claim.reproduced is None and "undecided: a deciding number is NaN" in claim.evidence
+    ok = ClaimCheck("y", "here", "a claim", "a reading", lambda runs: Verdict(False, "D_u = 0.5 (finance)"))
+    assert ok.evaluate({}).reproduced is False
+
+
+def test_cases_shorter_than_the_transient_give_numbers_and_undecided_claims():
+    """On a 2-s horizon (before T_tr = 5 s and the gust) the cases still run; what
+    cannot be decided is n/a, never yes or no from a NaN."""
+    import dataclasses
+
+    from vibrissa.reproduce.claims import paper_claims
+    from vibrissa.reproduce.run import run_cases
+
+    short = [dataclasses.replace(c, scenario=c.scenario.replace(t_end=2.0)) for c in R.cases(quick=True)]
+    import re
+
+    results = run_cases(short, progress=lambda line: None)
+    claims = paper_claims({r.case.key: r for r in results})
+    undecided = [c for c in claims if c.reproduced is None]
+    assert undecided  # the gust (at 20 s) is not in a 2-s run: its claims cannot be decided
+    for claim in claims:
+        if re.search(r"\bnan\b", claim.evidence):
+            assert claim.reproduced is None, claim
+
+
+def test_a_case_that_stops_early_is_one_line_naming_it(tmp_path, monkeypatch, capsys):
+    from vibrissa import simulation
+    from vibrissa.cli import main
+    from vibrissa.trajectory import SimulationError
+
+    real = simulation.simulate_many
+
+    def one_fails(scenarios, **kwargs):
+        out = real(scenarios, **kwargs)
+        out[0] = SimulationError("stopped: max_steps", t=1.0, state=np.zeros(3), reason="max_steps")
+        return out
+    monkeypatch.setattr(simulation, "simulate_many", one_fails)
+    assert main(["reproduce", "--quick", "--out", str(tmp_path)]) == 1
+    err = capsys.readouterr().err.strip()
+    first = R.cases(quick=True)[0].key
+    last = err.splitlines()[-1]  # after the progress lines
+    assert last.startswith(f"vibrissa reproduce: error: case {first}: the simulation stopped early")
+    assert "Traceback" not in err

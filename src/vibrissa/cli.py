@@ -72,12 +72,18 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     from vibrissa.simulation import simulate
     from vibrissa.trajectory import SimulationError
 
+    if args.out is not None and (not args.out.endswith((".npz", ".nc")) or Path(args.out).is_dir()
+                                 or Path(args.out).name in (".npz", ".nc")):
+        raise ValueError(f"--out must name a file FILE.npz or FILE.nc, got {args.out!r}")
     scenario = _scenario_from_args(args)
     options = solver_options_from_args(args)
     try:
         traj = simulate(scenario, options=options)
     except SimulationError as exc:
         print(f"vibrissa simulate: error: simulation failed ({exc.reason}): {exc}", file=sys.stderr)
+        if args.out and exc.trajectory is not None:
+            print(f"wrote the trajectory up to t = {exc.t:.6g} s to "
+                  f"{_shown(exc.trajectory.save(args.out))}", file=sys.stderr)
         return 2
     summary = {
         "t_end": float(traj.t[-1]), "k_final": float(traj.k[-1]), "k_max": float(np.max(traj.k)),
@@ -85,9 +91,14 @@ def cmd_simulate(args: argparse.Namespace) -> int:
         "exits": len(traj.exits), "decay_starts": len(traj.decay_starts), "stats": traj.stats,
     }
     print(json.dumps(summary, indent=2))
-    if args.out:
-        print(f"wrote {traj.save(args.out)}")
+    if args.out is not None:
+        print(f"wrote {_shown(traj.save(args.out))}")
     return 0
+
+
+def _shown(path: object) -> str:
+    """A path for a message: bytes of the name that are not UTF-8 written as \\xNN."""
+    return str(path).encode("utf-8", "surrogateescape").decode("utf-8", "backslashreplace")
 
 
 def _offscreen_figures() -> None:
@@ -166,6 +177,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     exit status (0, or 2 for an invalid argument or input, reported in one line on stderr;
     argparse's own errors exit 2 through SystemExit)."""
     from vibrissa import _logging, provenance
+    from vibrissa.trajectory import SimulationError
 
     argv = list(sys.argv[1:] if argv is None else argv)
     args = build_parser().parse_args(argv)
@@ -182,6 +194,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         text = " ".join(str(exc).split()) or type(exc).__name__
         print(f"vibrissa {args.command}: error: {text}", file=sys.stderr)
         return 2
+    except SimulationError as exc:  # a run that stopped: a status, not bad input
+        print(f"vibrissa {args.command}: error: {' '.join(str(exc).split())}", file=sys.stderr)
+        return 1
     except KeyboardInterrupt:
         print("interrupted", file=sys.stderr)
         return 130

@@ -18,12 +18,21 @@ DPI = 300
 
 
 def save(fig, out_dir: Path, name: str) -> list[Path]:
-    """Write ``name``.png and ``name``.pdf into ``out_dir``; close the figure."""
+    """Write ``name``.png and ``name``.pdf into ``out_dir``; close the figure. Each file
+    is written under a temporary name and renamed when complete (an interrupted run
+    leaves no truncated figure); the PDF carries no creation date, so the same figure
+    gives the same bytes."""
+    from vibrissa._files import replacing
+
     out_dir.mkdir(parents=True, exist_ok=True)
     paths = [out_dir / f"{name}.png", out_dir / f"{name}.pdf"]
-    fig.savefig(paths[0], dpi=DPI)
-    fig.savefig(paths[1])
-    plt.close(fig)
+    try:
+        with replacing(paths[0]) as tmp:
+            fig.savefig(tmp, dpi=DPI, format="png")
+        with replacing(paths[1]) as tmp:
+            fig.savefig(tmp, format="pdf", metadata={"CreationDate": None})
+    finally:
+        plt.close(fig)
     return paths
 
 

@@ -79,8 +79,13 @@ def command() -> str | None:
 
 @contextlib.contextmanager
 def recording_command(argv: Sequence[str]) -> Iterator[None]:
-    """While active, outputs record ``vibrissa ARGV...`` as the command that made them."""
-    token = _COMMAND.set(" ".join(["vibrissa", *map(shlex.quote, argv)]))
+    """While active, outputs record ``vibrissa ARGV...`` as the command that made them
+    (bytes of an argument that are not UTF-8 written as ``\\xNN``, so that every file
+    format can store the line)."""
+    def text(arg: str) -> str:
+        return arg.encode("utf-8", "surrogateescape").decode("utf-8", "backslashreplace")
+
+    token = _COMMAND.set(" ".join(["vibrissa", *(shlex.quote(text(a)) for a in argv)]))
     try:
         yield
     finally:

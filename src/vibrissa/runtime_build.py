@@ -223,17 +223,6 @@ def _build(plant: "Plant") -> ModuleType:
     raise AssertionError("unreachable")  # pragma: no cover
 
 
-def _umask() -> int:
-    """The process's umask, read without changing it (Linux /proc), else the usual 022."""
-    try:
-        for line in Path("/proc/self/status").read_text().splitlines():
-            if line.startswith("Umask:"):
-                return int(line.split()[1], 8)
-    except (OSError, ValueError, IndexError):
-        pass
-    return 0o022
-
-
 def _compile(cc: list[str], texts: dict[str, str], src: Path, folder: Path, module: str,
              target: Path) -> None:
     """Build ``target`` from the generated C ``texts`` and ``src`` with the compiler ``cc``.
@@ -265,7 +254,9 @@ def _compile(cc: list[str], texts: dict[str, str], src: Path, folder: Path, modu
         if res.returncode != 0 or not out.is_file():
             raise CompilerError(f"compiling the plant failed ({cmd[0]} exit {res.returncode}):\n"
                                 + res.stderr[-4000:])
-        os.chmod(out, 0o755 & ~_umask())  # mkstemp-like 0700 would lock out other users
+        from vibrissa._files import umask  # (not at the top: setup.py loads this file alone)
+
+        os.chmod(out, 0o755 & ~umask())  # mkstemp-like 0700 would lock out other users
         try:
             os.replace(out, target)
         except OSError as exc:

@@ -192,23 +192,34 @@ class Trajectory:
         arrays, the scenario (JSON), stats, options and the package version; like
         :func:`numpy.savez`, ``.npz`` is appended to a name that does not end in it (a file
         object is written to and returned)."""
-        import json
         from pathlib import Path
+
+        from vibrissa._files import replacing
 
         if not hasattr(path, "write"):
             path = os.fsdecode(os.fspath(path))
             if path.endswith(".nc"):
-                self.to_xarray().to_netcdf(path, engine="h5netcdf")
+                with replacing(Path(path)) as tmp:
+                    self.to_xarray().to_netcdf(tmp, engine="h5netcdf")
                 return Path(path)
-            path = Path(path if path.endswith(".npz") else path + ".npz")
+            target = Path(path if path.endswith(".npz") else path + ".npz")
+            with replacing(target) as tmp, open(tmp, "wb") as fh:
+                self._write_npz(fh)
+            return target
+        self._write_npz(path)
+        return path
+
+    def _write_npz(self, fh: Any) -> None:
+        import json
+
         np.savez_compressed(
-            path, **{name: getattr(self, name) for name in self.ARRAYS},
+            fh, **{name: getattr(self, name) for name in self.ARRAYS},
             scenario=np.array(self.scenario.to_json()), status=np.array(self.status),
-            message=np.array(self.message), stats=np.array(json.dumps(self.stats)), options=np.array(json.dumps(self.options)),
+            message=np.array(self.message), stats=np.array(json.dumps(self.stats)),
+            options=np.array(json.dumps(self.options)),
             modes=np.array(json.dumps(list(self.modes))),
             metrics=np.array(json.dumps(self.metrics)),
             vibrissa_version=np.array(_package_version()))
-        return path
 
     @classmethod
     def load(cls, path: str | os.PathLike[str]) -> "Trajectory":

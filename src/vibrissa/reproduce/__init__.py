@@ -86,6 +86,8 @@ def reproduce(out: Path, *, quick: bool = False, simulator: Callable | None = No
     t_start = time.perf_counter()
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
+    for stale in ("summary.md", "summary.csv"):  # an earlier run's, until this run's is written
+        (out / stale).unlink(missing_ok=True)
     selected = cases(quick)
     base = Scenario.paper("passive", t_end=QUICK_HORIZON if quick else HORIZON)
     written = write_analysis(base, out)
@@ -96,13 +98,15 @@ def reproduce(out: Path, *, quick: bool = False, simulator: Callable | None = No
 
     results = run_cases(selected, simulator=simulator, progress=progress)
     written += write_figureless_scenarios(results, out)
-    written += draw_all(figure_jobs(results), out, progress)
+    # the numbers first: an interrupt or a failed figure does not lose them
     claims = paper_claims({r.case.key: r for r in results})
     written.append(write_csv(results, out / "summary.csv"))
     written.append(write_summary(results, claims, out, sim_defaults=simulation_defaults(),
                                  wall=time.perf_counter() - t_start))
     progress(f"summary -> {out / 'summary.md'} ({sum(1 for c in claims if c.reproduced)}/{len(claims)} "
-             f"claims reproduce); total {time.perf_counter() - t_start:.1f} s")
+             f"claims reproduce)")
+    written += draw_all(figure_jobs(results), out, progress)
+    progress(f"figures done; total {time.perf_counter() - t_start:.1f} s")
     if extended:
         written += reproduce_extended(out, t_end=QUICK_HORIZON if quick else HORIZON, progress=progress)
     return written

@@ -11,6 +11,7 @@ Units in the evidence: times in s, angles in rad, k in N m/rad, M_u in N m.
 from __future__ import annotations
 
 import math
+import re
 from dataclasses import dataclass
 from typing import Callable, Mapping, NamedTuple
 
@@ -67,11 +68,17 @@ class ClaimCheck:
     decide: Callable[[Runs], Verdict]
 
     def evaluate(self, runs: Runs) -> Claim:
-        """Decide the claim from ``runs``."""
+        """Decide the claim from ``runs``. A verdict whose evidence (the deciding numbers)
+        holds a NaN is undecided (``None``, shown as n/a), never yes or no."""
         verdict = self.decide(runs)
+        if verdict.reproduced is not None and _NAN.search(verdict.evidence):
+            verdict = Verdict(None, verdict.evidence + " (undecided: a deciding number is NaN)")
         reading = self.reading(runs) if callable(self.reading) else self.reading
         return Claim(self.id, self.where, self.claim, reading, verdict.reproduced, verdict.evidence)
 
+
+#: A NaN as the evidence spells it (:func:`vibrissa.reproduce.formatting.fmt`, ``format_D``).
+_NAN = re.compile(r"\bnan\b", re.IGNORECASE)
 
 #: The claims in the order of the paper (filled by :func:`_claim` below).
 CLAIMS: list[ClaimCheck] = []

@@ -93,10 +93,17 @@ def draw_all(jobs: Sequence[FigureJob], out: Path, progress: Callable[[str], Non
         return written
     from concurrent.futures import as_completed
 
-    with ProcessPoolExecutor(workers, mp_context=get_context("spawn"), initializer=_worker_init) as pool:
+    pool = ProcessPoolExecutor(workers, mp_context=get_context("spawn"), initializer=_worker_init)
+    try:
         futures = [pool.submit(_timed_draw, job, out) for job in jobs]
         for k, fut in enumerate(as_completed(futures), 1):
             stem, paths, dt = fut.result()
             written += paths
             progress(f"[{k}/{len(jobs)}] figure {stem} done in {dt:.2f} s")
+    except BaseException:
+        # an interrupt or a failed figure: the queued figures are not drawn (the ones
+        # being drawn finish; every file is renamed into place only when complete)
+        pool.shutdown(wait=True, cancel_futures=True)
+        raise
+    pool.shutdown(wait=True)
     return written

@@ -102,12 +102,17 @@ def run_cases(selected: Sequence[Case], *, simulator: Callable | None = None,
         wall = time.perf_counter() - t0
         for case, res in zip(selected, batch):
             if isinstance(res, Exception):
-                raise RuntimeError(f"case {case.key}: the simulation stopped early: {res}") from res
+                raise _case_failed(case, res) from res
         trajs, seconds = list(batch), [wall] * n
     else:
+        from vibrissa.trajectory import SimulationError
+
         for case in selected:
             t0 = time.perf_counter()
-            trajs.append(simulator(case.scenario, t_eval=t_eval, metrics=True))
+            try:
+                trajs.append(simulator(case.scenario, t_eval=t_eval, metrics=True))
+            except SimulationError as exc:
+                raise _case_failed(case, exc) from exc
             seconds.append(time.perf_counter() - t0)
     results = []
     for i, (case, traj, sec) in enumerate(zip(selected, trajs, seconds), 1):
@@ -183,6 +188,18 @@ class _Samples:
         return (self.t >= self.gust_lo) & (self.t <= self.gust_hi)
 
 
+def _case_failed(case: Case, exc: Exception) -> Exception:
+    """The failure of ``case``'s simulation, its message naming the case (a
+    SimulationError stays one, with its time, state, reason and partial trajectory)."""
+    from vibrissa.trajectory import SimulationError
+
+    text = f"case {case.key}: the simulation stopped early: {exc}"
+    if isinstance(exc, SimulationError):
+        return SimulationError(text, t=exc.t, state=exc.state, reason=exc.reason,
+                               trajectory=exc.trajectory)
+    return RuntimeError(text)
+
+
 def _gain_numbers(s: _Samples, k_tol: float) -> dict[str, Any]:
     """k at 19 s and 1 s, where k peaks (s), its largest fall between samples, whether it
     never falls (to ``k_tol``), its maxima before and after T_tr (N m/rad)."""
@@ -194,9 +211,9 @@ def _gain_numbers(s: _Samples, k_tol: float) -> dict[str, Any]:
         "k_tol": k_tol,
         "k_largest_fall": float(max(0.0, -dk.min())) if dk.size else 0.0,
         "k_nondecreasing": bool(np.all(dk >= -k_tol)),
-        "k_at_1s": M.value_at(s.t, s.k, 1.0),
+        "k_at_1s": M.value_at(s.t, s.k, 1.0) if s.t[-1] >= 1.0 else math.nan,
         "k_max_transient": float(s.k[~late].max()) if np.any(~late) else math.nan,
-        "k_max_after_transient": float(s.k[late].max()),
+        "k_max_after_transient": float(s.k[late].max()) if np.any(late) else math.nan,
     }
 
 
@@ -285,6 +302,9 @@ def _noise_numbers(s: _Samples, traj: Any, sc: Scenario) -> dict[str, Any]:
     n, _, _ = Noise.evaluate(sc.noise, s.t)
     true_e = np.asarray(traj.phi, dtype=float) - figures.reference(s.t, sc)
     rest = s.after_transient & ~s.in_gust
+    if not np.any(rest):  # a horizon that ends before T_tr: nothing to measure there
+        return {"noise_max": float(np.abs(n).max()), "true_e_max_excl_gust": math.nan,
+                "true_e_outside_excl_gust": math.nan, "tracks_minus_n_excl_gust": math.nan}
     return {
         "noise_max": float(np.abs(n).max()),
         "true_e_max_excl_gust": float(np.abs(true_e[rest]).max()),
