@@ -47,6 +47,7 @@ def _need_core(plant: str = "rod"):
 
 
 _CLASS2: dict[tuple, "object"] = {}
+_SIZE_OK: set[str] = set()  # plant names whose state the integrator holds
 
 
 def check_plant(scenario: Scenario) -> None:
@@ -56,9 +57,11 @@ def check_plant(scenario: Scenario) -> None:
     integrator holds is refused first (its symbolic check would only take long)."""
     if scenario.plant == "rod":
         return
-    from vibrissa.runtime_build import check_state_size
+    if scenario.plant not in _SIZE_OK:
+        from vibrissa.runtime_build import check_state_size
 
-    check_state_size(scenario.plant_model)
+        check_state_size(scenario.plant_model)
+        _SIZE_OK.add(scenario.plant)
     if scenario.allow_not_class2:
         return
     values = scenario.plant_values
