@@ -73,7 +73,7 @@ def test_simulate_reruns_a_saved_scenario(tmp_path, capsys):
 def test_simulate_out_must_name_a_trajectory_file(tmp_path, capsys):
     from vibrissa.cli import main
 
-    for out in (str(tmp_path) + "/", "t.json", "", str(tmp_path / ".npz")):
+    for out in (str(tmp_path) + "/", str(tmp_path), "", str(tmp_path / ".npz")):
         assert main(["simulate", "--mode", "passive", "--out", out]) == 2
         assert "--out must name a file FILE.npz or FILE.nc" in capsys.readouterr().err
     assert list(tmp_path.iterdir()) == []

@@ -72,9 +72,10 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     from vibrissa.simulation import simulate
     from vibrissa.trajectory import SimulationError
 
-    if args.out is not None and (not args.out.endswith((".npz", ".nc")) or Path(args.out).is_dir()
+    if args.out is not None and (not args.out or args.out.endswith("/") or Path(args.out).is_dir()
                                  or Path(args.out).name in (".npz", ".nc")):
-        raise ValueError(f"--out must name a file FILE.npz or FILE.nc, got {args.out!r}")
+        raise ValueError(f"--out must name a file FILE.npz or FILE.nc (.npz is appended to other "
+                         f"names), got {args.out!r}")
     scenario = _scenario_from_args(args)
     options = solver_options_from_args(args)
     try:
