@@ -231,12 +231,9 @@ def test_a_case_that_stops_early_is_one_line_naming_it(tmp_path, monkeypatch, ca
     from vibrissa.cli import main
     from vibrissa.trajectory import SimulationError
 
-    real = simulation.simulate_many
-
-    def one_fails(scenarios, **kwargs):
-        out = real(scenarios, **kwargs)
-        out[0] = SimulationError("stopped: max_steps", t=1.0, state=np.zeros(3), reason="max_steps")
-        return out
+    def one_fails(scenarios, **kwargs):  # the batch's answer when its first case stops early
+        failed = SimulationError("stopped: max_steps", t=1.0, state=np.zeros(3), reason="max_steps")
+        return [failed] + [None] * (len(scenarios) - 1)
     monkeypatch.setattr(simulation, "simulate_many", one_fails)
     assert main(["reproduce", "--quick", "--out", str(tmp_path)]) == 1
     err = capsys.readouterr().err.strip()
