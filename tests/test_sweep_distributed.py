@@ -210,9 +210,9 @@ def test_a_worker_with_another_vibrissa_refuses_the_chunk(client):
 
 
 def test_results_of_a_worker_with_another_vibrissa_version_are_refused(client, monkeypatch):
-    from vibrissa.sweeps import cluster
+    from vibrissa import provenance
 
-    monkeypatch.setattr(cluster, "_client_version", lambda: "0.0.0+other")
+    monkeypatch.setattr(provenance, "version", lambda: "0.0.0+other")  # the client's side only
     with pytest.raises(RuntimeError, match=r"has vibrissa .*, the client 0.0.0\+other: install the same"):
         sweep(BASE.replace(t_end=0.2), client=client, gamma=[10.0, 20.0], **KW)
 

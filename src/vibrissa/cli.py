@@ -69,6 +69,7 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     import numpy as np
 
     from vibrissa.options import solver_options_from_args
+    from vibrissa.provenance import printable
     from vibrissa.simulation import simulate
     from vibrissa.trajectory import SimulationError
 
@@ -84,7 +85,7 @@ def cmd_simulate(args: argparse.Namespace) -> int:
         print(f"vibrissa simulate: error: simulation failed ({exc.reason}): {exc}", file=sys.stderr)
         if args.out and exc.trajectory is not None:
             print(f"wrote the trajectory up to t = {exc.t:.6g} s to "
-                  f"{_shown(exc.trajectory.save(args.out))}", file=sys.stderr)
+                  f"{printable(exc.trajectory.save(args.out))}", file=sys.stderr)
         return 2
     summary = {
         "t_end": float(traj.t[-1]), "k_final": float(traj.k[-1]), "k_max": float(np.max(traj.k)),
@@ -93,13 +94,8 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     }
     print(json.dumps(summary, indent=2))
     if args.out is not None:
-        print(f"wrote {_shown(traj.save(args.out))}")
+        print(f"wrote {printable(traj.save(args.out))}")
     return 0
-
-
-def _shown(path: object) -> str:
-    """A path for a message: bytes of the name that are not UTF-8 written as \\xNN."""
-    return str(path).encode("utf-8", "surrogateescape").decode("utf-8", "backslashreplace")
 
 
 def _offscreen_figures() -> None:

@@ -77,15 +77,18 @@ def command() -> str | None:
     return _COMMAND.get()
 
 
+def printable(text: object) -> str:
+    """``str(text)`` with the bytes of an OS string (argument, file name) that are not
+    UTF-8 written as ``\\xNN``: storable in any file format and printable on any terminal."""
+    return str(text).encode("utf-8", "surrogateescape").decode("utf-8", "backslashreplace")
+
+
 @contextlib.contextmanager
 def recording_command(argv: Sequence[str]) -> Iterator[None]:
     """While active, outputs record ``vibrissa ARGV...`` as the command that made them
     (bytes of an argument that are not UTF-8 written as ``\\xNN``, so that every file
     format can store the line)."""
-    def text(arg: str) -> str:
-        return arg.encode("utf-8", "surrogateescape").decode("utf-8", "backslashreplace")
-
-    token = _COMMAND.set(" ".join(["vibrissa", *(shlex.quote(text(a)) for a in argv)]))
+    token = _COMMAND.set(" ".join(["vibrissa", *(shlex.quote(printable(a)) for a in argv)]))
     try:
         yield
     finally:

@@ -36,6 +36,7 @@ from types import ModuleType
 from typing import TYPE_CHECKING
 
 if TYPE_CHECKING:
+    from vibrissa.model.parameters import Layout
     from vibrissa.model.plants import Plant
 
 #: C compiler flags of every closed-loop extension. No fast-math: results must be
@@ -84,14 +85,12 @@ def state_limit() -> int:
     return int(m.group(1))
 
 
-def check_state_size(plant: "Plant") -> None:
-    """Refuse (ValueError) a plant whose closed-loop state exceeds :func:`state_limit`."""
-    from vibrissa.model import parameters as P
-
-    lay = P.layout(plant)
+def check_state_size(name: str, lay: "Layout") -> None:
+    """Refuse (ValueError) plant ``name`` if its closed-loop state (layout ``lay``)
+    exceeds :func:`state_limit`."""
     limit = state_limit()
     if lay.nx > limit:
-        raise ValueError(f"plant {plant.name!r}: its closed-loop state has {lay.nx} components "
+        raise ValueError(f"plant {name!r}: its closed-loop state has {lay.nx} components "
                          f"(2 x {lay.n} coordinates + the gain), more than the integrator's limit {limit}")
 
 
@@ -180,7 +179,7 @@ def _build(plant: "Plant") -> ModuleType:
     from vibrissa.model import parameters as P
 
     lay = P.layout(plant)
-    check_state_size(plant)
+    check_state_size(plant.name, lay)
     texts = emit.plant_texts(lay, emit.input_hash())
     src = csrc_dir()
     csrc = {p.name: p.read_text() for p in sorted(src.glob("*.[ch]"))}

@@ -60,7 +60,7 @@ def check_plant(scenario: Scenario) -> None:
     if scenario.plant not in _SIZE_OK:
         from vibrissa.runtime_build import check_state_size
 
-        check_state_size(scenario.plant_model)
+        check_state_size(scenario.plant, scenario.layout)
         _SIZE_OK.add(scenario.plant)
     if scenario.allow_not_class2:
         return

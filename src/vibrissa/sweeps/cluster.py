@@ -42,6 +42,7 @@ from typing import Any, Callable, Iterator
 
 import numpy as np
 
+from vibrissa import provenance
 from vibrissa.options import SolverOptions, check_workers
 from vibrissa.sweeps import backend
 
@@ -136,13 +137,7 @@ def evaluate_chunk(start: int, stop: int, params: np.ndarray, codes: np.ndarray,
                                   transient=transient, workers=threads, plant=plant)
     return {"start": start, "stop": stop, "metrics": res.metrics, "status": res.status,
             "messages": res.messages, "seconds": time.perf_counter() - t0, "worker": where,
-            "version": vibrissa.__version__}
-
-
-def _client_version() -> str:
-    import vibrissa
-
-    return vibrissa.__version__
+            "version": provenance.version()}
 
 
 class ClusterLost(RuntimeError):
@@ -266,9 +261,9 @@ class ClusterChunks:
                         or res.metrics.shape != (n, len(backend.METRICS)) or len(res.messages) != n):
                     raise RuntimeError(f"the worker {out.get('worker')} returned a result of the "
                                        f"wrong shape for the points {a}..{b}")
-                if out.get("version") != _client_version():
+                if out.get("version") != provenance.version():
                     raise RuntimeError(f"the worker {out.get('worker')} has vibrissa {out.get('version')}, "
-                                       f"the client {_client_version()}: install the same vibrissa "
+                                       f"the client {provenance.version()}: install the same vibrissa "
                                        "wheel on the workers as on the client")
                 self.log.append((a, b, float(out["seconds"]), str(out["worker"])))
                 yield a, b, res

@@ -443,8 +443,11 @@ def plot_sweep(source: Any, out_dir: str | Path, *, x: str | None = None, y: str
     for a point list), and the trade-off plot. A plotted dimension that is also fixed is
     refused (ValueError).
     """
-    ds = load(source) if isinstance(source, (str, Path)) else source
-    _check_sweep(ds)
+    if isinstance(source, (str, Path)):
+        ds = load(source)  # checked there, naming the file
+    else:
+        ds = source
+        _check_sweep(ds)
     dims = _dims(ds)
     for m in metrics:
         if m not in ds.data_vars or m in ("status", "message"):
