@@ -75,7 +75,7 @@ def test_simulate_out_must_name_a_trajectory_file(tmp_path, capsys):
 
     for out in (str(tmp_path) + "/", str(tmp_path), "", str(tmp_path / ".npz")):
         assert main(["simulate", "--mode", "passive", "--out", out]) == 2
-        assert "--out must name a file FILE.npz or FILE.nc" in capsys.readouterr().err
+        assert "--out: a trajectory is saved to a file FILE.npz or FILE.nc" in capsys.readouterr().err
     assert list(tmp_path.iterdir()) == []
 
 

@@ -338,3 +338,11 @@ def test_intervals_check_their_arguments():
                        (dict(inside=False, t_end=-1.0), r"t_end must be finite and >= 0")):
         with pytest.raises(ValueError, match=match):
             tr.intervals(**bad)
+
+
+def test_save_refuses_a_folder_or_an_empty_name(tmp_path):
+    tr = simulate(Scenario.paper("passive", t_end=0.05))
+    for bad in (tmp_path, str(tmp_path) + "/", "", tmp_path / ".nc"):
+        with pytest.raises(ValueError, match=r"a trajectory is saved to a file FILE.npz or FILE.nc"):
+            tr.save(bad)
+    assert list(tmp_path.iterdir()) == []

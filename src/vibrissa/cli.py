@@ -71,12 +71,13 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     from vibrissa.options import solver_options_from_args
     from vibrissa.provenance import printable
     from vibrissa.simulation import simulate
-    from vibrissa.trajectory import SimulationError
+    from vibrissa.trajectory import SimulationError, check_save_path
 
-    if args.out is not None and (not args.out or args.out.endswith("/") or Path(args.out).is_dir()
-                                 or Path(args.out).name in (".npz", ".nc")):
-        raise ValueError(f"--out must name a file FILE.npz or FILE.nc (.npz is appended to other "
-                         f"names), got {args.out!r}")
+    if args.out is not None:
+        try:
+            check_save_path(args.out)  # before the run, not after it
+        except ValueError as exc:
+            raise ValueError(f"--out: {exc}") from None
     scenario = _scenario_from_args(args)
     options = solver_options_from_args(args)
     try:

@@ -12,6 +12,19 @@ if TYPE_CHECKING:  # pragma: no cover
     import xarray
 
 
+def check_save_path(path: str | os.PathLike[str]) -> str:
+    """``path`` as a str if :meth:`Trajectory.save` can write a file there: not empty,
+    not a folder (nor ending in a separator), not a bare ``.npz`` / ``.nc``; else a
+    ValueError."""
+    from pathlib import Path
+
+    text = os.fsdecode(os.fspath(path))
+    if not text or text.endswith(os.sep) or Path(text).is_dir() or Path(text).name in (".npz", ".nc"):
+        raise ValueError(f"a trajectory is saved to a file FILE.npz or FILE.nc (.npz is appended "
+                         f"to other names), got {text!r}")
+    return text
+
+
 def _package_version() -> str:
     from vibrissa.provenance import version
 
@@ -197,7 +210,7 @@ class Trajectory:
         from vibrissa._files import replacing
 
         if not hasattr(path, "write"):
-            path = os.fsdecode(os.fspath(path))
+            path = check_save_path(path)
             if path.endswith(".nc"):
                 with replacing(Path(path)) as tmp:
                     self.to_xarray().to_netcdf(tmp, engine="h5netcdf")
