@@ -179,15 +179,21 @@ static int rec_point(recorder *r, long row, int mode, double t, const double *x,
 
 static int rec_observer(void *ctx, const hyb_view *v) {
     recorder *r = ctx;
+    /* an event point is recorded with the mode after the switch (right limit); a further
+     * switch at the same time (a zero-length substep) records it again, so that the point
+     * carries the mode after the last switch there */
+    const int again = v->kind == HYB_OBS_STEP && v->t1 == v->t0 && v->new_mode != v->mode;
     if (r->step_mode) {
-        if (v->kind == HYB_OBS_STEP && r->n > 0 && v->t1 <= r->t[r->n - 1]) return 0;
+        if (v->kind == HYB_OBS_STEP && r->n > 0 && v->t1 <= r->t[r->n - 1])
+            return again && v->t1 == r->t[r->n - 1] ? rec_point(r, r->n - 1, v->new_mode, v->t1, v->x1, v->p) : 0;
         if (r->n == r->cap && rec_grow(r)) return -1;
         r->t[r->n] = v->t1;
-        /* an event point is recorded with the mode after the switch (right limit) */
         if (rec_point(r, r->n, v->new_mode, v->t1, v->x1, v->p)) return 1;
         r->n++;
         return 0;
     }
+    for (long j = r->next - 1; again && j >= 0 && r->t_eval[j] == v->t1; --j)
+        if (rec_point(r, j, v->new_mode, v->t1, v->x1, v->p)) return 1;
     double x[VIB_NX];
     while (r->next < r->n_eval && r->t_eval[r->next] <= v->t1) {
         double t = r->t_eval[r->next];
@@ -521,10 +527,12 @@ done:
 typedef struct {
     int kind;      /* 0 Van der Pol, 1 Robertson, 2 Prothero-Robinson */
     double mu;
+    double fail_lo, fail_hi; /* f fails for t in (fail_lo, fail_hi) (test_redo) */
 } test_ctx;
 
 static int test_f(void *ctx, double t, const double *y, double *f) {
     const test_ctx *c = ctx;
+    if (t > c->fail_lo && t < c->fail_hi) return 1;
     switch (c->kind) {
     case 0: /* y1' = y2, y2' = mu (1 - y1^2) y2 - y1 */
         f[0] = y[1];
@@ -578,7 +586,7 @@ static PyObject *test_problem(PyObject *self, PyObject *args, PyObject *kw) {
     if (!PyArg_ParseTupleAndKeywords(args, kw, "sOdOdddL", kwlist, &name, &o_y0, &t_end, &o_teval,
                                      &rtol, &atol, &mu, &max_steps))
         return NULL;
-    test_ctx c = {0, mu};
+    test_ctx c = {0, mu, 0.0, 0.0};
     int n;
     if (!strcmp(name, "vdp")) { c.kind = 0; n = 2; }
     else if (!strcmp(name, "robertson")) { c.kind = 1; n = 3; }
@@ -686,6 +694,67 @@ out:
     return d;
 }
 
+PyDoc_STRVAR(test_redo_doc,
+"test_redo(mu, h, thetas, fail_lo, fail_hi, fail_from) -> dict\n\n"
+"One step of length h of 'prothero' (y' = mu (y - sin t) + cos t, y(0) = 0), then\n"
+"r5_redo to t_k = thetas[k] h in turn; from redo fail_from on, f fails for t in\n"
+"(fail_lo, fail_hi) h, so that a redo whose stages meet that window falls back to the\n"
+"dense output. Returns t_step (the accepted step's end), y (state after each redo),\n"
+"recomputed (r5_redo's result per redo) and dense (the accepted step's own dense\n"
+"output at each t_k, taken before any redo).");
+
+static int append_float(PyObject *list, double v) {
+    PyObject *o = PyFloat_FromDouble(v);
+    int rc = o ? PyList_Append(list, o) : -1;
+    Py_XDECREF(o);
+    return rc;
+}
+
+static PyObject *test_redo(PyObject *self, PyObject *args) {
+    double mu, h, lo, hi;
+    PyObject *o_th;
+    int fail_from;
+    if (!PyArg_ParseTuple(args, "ddOddi", &mu, &h, &o_th, &lo, &hi, &fail_from)) return NULL;
+    if (check_pos(h, "h")) return NULL;
+    if (!isfinite(mu)) { PyErr_SetString(PyExc_ValueError, "mu must be finite"); return NULL; }
+    PyObject *seq = PySequence_Fast(o_th, "thetas must be a sequence");
+    if (!seq) return NULL;
+    const Py_ssize_t m = PySequence_Fast_GET_SIZE(seq);
+    test_ctx c = {2, mu, 0.0, 0.0};
+    r5_options opt;
+    r5_default_options(&opt, 1);
+    opt.h_init = h;
+    double y0 = 0.0;
+    r5_solver *s = malloc(sizeof *s);
+    PyObject *d = NULL, *ly = PyList_New(0), *lr = PyList_New(0), *ld = PyList_New(0);
+    if (!s || !ly || !lr || !ld) { if (!PyErr_Occurred()) PyErr_NoMemory(); goto out; }
+    if (r5_init(s, 1, test_f, test_jac, &c, &opt, 0.0, &y0) != R5_OK || r5_step(s, h) != R5_OK) {
+        PyErr_SetString(PyExc_RuntimeError, "test_redo: the first step failed");
+        goto out;
+    }
+    const double t0 = s->t_prev, hs = s->t - s->t_prev;
+    for (Py_ssize_t k = 0; k < m; ++k) {  /* the accepted step's dense output, before any redo */
+        double th = PyFloat_AsDouble(PySequence_Fast_GET_ITEM(seq, k)), yd;
+        if (PyErr_Occurred()) goto out;
+        r5_dense(s, t0 + th * hs, &yd);
+        if (append_float(ld, yd)) goto out;
+    }
+    for (Py_ssize_t k = 0; k < m; ++k) {
+        double th = PyFloat_AsDouble(PySequence_Fast_GET_ITEM(seq, k));
+        if (k >= fail_from) { c.fail_lo = t0 + lo * hs; c.fail_hi = t0 + hi * hs; }
+        int rec = r5_redo(s, t0 + th * hs);
+        c.fail_lo = c.fail_hi = 0.0;
+        if (append_float(ly, s->y[0]) || PyList_Append(lr, rec ? Py_True : Py_False)) goto out;
+    }
+    d = Py_BuildValue("{s:d,s:O,s:O,s:O,s:i}", "t_step", t0 + hs, "y", ly, "recomputed", lr,
+                      "dense", ld, "status", s->status);
+out:
+    free(s);
+    Py_XDECREF(ly); Py_XDECREF(lr); Py_XDECREF(ld);
+    Py_DECREF(seq);
+    return d;
+}
+
 /* ------------------------------------------------------------------ module */
 
 static PyMethodDef methods[] = {
@@ -693,6 +762,7 @@ static PyMethodDef methods[] = {
      simulate_batch_doc},
     {"test_problem", (PyCFunction)(void (*)(void))test_problem, METH_VARARGS | METH_KEYWORDS,
      test_problem_doc},
+    {"test_redo", test_redo, METH_VARARGS, test_redo_doc},
     {NULL, NULL, 0, NULL},
 };
 

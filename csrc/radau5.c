@@ -544,6 +544,7 @@ static int tiny_step(r5_solver *s, double t_stop, double h) {
     }
     s->t = t_stop;
     s->t_step_end = t_stop;
+    s->redone = 0;
     memcpy(s->y, y1, sizeof(double) * n);
     memcpy(s->f0, f1, sizeof(double) * n);
     s->st.accepted++;
@@ -671,6 +672,7 @@ int r5_step(r5_solver *s, double t_stop) {
             dense_coeffs(s, z);
             s->t = t1;
             s->t_step_end = t1;
+            s->redone = 0;
             memcpy(s->y, y1, sizeof(double) * n);
             memcpy(s->f0, f1, sizeof(double) * n);
             s->st.accepted++;
@@ -711,6 +713,11 @@ int r5_redo(r5_solver *s, double t_new) {
     double h = t_new - s->t_prev;
     double z[3 * R5_NMAX], ynew[R5_NMAX], fnew[R5_NMAX];
     if (t_new == s->t) return 1; /* nothing to change */
+    if (!s->redone) {
+        memcpy(s->b_step, s->b, sizeof(double) * 3 * n);
+        s->h_step = s->h_dense;
+        s->redone = 1;
+    }
     int recomputed = 0;
     if (h > 0.0 && factor(s, h) == 0) {
         for (int k = 0; k < 3; ++k) {
@@ -732,6 +739,9 @@ int r5_redo(r5_solver *s, double t_new) {
         dense_coeffs(s, z);
         s->h_dense = h;
     } else {
+        /* interpolate the accepted step itself, not a polynomial of an earlier redo */
+        memcpy(s->b, s->b_step, sizeof(double) * 3 * n);
+        s->h_dense = s->h_step;
         r5_dense(s, t_new, ynew);
     }
     s->t = t_new;

@@ -89,6 +89,29 @@ def test_mode_sequence_agrees_with_the_event_lists():
         assert total == pytest.approx(tr.t[-1], rel=1e-12)
 
 
+def test_point_at_an_immediate_second_switch_has_the_last_mode():
+    """With t_d below the event time tolerance the dwell expires at the entry itself: two
+    switches at one time (entry to hold, then decay). The recorded point there, in step
+    mode and at a requested time, carries the mode after the last one: u has
+    kdot = -sigma k (hand formula (7) with the decay law), not the hold's kdot = 0."""
+    from vibrissa import Scenario, simulate
+
+    sc = Scenario.paper("exploratory", "decay", t_end=0.3, t_d=1e-13)
+    tr = simulate(sc)
+    entries = tr.entries[tr.entries > 0]
+    assert entries.size > 0 and set(entries) <= set(tr.decay_starts)
+    te = entries[0]
+    tr_eval = simulate(sc, t_eval=np.array([0.0, te, 0.3]))
+    w = 2 * np.pi * sc.ref_freq
+    for r in (tr, tr_eval):
+        i = int(np.flatnonzero(r.t == te)[0])
+        e, k, u = r.e[i], r.k[i], r.u[i]
+        de = r.dphi[i] - sc.ref_amp * w * np.cos(w * te)  # e' = phi' - y_ref' (no noise)
+        u_decay = -(k * e + sc.kappa * (-sc.sigma * k * e + k * de))
+        u_hold = -(k * e + sc.kappa * k * de)
+        assert abs(u - u_decay) <= 1e-9 * abs(u_decay) < abs(u_hold - u_decay)
+
+
 def test_generated_doc_tables_are_current():
     assert docs.stale(REPO / "docs") == []
     text = docs.automaton_tables()

@@ -134,6 +134,22 @@ def test_prothero_dense_output_is_the_collocation_polynomial():
     assert errs[2] < 1e-6
 
 
+# ----------------------------------------------------------------------------- event redo
+def test_redo_fallback_interpolates_the_accepted_step():
+    """r5_redo recomputes the accepted step to an event time; when a later redo of the
+    same step fails (here f fails inside the window that the second redo's middle stage,
+    at 0.645 * 0.95 = 0.613 of the step, meets), the state comes from the accepted
+    step's own dense output, not from the first redo's shorter polynomial extrapolated."""
+    mu, h = -10.0, 0.05
+    r = _core.test_redo(mu, h, [0.9, 0.95], 0.60, 0.63, 1)
+    assert r["status"] == 0
+    assert r["recomputed"] == [True, False]
+    assert r["y"][1] == r["dense"][1]
+    t = r["t_step"] * np.array([0.9, 0.95])
+    # the recomputed state is the method's (order 5), closer to sin t than the dense output
+    assert abs(r["y"][0] - np.sin(t[0])) < abs(r["dense"][0] - np.sin(t[0]))
+
+
 # ----------------------------------------------------------------------------- limits, errors
 def test_max_steps_stops_with_status():
     r, t, _ = run("vdp", [2.0, 0.0], 3000.0, None, rtol=1e-6, atol=1e-6, mu=MU, max_steps=50)

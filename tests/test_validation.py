@@ -260,6 +260,9 @@ def _main(argv):
      "--noise-bound must be finite and >= 0 (rad), got -1.0"),
     (["sweep", "--gamma", "1:2:100000000000000000000000", "--out", "s.zarr"],
      "--gamma: count in '1:2:100000000000000000000000' must be a positive integer <= 10000000"),
+    # a value starting like a negative number is the flag's value (argparse took '-1,2'
+    # for an unknown flag: "expected one argument")
+    (["sweep", "--gamma", "-1,2", "--out", "s.zarr"], "Scenario.gamma must be > 0, got -1.0"),
 ])
 def test_cli_errors_are_one_line_with_flag_names(argv, needle, tmp_path, monkeypatch, capsys):
     """Issue 13: --max-steps 9223372036854775808 and --workers 2147483648 gave a 26-line
@@ -285,6 +288,15 @@ def test_cli_scenario_files_that_are_not_scenarios(command, content, needle, tmp
     assert _main([command, "--scenario", str(path), *extra]) == 2
     _one_line_error(capsys, needle)
     assert sorted(p.name for p in tmp_path.iterdir()) == ["s.json"]
+
+
+def test_cli_negative_values_after_a_flag():
+    from vibrissa.cli import build_parser
+
+    args = build_parser().parse_args(["sweep", "--k0", "-1,2", "--lam", "-.5:1:3", "--out", "s.zarr"])
+    assert args.sweep_specs == [("k0", "-1,2"), ("lam", "-.5:1:3")]
+    args = build_parser().parse_args(["simulate", "--rtol", "-1e-6"])
+    assert args.rtol == -1e-6  # then refused by its value check, naming --rtol
 
 
 def test_cli_accepts_counts_in_scientific_notation(tmp_path, capsys):

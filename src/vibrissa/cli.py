@@ -22,7 +22,13 @@ EPILOG = ("Progress goes to stderr (-q: warnings only, -v: debug); results to st
 
 class _Parser(argparse.ArgumentParser):
     """argparse with every command-line error as one line on stderr (exit 2), naming the
-    flag, instead of the usage followed by the error."""
+    flag, instead of the usage followed by the error. A value that starts like a negative
+    number (``--gamma -1,2``, ``--k0 -1e-3``) is a value, not an unknown flag: no flag of
+    the command starts with a digit."""
+
+    def __init__(self, *args, **kwargs) -> None:
+        super().__init__(*args, **kwargs)
+        self._negative_number_matcher = re.compile(r"^-\.?\d")  # argparse's own test, widened
 
     def error(self, message: str) -> NoReturn:
         m = re.match(r"argument (\S+): (.*)", message, re.S)
