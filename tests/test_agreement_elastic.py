@@ -38,13 +38,26 @@ def as_reference_input(sc: Scenario) -> SimpleNamespace:
     return SimpleNamespace(**d)
 
 
+_REFERENCES: dict = {}
+
+
+def reference(sc: Scenario, t: np.ndarray, rtol: float, atol: float, h: float):
+    """The scipy reference of ``sc`` on ``t``, computed once per test session."""
+    key = (sc.to_json(), t.tobytes(), rtol, atol, h)
+    if key not in _REFERENCES:
+        _REFERENCES[key] = R.simulate_reference(as_reference_input(sc), t, rtol=rtol, atol=atol,
+                                                hysteresis=h, max_events=20000)
+    return _REFERENCES[key]
+
+
 @pytest.mark.parametrize("mode, adaptor, T, changes", CASES)
 def test_elastic_two_link_agrees_with_the_reference(mode, adaptor, T, changes):
     h = 0.0 if adaptor != "dual" else vibrissa.SolverOptions().hysteresis
     sc = Scenario.paper(mode, adaptor, plant="elastic:2", t_end=T, **changes)
     t = np.linspace(0.0, T, 201)
-    ref = R.simulate_reference(as_reference_input(sc), t, rtol=1e-11 if adaptor != "dual" else 1e-10,
-                               atol=1e-14 if adaptor != "dual" else 1e-13, hysteresis=h, max_events=20000)
+    # the monotone case shares the tighter reference of test_elastic_error_shrinks_with_rtol
+    ref = reference(sc, t, *((1e-12, 1e-15) if adaptor == "monotone" else
+                             (1e-11, 1e-14) if adaptor != "dual" else (1e-10, 1e-13)), h)
     tr = simulate(sc, t, rtol=1e-9, atol=1e-12, hysteresis=h)
     dev = deviations(tr, ref, as_reference_input(sc))
     assert_agrees(dev, 1e-6, 1e-6, f"elastic:2 {mode} {adaptor}")
@@ -59,7 +72,7 @@ def test_elastic_error_shrinks_with_rtol():
     exploratory, 1 s): no plateau between rtol 1e-6 and 1e-10."""
     sc = Scenario.paper("exploratory", "monotone", plant="elastic:2", t_end=1.0)
     t = np.linspace(0.0, 1.0, 201)
-    ref = R.simulate_reference(as_reference_input(sc), t, rtol=1e-12, atol=1e-15, hysteresis=0.0)
+    ref = reference(sc, t, 1e-12, 1e-15, 0.0)
     errs = []
     for rtol in (1e-6, 1e-8, 1e-10):
         tr = simulate(sc, t, rtol=rtol, atol=rtol * 1e-3, hysteresis=0.0)

@@ -267,15 +267,16 @@ def test_cli_transient_help_has_unit_and_default():
 
 
 def test_cli_simulate_uses_the_options(tmp_path, capsys):
+    sc = SHORT.replace(t_end=0.3)
     path = tmp_path / "s.json"
-    path.write_text(SHORT.to_json())
+    path.write_text(sc.to_json())
     out = tmp_path / "t.npz"
     assert main(["simulate", "--scenario", str(path), "--rtol", "1e-8", "--hysteresis", "1e-7",
                  "--out", str(out)]) == 0
     capsys.readouterr()
     saved = vibrissa.Trajectory.load(out)
     assert saved.options == SolverOptions(rtol=1e-8, hysteresis=1e-7).to_dict()
-    assert saved.k.tobytes() == simulate(SHORT, rtol=1e-8, hysteresis=1e-7).k.tobytes()
+    assert saved.k.tobytes() == simulate(sc, rtol=1e-8, hysteresis=1e-7).k.tobytes()
     assert main(["simulate", "--scenario", str(path), "--rtol", "2"]) == 2
     assert "rtol must be in [2.22e-15, 1), got 2.0" in capsys.readouterr().err
     assert main(["simulate", "--scenario", str(path), "--max-steps", "10"]) == 2

@@ -150,12 +150,13 @@ def test_not_class2_is_refused_unless_allowed():
     with pytest.raises(ValueError, match="not of class \\(2\\).*high-frequency gain G.*not Hurwitz"):
         simulate(sc)
     # with the opt-out it is integrated; what goes wrong (the upright tip output is not
-    # minimum phase) is reported as a status, after the run got under way
-    try:
-        simulate(sc.replace(allow_not_class2=True))
-    except SimulationError as exc:
-        assert exc.reason in ("step_too_small", "max_steps", "nonfinite", "k_max") and exc.t > 0.0
-        assert exc.trajectory is not None and exc.trajectory.q.shape[1] == 2
+    # minimum phase) is reported as a status, after the run got under way (unbounded, it
+    # stops with its step too small at t = 0.027 s after 4.8 M steps)
+    with pytest.raises(SimulationError) as info:
+        simulate(sc.replace(allow_not_class2=True), max_steps=100_000)
+    exc = info.value
+    assert exc.reason in ("step_too_small", "max_steps", "nonfinite", "k_max") and exc.t > 0.0
+    assert exc.trajectory is not None and exc.trajectory.q.shape[1] == 2
 
 
 def test_scenario_plant_fields():

@@ -241,14 +241,16 @@ def _same(a, b):
 
 
 def test_results_do_not_depend_on_chunk_or_workers():
-    axes = dict(gamma=[10.0, 60.0, 200.0], sigma=[0.05, 0.5], t_d=[0.25, 1.0])
-    ref = sweep(SHORT, workers=1, chunk=12, transient=0.5, **axes)
+    base = SHORT.replace(t_end=1.2, gust_time=0.8)  # exits, dwells and the gust within it
+    axes = dict(gamma=[10.0, 60.0, 200.0], sigma=[0.05, 0.5], t_d=[0.1, 0.25])
+    ref = sweep(base, workers=1, chunk=12, transient=0.5, **axes)
     assert (ref.status.values == 0).all(), ref.message.values
     assert np.isfinite(ref.e_rms.values).all() and (ref.k_max.values > 0).all()
+    assert (ref.exits.values > 0).all()
     for workers, chunk in [(2, 12), (2, 1), (1, 5), (2, 7)]:
-        _same(ref, sweep(SHORT, workers=workers, chunk=chunk, transient=0.5, **axes))
+        _same(ref, sweep(base, workers=workers, chunk=chunk, transient=0.5, **axes))
     # and the grid cells are the points evaluated one by one
-    flat = grid_scenarios(SHORT, **axes)
+    flat = grid_scenarios(base, **axes)
     pts = sweep_points(flat, workers=2, chunk=3, transient=0.5)
     for m in METRICS:
         assert np.array_equal(pts[m].values, ref[m].values.ravel(), equal_nan=True), m
