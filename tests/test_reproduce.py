@@ -241,3 +241,16 @@ def test_a_case_that_stops_early_is_one_line_naming_it(tmp_path, monkeypatch, ca
     last = err.splitlines()[-1]  # after the progress lines
     assert last.startswith(f"vibrissa reproduce: error: case {first}: the simulation stopped early")
     assert "Traceback" not in err
+
+
+def test_reproduce_refuses_to_run_while_a_spawned_worker_starts(tmp_path, monkeypatch):
+    """A script calling vibrissa.reproduce() at its top level is imported again by every
+    spawned figure worker; there the call is refused at once (nothing simulated or
+    written) instead of re-running every case."""
+    import multiprocessing
+
+    monkeypatch.setattr(multiprocessing.current_process(), "_inheriting", True, raising=False)
+    for call in (lambda: R.reproduce(tmp_path / "a", quick=True), lambda: R.reproduce_extended(tmp_path / "b")):
+        with pytest.raises(RuntimeError, match="if __name__ == \"__main__\":"):
+            call()
+    assert list(tmp_path.iterdir()) == []

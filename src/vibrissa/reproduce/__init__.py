@@ -38,7 +38,7 @@ from vibrissa import figures
 from vibrissa.reproduce.cases import (HORIZON, MIN_RATE, QUICK_HORIZON, SAMPLES_PER_PERIOD, Case, cases,
                                       in_bound_noise, over_bound_noise, sample_rate, sample_times)
 from vibrissa.reproduce.claims import CLAIMS, NOISE_COST, WORKS_INSIDE, Claim, ClaimCheck, Verdict, paper_claims
-from vibrissa.reproduce.figure_jobs import draw_all, figure_jobs, write_figureless_scenarios
+from vibrissa.reproduce.figure_jobs import check_not_bootstrapping, draw_all, figure_jobs, write_figureless_scenarios
 from vibrissa.reproduce.report import write_analysis, write_csv, write_summary
 from vibrissa.reproduce.run import (CaseResult, case_extras, case_metrics, decay_intervals, k_tolerance,
                                     run_cases, simulation_defaults)
@@ -59,6 +59,9 @@ __all__ = [
 def reproduce(out: Path, *, quick: bool = False, simulator: Callable | None = None,
               progress: Callable[[str], None] | None = None, extended: bool = False) -> list[Path]:
     """Run every case, write the figures, their scenarios and the summary into ``out``.
+
+    The figures are drawn in spawned processes, which import the calling script again:
+    in a script, call it under ``if __name__ == "__main__":`` (elsewhere it refuses).
 
     Parameters
     ----------
@@ -82,6 +85,7 @@ def reproduce(out: Path, *, quick: bool = False, simulator: Callable | None = No
     list of Path
         The written files.
     """
+    check_not_bootstrapping("vibrissa.reproduce()")
     progress = progress or _log.info
     t_start = time.perf_counter()
     out = Path(out)

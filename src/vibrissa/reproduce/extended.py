@@ -189,30 +189,12 @@ def _timed_draw(job: ExtendedFigure, out: Path) -> tuple[str, list[Path], float]
 
 
 def draw_all(jobs: Sequence[ExtendedFigure], out: Path, progress: Callable[[str], None]) -> list[Path]:
-    """Render the figures on a process pool of the machine's cores (as the paper's
-    figures are); ``progress`` receives one line per figure."""
-    from concurrent.futures import ProcessPoolExecutor, as_completed
-    from multiprocessing import get_context
+    """Render the figures on a process pool of the machine's cores, as the paper's
+    figures are (:func:`vibrissa.reproduce.figure_jobs.draw_all`); ``progress``
+    receives one line per figure."""
+    from vibrissa.reproduce.figure_jobs import draw_all as draw_jobs
 
-    from vibrissa.options import default_workers
-    from vibrissa.reproduce.figure_jobs import _worker_init
-
-    jobs = list(jobs)
-    written: list[Path] = []
-    workers = min(default_workers(), len(jobs))
-    if workers <= 1:
-        done = (_timed_draw(job, out) for job in jobs)
-    else:
-        pool = ProcessPoolExecutor(workers, mp_context=get_context("spawn"), initializer=_worker_init)
-        done = (f.result() for f in as_completed([pool.submit(_timed_draw, job, out) for job in jobs]))
-    try:
-        for k, (stem, paths, dt) in enumerate(done, 1):
-            written += paths
-            progress(f"[{k}/{len(jobs)}] extended figure {stem} done in {dt:.2f} s")
-    finally:
-        if workers > 1:
-            pool.shutdown()
-    return written
+    return draw_jobs(jobs, out, progress, timed=_timed_draw, label="extended figure")
 
 
 # ----------------------------------------------------------------------------- report
@@ -370,6 +352,9 @@ def reproduce_extended(out: Path, *, t_end: float = HORIZON,
     list of Path
         The written files (``summary.md`` included when it was appended to).
     """
+    from vibrissa.reproduce.figure_jobs import check_not_bootstrapping
+
+    check_not_bootstrapping("vibrissa.reproduce_extended()")
     progress = progress or _log.info
     t_start = time.perf_counter()
     out = Path(out)

@@ -7,7 +7,7 @@ from __future__ import annotations
 
 import time
 from pathlib import Path
-from typing import Callable, NamedTuple, Sequence
+from typing import Any, Callable, NamedTuple, Sequence
 
 from vibrissa import figures
 from vibrissa.reproduce.run import CaseResult
@@ -73,36 +73,53 @@ def _worker_init() -> None:
     matplotlib.use("Agg")
 
 
-def draw_all(jobs: Sequence[FigureJob], out: Path, progress: Callable[[str], None]) -> list[Path]:
+def check_not_bootstrapping(caller: str) -> None:
+    """Refuse to run in a process that multiprocessing is still starting: the figure
+    pool's spawned workers import the calling script again, and a script that calls
+    ``caller`` at its top level (no ``if __name__ == "__main__":``) would re-run every
+    case in each worker before failing."""
+    import multiprocessing
+
+    # the flag multiprocessing's own spawn check reads while a child imports the main module
+    if getattr(multiprocessing.current_process(), "_inheriting", False):
+        raise RuntimeError(f"{caller} was called while a worker process was starting: its figures are drawn in "
+                           "spawned processes, which import the calling script again; call it under "
+                           "'if __name__ == \"__main__\":'")
+
+
+def draw_all(jobs: Sequence[Any], out: Path, progress: Callable[[str], None], *,
+             timed: Callable[[Any, Path], tuple[str, list[Path], float]] | None = None,
+             label: str = "figure") -> list[Path]:
     """Render the figures, on a process pool of the machine's cores (matplotlib is
-    single-threaded); the figure files do not depend on the order. ``progress``
-    receives one line per figure."""
-    from concurrent.futures import ProcessPoolExecutor
+    single-threaded); the figure files do not depend on the order. ``timed(job, out)``
+    (a module-level function: it is sent to the workers) draws one and returns (stem,
+    paths, seconds); by default :func:`draw` of a :class:`FigureJob`. ``progress``
+    receives one line per figure, naming it a ``label``. An interrupt or a failed
+    figure cancels the queued ones."""
+    from concurrent.futures import ProcessPoolExecutor, as_completed
     from multiprocessing import get_context
 
     from vibrissa.options import default_workers
 
+    timed = timed or _timed_draw
     jobs = list(jobs)
     written: list[Path] = []
     workers = min(default_workers(), len(jobs))
     if workers <= 1:
-        done = (_timed_draw(job, out) for job in jobs)
-        for k, (stem, paths, dt) in enumerate(done, 1):
+        for k, job in enumerate(jobs, 1):
+            stem, paths, dt = timed(job, out)
             written += paths
-            progress(f"[{k}/{len(jobs)}] figure {stem} done in {dt:.2f} s")
+            progress(f"[{k}/{len(jobs)}] {label} {stem} done in {dt:.2f} s")
         return written
-    from concurrent.futures import as_completed
-
     pool = ProcessPoolExecutor(workers, mp_context=get_context("spawn"), initializer=_worker_init)
     try:
-        futures = [pool.submit(_timed_draw, job, out) for job in jobs]
+        futures = [pool.submit(timed, job, out) for job in jobs]
         for k, fut in enumerate(as_completed(futures), 1):
             stem, paths, dt = fut.result()
             written += paths
-            progress(f"[{k}/{len(jobs)}] figure {stem} done in {dt:.2f} s")
+            progress(f"[{k}/{len(jobs)}] {label} {stem} done in {dt:.2f} s")
     except BaseException:
-        # an interrupt or a failed figure: the queued figures are not drawn (the ones
-        # being drawn finish; every file is renamed into place only when complete)
+        # the ones being drawn finish; every file is renamed into place only when complete
         pool.shutdown(wait=True, cancel_futures=True)
         raise
     pool.shutdown(wait=True)
