@@ -35,3 +35,32 @@ def replacing(target: Path, mode: int = 0o666) -> Iterator[Path]:
     finally:
         if tmp.exists():
             tmp.unlink()
+
+
+def fsync_dir(path: Path) -> None:
+    """Make the entries of folder ``path`` durable (its renames survive a power loss);
+    a no-op where folders cannot be opened."""
+    try:
+        fd = os.open(path, os.O_RDONLY)
+    except OSError:  # pragma: no cover - platforms without directory fds
+        return
+    try:
+        os.fsync(fd)
+    except OSError:  # pragma: no cover
+        pass
+    finally:
+        os.close(fd)
+
+
+def write_bytes(target: Path, data: bytes, *, durable: bool = False) -> None:
+    """Write ``data`` to ``target`` through :func:`replacing`. ``durable``: the data are
+    fsynced before the rename and the folder after it, so that a crash of the machine
+    leaves ``target`` old or complete too (a sweep's parts and manifest)."""
+    with replacing(target) as tmp:
+        with open(tmp, "wb") as fh:
+            fh.write(data)
+            if durable:
+                fh.flush()
+                os.fsync(fh.fileno())
+    if durable:
+        fsync_dir(target.parent)

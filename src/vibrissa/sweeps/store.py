@@ -47,6 +47,8 @@ from typing import Any, Iterator
 
 import numpy as np
 
+from vibrissa._files import fsync_dir, write_bytes
+
 #: Identifies the layout of the parts folder; a different value is refused on resume.
 #: 2: the manifest's ``options`` are ``SolverOptions.to_dict()`` (every solver option,
 #: concrete values) and ``transient`` is a manifest entry of its own. Parts written since
@@ -123,35 +125,6 @@ def sweep_id(manifest: dict[str, Any]) -> str:
     return hashlib.sha256(json.dumps(identity(manifest), sort_keys=True).encode()).hexdigest()
 
 
-def _fsync_dir(path: Path) -> None:
-    try:
-        fd = os.open(path, os.O_RDONLY)
-    except OSError:  # pragma: no cover - platforms without directory fds
-        return
-    try:
-        os.fsync(fd)
-    except OSError:  # pragma: no cover
-        pass
-    finally:
-        os.close(fd)
-
-
-def atomic_write_bytes(path: Path, data: bytes) -> None:
-    """Write ``data`` to ``path`` so that ``path`` is either absent/old or complete."""
-    fd, tmp = tempfile.mkstemp(prefix=path.name + ".tmp", dir=path.parent)
-    try:
-        with os.fdopen(fd, "wb") as fh:
-            fh.write(data)
-            fh.flush()
-            os.fsync(fh.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        with contextlib.suppress(OSError):
-            os.unlink(tmp)
-        raise
-    _fsync_dir(path.parent)
-
-
 def describe_differences(stored: Any, requested: Any, where: str = "") -> list[str]:
     """Human-readable list of the places where two JSON-like values differ."""
     if isinstance(stored, dict) and isinstance(requested, dict):
@@ -212,8 +185,8 @@ class PartsStore:
             raise
 
     def write_manifest(self, manifest: dict[str, Any]) -> None:
-        atomic_write_bytes(self.dir / "manifest.json",
-                           json.dumps(manifest, indent=1, sort_keys=True).encode())
+        write_bytes(self.dir / "manifest.json", json.dumps(manifest, indent=1, sort_keys=True).encode(),
+                    durable=True)
 
     def manifest(self) -> dict[str, Any]:
         path = self.dir / "manifest.json"
@@ -321,7 +294,7 @@ class PartsStore:
                  status=np.asarray(status, dtype=np.int64),
                  messages=np.asarray(list(messages), dtype=np.str_),
                  sweep_id=np.str_(sweep))
-        atomic_write_bytes(self.dir / _part_name(start, stop), buf.getvalue())
+        write_bytes(self.dir / _part_name(start, stop), buf.getvalue(), durable=True)
 
     def _load(self, path: Path, start: int, stop: int, n_metrics: int, n_points: int | None,
               sweep: str | None) -> tuple[tuple[np.ndarray, np.ndarray, list[str]] | None, str, str]:
@@ -484,7 +457,7 @@ def write_dataset(ds: Any, out: Path, scratch: Path | None = None) -> None:
             old = Path(tempfile.mkdtemp(prefix=out.name + ".old.tmp", dir=where))
             os.replace(out, old / out.name)
         os.replace(target, out)
-        _fsync_dir(out.parent)
+        fsync_dir(out.parent)
         if old is not None:
             shutil.rmtree(old, ignore_errors=True)
     finally:
