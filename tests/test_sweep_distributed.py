@@ -329,3 +329,28 @@ def test_cli_scheduler_and_local_cluster(client, reference, tmp_path, capsys):
     with pytest.raises(SystemExit):
         main(CLI + ["--cluster", "local", "--scheduler", "tcp://x:1", "--out", str(tmp_path / "c.zarr")])
     assert not (tmp_path / "c.zarr").exists() and not (tmp_path / "c.zarr.parts").exists()
+
+
+def test_ctrl_c_at_the_terminal_with_a_local_cluster_is_one_message(tmp_path):
+    """A terminal's Ctrl-C goes to the whole process group, the LocalCluster's worker
+    processes included: they ignore it (each printed a KeyboardInterrupt traceback), the
+    sweep saves what is finished and exits 130 with its one message."""
+    cmd = [sys.executable, "-m", "vibrissa", "sweep", "--cluster", "local:1", "--chunk", "1",
+           "--gamma", "10:200:40", "--mode", "foveal", "--adaptor", "dual", "--t-end", "2",
+           "--transient", "0.5", "--out", str(tmp_path / "s.zarr")]
+    p = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=tmp_path,
+                         start_new_session=True,  # its own process group, as a terminal's job
+                         preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
+    err = []
+    for line in p.stderr:  # wait until a chunk is saved
+        err.append(line)
+        if re.search(r"sweep: [1-9]\d*/40 points", line):
+            break
+    os.killpg(p.pid, signal.SIGINT)
+    text = "".join(err) + p.stderr.read()  # to the end: the process has exited
+    p.wait(timeout=120)
+    p.stdout.close()
+    assert p.returncode == 130, text
+    assert "Traceback" not in text and "KeyboardInterrupt" not in text and "CancelledError" not in text, text
+    m = re.search(r"sweep interrupted; (\d+) of 40 points are saved in", text)
+    assert m and 1 <= int(m.group(1)) < 40, text

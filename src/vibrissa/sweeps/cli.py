@@ -378,7 +378,7 @@ def dask_client(args: argparse.Namespace, stream: TextIO | None = None) -> Itera
         from distributed import LocalCluster
 
         local = LocalCluster(n_workers=n_local, threads_per_worker=1, processes=True,
-                             dashboard_address=":8787")
+                             dashboard_address=":8787", preload=["vibrissa.sweeps.worker_setup"])
         client, _ = connect(local.scheduler_address)
     else:
         client, _ = connect(scheduler)
