@@ -84,7 +84,7 @@ def test_a_failed_simulate_saves_what_was_computed(tmp_path, capsys):
     from vibrissa.cli import main
 
     out = tmp_path / "failed.nc"
-    assert main(["simulate", "--mode", "foveal", "--max-steps", "100", "--out", str(out)]) == 2
+    assert main(["simulate", "--mode", "foveal", "--max-steps", "100", "--out", str(out)]) == 1
     err = capsys.readouterr().err
     assert "simulation failed (max_steps)" in err and "wrote the trajectory up to t = " in err
     back = vibrissa.Trajectory.load(out)

@@ -3,7 +3,8 @@
 Oracle, for any input: a finite result, or a ValueError/TypeError whose message names a
 field (or flag) and says what it must be, or a SimulationError with a status name as its
 reason; never anything else. The command line (``vibrissa.cli.main`` with random argument
-lists) exits 0 or 2, never with a traceback, and an exit 2 is one line on stderr.
+lists) exits 0, 1 (a run that stopped with a status) or 2, never with a traceback; an
+exit 2 is one line on stderr, an exit 1 one line and the partial trajectory's path.
 
 Runs stay tiny: scenarios have horizons of at most 0.2 s, valid ``max_steps`` and
 ``max_events`` are small, the CLI's runs are capped the same way (the heavy entry points
@@ -469,11 +470,13 @@ def _cli_property(argv):
         finally:
             os.chdir(cwd)
     text = err.getvalue()
-    assert code in (0, 2), (argv, code, text)
+    assert code in (0, 1, 2), (argv, code, text)
     assert "Traceback" not in text, (argv, text)
+    lines = text.strip().splitlines()
     if code == 2:
-        lines = text.strip().splitlines()
         assert len(lines) == 1 and "error" in lines[0], (argv, text)
+    if code == 1:  # a run that stopped: its status, and where its partial trajectory went
+        assert "error" in lines[0] and all(l.startswith("wrote ") for l in lines[1:]), (argv, text)
     PROPERTY_OUTCOMES["cli"][f"exit {code}"] += 1
 
 

@@ -93,7 +93,7 @@ def cmd_simulate(args: argparse.Namespace) -> int:
         if args.out and exc.trajectory is not None:
             print(f"wrote the trajectory up to t = {exc.t:.6g} s to "
                   f"{printable(exc.trajectory.save(args.out))}", file=sys.stderr)
-        return 2
+        return 1  # a run that stopped with a status, as in every command (2: bad input)
     summary = {
         "t_end": float(traj.t[-1]), "k_final": float(traj.k[-1]), "k_max": float(np.max(traj.k)),
         "max_abs_u": float(np.max(np.abs(traj.u))), "entries": len(traj.entries),
@@ -178,8 +178,10 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Run the ``vibrissa`` command with ``argv`` (default ``sys.argv[1:]``); returns the
-    exit status (0, or 2 for an invalid argument or input, reported in one line on stderr;
-    argparse's own errors exit 2 through SystemExit)."""
+    exit status: 0; 1 for a computation that stopped with a status (a failed simulation,
+    an aborted sweep, a failed case of the reproduction; 130 after Ctrl-C); 2 for an
+    invalid argument or input, reported in one line on stderr (argparse's own errors exit
+    2 through SystemExit)."""
     from vibrissa import _logging, provenance
     from vibrissa.trajectory import SimulationError
 
