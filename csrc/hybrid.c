@@ -40,6 +40,7 @@ static const char *const STATUS_NAMES[HYB_NSTATUS] = {
     [HYB_OBSERVER_STOP] = "observer_stop",
     [HYB_NO_MEMORY] = "no_memory",
     [HYB_MODEL_ERROR] = "model_error",
+    [HYB_INTERRUPTED] = "interrupted",
 };
 
 const char *hyb_status_name(int status) {
@@ -682,6 +683,7 @@ static void run_finish(run *R, int status) {
     case HYB_OBSERVER_STOP: set_msg(res, "stopped by the observer at t = %.17g", s->t, 0); break;
     case HYB_NO_MEMORY: set_msg(res, "out of memory at t = %.17g", s->t, 0); break;
     case HYB_MODEL_ERROR: set_msg(res, "generated model function failed at t = %.17g", s->t, 0); break;
+    case HYB_INTERRUPTED: set_msg(res, "interrupted at t = %.17g", s->t, 0); break;
     default: set_msg(res, "failed at t = %.17g", s->t, 0); break;
     }
 }
@@ -763,6 +765,7 @@ int hyb_run(const hyb_config *cfg, const double *p, int automaton, const double 
      * t_d = 1e-15 s would make it that small) */
     if (!(R.s->h > 0.0)) R.s->h = r5_initial_step(R.s, t_end);
     while (R.s->t < t_end && status == HYB_OK) {
+        if (cfg->cancel && *cfg->cancel) { status = HYB_INTERRUPTED; break; }
         double t_timer = INFINITY;
         const int timer = next_timer(&R, &t_timer);
         double t_stop = (timer >= 0 && t_timer < t_end) ? t_timer : t_end;

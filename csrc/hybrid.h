@@ -88,7 +88,8 @@ enum hyb_status {
     HYB_OBSERVER_STOP = 7,
     HYB_NO_MEMORY = 8,
     HYB_MODEL_ERROR = 9,
-    HYB_NSTATUS = 10
+    HYB_INTERRUPTED = 10,  /* *cfg->cancel became nonzero */
+    HYB_NSTATUS = 11
 };
 
 /* Every run option; the caller sets all of them (defaults: vibrissa.options). */
@@ -100,6 +101,8 @@ typedef struct {
     long max_events;     /* located or timed events */
     double h_init;       /* first step, <= 0: automatic */
     int chart;           /* coordinates: index into VIB_CHARTS, or -1 for the automaton's own */
+    const volatile int *cancel; /* NULL, or a flag another thread may set: the run stops
+                                 * after the current step with HYB_INTERRUPTED */
 } hyb_config;
 
 /* A growable list of event times. */

@@ -370,21 +370,23 @@ PyDoc_STRVAR(simulate_batch_doc,
 "transient (s, >= 0) given, each dict has metrics (bytes of MET_COUNT float64, the observer\n"
 "metrics of vibrissa.model.metrics, accumulated during the run). chart (default -1): the\n"
 "coordinates every run integrates in, a code of VIB_CHARTS (-1: each automaton's own).\n"
+"cancel (default None): a writable int32 array; once another thread sets cancel[0] != 0,\n"
+"every run stops after its current step with status 'interrupted'.\n"
 "Results do not depend on nthreads.");
 
 static PyObject *simulate_batch(PyObject *self, PyObject *args, PyObject *kw) {
     static char *kwlist[] = {"params", "adaptors", "x0", "t_end", "t_eval", "rtol", "atol",
                              "hysteresis", "max_steps", "k_max", "max_events", "nthreads",
-                             "transient", "chart", NULL};
+                             "transient", "chart", "cancel", NULL};
     PyObject *o_params, *o_adapt, *o_x0, *o_teval, *o_tend;
     double rtol, atol, hyst, k_max;
     long long max_steps, max_events;
     int nthreads;
-    PyObject *o_transient = Py_None;
+    PyObject *o_transient = Py_None, *o_cancel = Py_None;
     int chart = -1;
-    if (!PyArg_ParseTupleAndKeywords(args, kw, "OOOOOdddLdLi|Oi", kwlist, &o_params, &o_adapt, &o_x0,
+    if (!PyArg_ParseTupleAndKeywords(args, kw, "OOOOOdddLdLi|OiO", kwlist, &o_params, &o_adapt, &o_x0,
                                      &o_tend, &o_teval, &rtol, &atol, &hyst, &max_steps, &k_max,
-                                     &max_events, &nthreads, &o_transient, &chart))
+                                     &max_events, &nthreads, &o_transient, &chart, &o_cancel))
         return NULL;
     if (chart < -1 || chart >= VIB_NCHARTS) {
         raise_fmt(PyExc_ValueError, "chart must be -1 (each automaton's own) or a code in [0, %d)", VIB_NCHARTS);
@@ -414,10 +416,23 @@ static PyObject *simulate_batch(PyObject *self, PyObject *args, PyObject *kw) {
     }
     if (nthreads < 1) { PyErr_SetString(PyExc_ValueError, "nthreads must be >= 1"); return NULL; }
 
-    buf bp = {0}, bx = {0}, ba = {0}, bt = {0}, be = {0};
+    buf bp = {0}, bx = {0}, ba = {0}, bt = {0}, be = {0}, bc = {0};
     PyObject *result = NULL;
+    if (o_cancel != Py_None) {  /* a writable int32 flag, read while the runs go on */
+        int bad = PyObject_GetBuffer(o_cancel, &bc.view, PyBUF_WRITABLE | PyBUF_C_CONTIGUOUS | PyBUF_FORMAT) != 0;
+        if (bad) PyErr_Clear();
+        else {
+            bc.held = 1;
+            bad = fmt_code(&bc.view) != 'i' || bc.view.itemsize != 4 || bc.view.len < 4;
+        }
+        if (bad) {
+            buf_release(&bc);
+            PyErr_SetString(PyExc_TypeError, "cancel must be None or a writable int32 array of length >= 1");
+            return NULL;
+        }
+    }
     Py_ssize_t shp[2] = {-1, VIB_NP};
-    if (get_f64(o_params, "params", 2, shp, &bp, "(N, NP) with NP = " Py_STRINGIFY(VIB_NP))) return NULL;
+    if (get_f64(o_params, "params", 2, shp, &bp, "(N, NP) with NP = " Py_STRINGIFY(VIB_NP))) goto done;
     Py_ssize_t N = bp.view.shape[0];
     Py_ssize_t shx[2] = {N, VIB_NX};
     if (get_f64(o_x0, "x0", 2, shx, &bx, "(N, NX), N = len(params)")) goto done;
@@ -477,7 +492,8 @@ static PyObject *simulate_batch(PyObject *self, PyObject *args, PyObject *kw) {
     b.transient = transient;
     b.cfg = (hyb_config){.rtol = rtol, .atol = atol, .hysteresis = hyst, .k_max = k_max,
                          .max_steps = (long)max_steps, .max_events = (long)max_events,
-                         .h_init = 0.0, .chart = chart};
+                         .h_init = 0.0, .chart = chart,
+                         .cancel = bc.held ? (const volatile int *)bc.view.buf : NULL};
     b.n_points = N;
     b.out = calloc(N > 0 ? (size_t)N : 1, sizeof(point_out));
     if (!b.out) { PyErr_NoMemory(); goto done; }
@@ -514,6 +530,7 @@ static PyObject *simulate_batch(PyObject *self, PyObject *args, PyObject *kw) {
     }
     free(b.out);
 done:
+    buf_release(&bc);
     buf_release(&bp);
     buf_release(&bx);
     buf_release(&ba);

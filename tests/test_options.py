@@ -279,7 +279,7 @@ def test_cli_simulate_uses_the_options(tmp_path, capsys):
     assert saved.k.tobytes() == simulate(sc, rtol=1e-8, hysteresis=1e-7).k.tobytes()
     assert main(["simulate", "--scenario", str(path), "--rtol", "2"]) == 2
     assert "rtol must be in [2.22e-15, 1), got 2.0" in capsys.readouterr().err
-    assert main(["simulate", "--scenario", str(path), "--max-steps", "10"]) == 2
+    assert main(["simulate", "--scenario", str(path), "--max-steps", "10"]) == 1  # the run stops: its status
     assert "max_steps" in capsys.readouterr().err
 
 

@@ -23,7 +23,7 @@ if TYPE_CHECKING:  # what type checkers see; at run time the names are imported 
     from vibrissa.scenario import Scenario
     from vibrissa.simulation import simulate, simulate_many
     from vibrissa.sweeps import sweep, sweep_points
-    from vibrissa.trajectory import SimulationError, Trajectory
+    from vibrissa.trajectory import SimulationError, SimulationInterrupted, Trajectory
 
 
 def _installed_version() -> str:
@@ -45,6 +45,7 @@ _LAZY = {
     "simulate_many": "vibrissa.simulation",
     "Trajectory": "vibrissa.trajectory",
     "SimulationError": "vibrissa.trajectory",
+    "SimulationInterrupted": "vibrissa.trajectory",
     "sweep": "vibrissa.sweeps",
     "sweep_points": "vibrissa.sweeps",
     "SolverOptions": "vibrissa.options",

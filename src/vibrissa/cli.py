@@ -77,7 +77,7 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     from vibrissa.options import solver_options_from_args
     from vibrissa.provenance import printable
     from vibrissa.simulation import simulate
-    from vibrissa.trajectory import SimulationError, check_save_path
+    from vibrissa.trajectory import SimulationError, SimulationInterrupted, check_save_path
 
     if args.out is not None:
         try:
@@ -88,6 +88,12 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     options = solver_options_from_args(args)
     try:
         traj = simulate(scenario, options=options)
+    except SimulationInterrupted as exc:  # Ctrl-C: keep what was computed, then exit 130
+        if args.out and exc.trajectory is not None:
+            t = float(exc.trajectory.t[-1]) if exc.trajectory.t.size else 0.0
+            print(f"wrote the trajectory up to t = {t:.6g} s to {printable(exc.trajectory.save(args.out))}",
+                  file=sys.stderr)
+        raise
     except SimulationError as exc:
         print(f"vibrissa simulate: error: simulation failed ({exc.reason}): {exc}", file=sys.stderr)
         if args.out and exc.trajectory is not None:

@@ -20,7 +20,8 @@ from vibrissa.model import parameters as P
 from vibrissa.options import (SolverOptions, as_flag, as_real, check_transient, check_workers,
                               resolve_options, show, takes_solver_options)
 from vibrissa.scenario import Scenario
-from vibrissa.trajectory import SimulationError, Trajectory
+from vibrissa._background import cancellable
+from vibrissa.trajectory import SimulationError, SimulationInterrupted, Trajectory
 
 if TYPE_CHECKING:  # pragma: no cover - annotations only
     from numpy.typing import ArrayLike
@@ -231,7 +232,8 @@ def simulate_many(scenarios: Sequence[Any], t_eval: ArrayLike | None = None,
     (``t_eval=[]`` keeps no trajectory, only events and stats).
     Returns, in order, a :class:`Trajectory` for each finished point and a
     :class:`SimulationError` (not raised; its ``trajectory`` holds the partial result)
-    for each point that stopped early.
+    for each point that stopped early. A Ctrl-C stops every run after its current step
+    and raises :class:`~vibrissa.trajectory.SimulationInterrupted` holding these results.
     """
     options = resolve_options(options, option_overrides, "simulate_many")
     workers = check_workers(workers)
@@ -244,12 +246,21 @@ def simulate_many(scenarios: Sequence[Any], t_eval: ArrayLike | None = None,
     for plant, idx in _by_plant(scenarios).items():
         group = [scenarios[i] for i in idx]
         params, codes, x0, t_end = batch_arrays(group)
-        records = _need_core(plant).simulate_batch(params, codes, x0, t_end, tev, *core_options(options),
-                                                   workers, transient=transient if metrics else None,
-                                                   **core_keywords(options))
+        core = _need_core(plant)
+        records, interrupted = cancellable(lambda cancel: core.simulate_batch(
+            params, codes, x0, t_end, tev, *core_options(options), workers,
+            transient=transient if metrics else None, cancel=cancel, **core_keywords(options)))
         for i, sc, rec in zip(idx, group, records):
             traj = _wrap(sc, rec, tev, options)
             out[i] = traj if rec["status"] == 0 else _failure(traj, rec)
+        if interrupted:
+            for i in range(n):  # the plants' groups not started
+                if out[i] is None:
+                    out[i] = SimulationError("interrupted before it started", t=0.0, state=scenarios[i].x0,
+                                             reason="interrupted")
+            finished = sum(isinstance(r, Trajectory) for r in out)
+            raise SimulationInterrupted(f"simulate_many interrupted: {finished} of {n} runs finished; "
+                                        "every result is in .results", results=out)
     return out
 
 
@@ -333,6 +344,9 @@ def simulate(scenario: Scenario, t_eval: ArrayLike | None = None, options: Solve
         The run stopped early (step size below the floor, non-finite state, |k| over
         k_max, too many steps or events); it carries ``t``, ``state``, ``reason`` and the
         partial ``trajectory``.
+    SimulationInterrupted
+        A Ctrl-C (a KeyboardInterrupt): the run stopped after its current step; the
+        trajectory up to there is its ``trajectory``.
     ValueError
         An invalid option (named in the message).
     TypeError
@@ -345,10 +359,15 @@ def simulate(scenario: Scenario, t_eval: ArrayLike | None = None, options: Solve
     p, code, x0, t_end = _scenario_arrays(scenario)
     tev = _check_t_eval(t_eval, t_end)
     core = _need_core(scenario.plant)
-    rec = core.simulate_batch(p[None, :], np.array([code], dtype=np.int32), x0[None, :],
-                              np.array([t_end]), tev, *core_options(options), 1,
-                              transient=transient if metrics else None, **core_keywords(options))[0]
+    records, interrupted = cancellable(lambda cancel: core.simulate_batch(
+        p[None, :], np.array([code], dtype=np.int32), x0[None, :], np.array([t_end]), tev,
+        *core_options(options), 1, transient=transient if metrics else None, cancel=cancel,
+        **core_keywords(options)))
+    rec = records[0]
     traj = _wrap(scenario, rec, tev, options)
+    if interrupted:  # the Ctrl-C goes on, with the run (finished if it ended meanwhile)
+        raise SimulationInterrupted(f"simulation {rec['message']}; the trajectory is in .trajectory",
+                                    trajectory=traj)
     if rec["status"] != 0:
         raise _failure(traj, rec)
     return traj

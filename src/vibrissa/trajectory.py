@@ -55,7 +55,8 @@ class SimulationError(RuntimeError):
         rates (rad/s) and the gain (N m/rad); for the rod (phi, dphi, k).
     reason : str
         Short status name: ``step_too_small``, ``max_steps``, ``nonfinite``, ``k_max``,
-        ``max_events``, ``model_error``, ``no_memory``.
+        ``max_events``, ``model_error``, ``no_memory``; ``interrupted`` for a run that a
+        Ctrl-C stopped (in :attr:`SimulationInterrupted.results`).
     message : str
         The integrator's explanation.
     trajectory : Trajectory or None
@@ -70,6 +71,28 @@ class SimulationError(RuntimeError):
         self.state = np.asarray(state, dtype=float).copy()
         self.reason = reason
         self.trajectory = trajectory
+
+
+class SimulationInterrupted(KeyboardInterrupt):
+    """A Ctrl-C (SIGINT) during :func:`vibrissa.simulate` or :func:`vibrissa.simulate_many`:
+    the runs stopped after their current step, and what they computed is kept. A
+    KeyboardInterrupt, so that a script stops as it would otherwise.
+
+    Attributes
+    ----------
+    trajectory : Trajectory or None
+        ``simulate``: the run up to where it stopped (status ``'interrupted'``).
+    results : list
+        ``simulate_many``: per scenario, in order, a :class:`Trajectory` for each run that
+        finished and a :class:`SimulationError` for the others (reason
+        ``'interrupted'`` for the runs cut short, with their partial trajectories).
+    """
+
+    def __init__(self, message: str, *, trajectory: "Trajectory | None" = None,
+                 results: "list[Trajectory | SimulationError] | None" = None) -> None:
+        super().__init__(message)
+        self.trajectory = trajectory
+        self.results = list(results) if results is not None else []
 
 
 @dataclass(frozen=True)

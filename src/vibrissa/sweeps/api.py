@@ -18,6 +18,7 @@ Persistence: with ``out=`` every finished chunk is stored at once (see
 """
 from __future__ import annotations
 
+import functools
 import hashlib
 import json
 import logging
@@ -35,6 +36,7 @@ if TYPE_CHECKING:  # pragma: no cover - annotations only
     import xarray
 
 from vibrissa import provenance
+from vibrissa._background import in_background
 from vibrissa.options import (T_TRANSIENT, SolverOptions, check_count, check_transient,
                               check_workers, resolve_options, split_option_overrides,
                               takes_solver_options)
@@ -56,7 +58,7 @@ class _DeferredInterrupt:
     (:class:`SweepInterrupted`) after saving it. A second one raises KeyboardInterrupt at
     once. Only installed in the main thread and over Python's default handlers (an
     application's own handlers are left alone). The chunks run in a background thread
-    (:func:`_in_background`), so the handler runs within ~0.1 s of the signal."""
+    (:func:`vibrissa._background.in_background`), so the handler runs within ~0.1 s of the signal."""
 
     #: signal -> the default handler this guard replaces
     SIGNALS = {signal.SIGINT: signal.default_int_handler, signal.SIGTERM: signal.SIG_DFL}
@@ -90,30 +92,6 @@ class _DeferredInterrupt:
 
     def __exit__(self, *exc: Any) -> None:
         self._restore()
-
-
-def _in_background(fn: Callable[..., Any], *args: Any) -> Any:
-    """``fn(*args)`` in a daemon thread while this thread waits in short slices, so that
-    signal handlers (which Python runs in the main thread, between bytecodes) are not held
-    off until a long extension call returns. The result or exception is ``fn``'s. A
-    KeyboardInterrupt while waiting abandons the call (the thread ends with the process)."""
-    box: dict[str, Any] = {}
-    done = threading.Event()
-
-    def target() -> None:
-        try:
-            box["value"] = fn(*args)
-        except BaseException as exc:  # noqa: BLE001 - handed to the waiting thread
-            box["error"] = exc
-        finally:
-            done.set()
-
-    threading.Thread(target=target, name="vibrissa-sweep-chunk", daemon=True).start()
-    while not done.wait(0.1):
-        pass
-    if "error" in box:
-        raise box["error"]
-    return box["value"]
 
 
 def _evaluate_chunk(scenarios: Sequence[Scenario], options: SolverOptions, transient: float,
@@ -186,8 +164,8 @@ class _LocalChunks:
                     return
                 end = min(start + sizer.size(), b)
                 sizer.start()
-                res = _in_background(_evaluate_chunk, scenarios[start:end], options, transient,
-                                     self.workers)
+                res = in_background(functools.partial(_evaluate_chunk, scenarios[start:end], options,
+                                                      transient, self.workers))
                 sizer.finished(end - start)
                 yield start, end, res
                 start = end
