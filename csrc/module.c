@@ -12,6 +12,7 @@
 #include <float.h>
 #include <math.h>
 #include <pthread.h>
+#include <signal.h>
 #include <stdlib.h>
 #include <string.h>
 
@@ -237,6 +238,14 @@ typedef struct {
     pthread_mutex_t lock;
 } batch;
 
+/* The cancel flag a SIGINT sets while simulate_batch(sigint=True) runs (main thread only). */
+static volatile int *sigint_cancel = NULL;
+
+static void on_sigint(int sig) {
+    (void)sig;
+    if (sigint_cancel) *sigint_cancel = 1;
+}
+
 static int adaptor_at(const batch *b, Py_ssize_t i) {
     if (b->adaptor_size == 4) return ((const int *)b->adaptors)[i];
     long long v = ((const long long *)b->adaptors)[i];
@@ -371,22 +380,24 @@ PyDoc_STRVAR(simulate_batch_doc,
 "metrics of vibrissa.model.metrics, accumulated during the run). chart (default -1): the\n"
 "coordinates every run integrates in, a code of VIB_CHARTS (-1: each automaton's own).\n"
 "cancel (default None): a writable int32 array; once another thread sets cancel[0] != 0,\n"
-"every run stops after its current step with status 'interrupted'.\n"
+"every run stops after its current step with status 'interrupted'. sigint (default False,\n"
+"main thread only): during the call a SIGINT sets cancel[0] = 1 instead of reaching\n"
+"Python's handler (restored afterwards).\n"
 "Results do not depend on nthreads.");
 
 static PyObject *simulate_batch(PyObject *self, PyObject *args, PyObject *kw) {
     static char *kwlist[] = {"params", "adaptors", "x0", "t_end", "t_eval", "rtol", "atol",
                              "hysteresis", "max_steps", "k_max", "max_events", "nthreads",
-                             "transient", "chart", "cancel", NULL};
+                             "transient", "chart", "cancel", "sigint", NULL};
     PyObject *o_params, *o_adapt, *o_x0, *o_teval, *o_tend;
     double rtol, atol, hyst, k_max;
     long long max_steps, max_events;
     int nthreads;
     PyObject *o_transient = Py_None, *o_cancel = Py_None;
-    int chart = -1;
-    if (!PyArg_ParseTupleAndKeywords(args, kw, "OOOOOdddLdLi|OiO", kwlist, &o_params, &o_adapt, &o_x0,
+    int chart = -1, sigint = 0;
+    if (!PyArg_ParseTupleAndKeywords(args, kw, "OOOOOdddLdLi|OiOp", kwlist, &o_params, &o_adapt, &o_x0,
                                      &o_tend, &o_teval, &rtol, &atol, &hyst, &max_steps, &k_max,
-                                     &max_events, &nthreads, &o_transient, &chart, &o_cancel))
+                                     &max_events, &nthreads, &o_transient, &chart, &o_cancel, &sigint))
         return NULL;
     if (chart < -1 || chart >= VIB_NCHARTS) {
         raise_fmt(PyExc_ValueError, "chart must be -1 (each automaton's own) or a code in [0, %d)", VIB_NCHARTS);
@@ -501,6 +512,18 @@ static PyObject *simulate_batch(PyObject *self, PyObject *args, PyObject *kw) {
     int nt = nthreads;
     if (nt > N) nt = N > 0 ? (int)N : 1;
     int thread_error = 0;
+    /* sigint: a Ctrl-C during the call sets the cancel flag instead of reaching Python's
+     * handler (restored afterwards); the caller turns the flag into its KeyboardInterrupt */
+    struct sigaction sa_old;
+    int sig_installed = 0;
+    if (sigint && bc.held) {
+        struct sigaction sa;
+        memset(&sa, 0, sizeof sa);
+        sa.sa_handler = on_sigint;
+        sigemptyset(&sa.sa_mask);
+        sigint_cancel = (volatile int *)bc.view.buf;
+        sig_installed = sigaction(SIGINT, &sa, &sa_old) == 0;
+    }
     Py_BEGIN_ALLOW_THREADS
     pthread_t *tid = nt > 1 ? malloc(sizeof(pthread_t) * (size_t)(nt - 1)) : NULL;
     int started = 0;
@@ -512,6 +535,8 @@ static PyObject *simulate_batch(PyObject *self, PyObject *args, PyObject *kw) {
     free(tid);
     (void)thread_error;
     Py_END_ALLOW_THREADS
+    if (sig_installed) sigaction(SIGINT, &sa_old, NULL);
+    sigint_cancel = NULL;
     pthread_mutex_destroy(&b.lock);
 
     result = PyList_New(N);

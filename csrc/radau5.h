@@ -81,9 +81,6 @@ typedef struct {
      * valid for t in [t_prev, t] */
     double t_prev, h_dense, y_prev[R5_NMAX], f_prev[R5_NMAX];
     double t_step_end;        /* end of the last accepted step before any r5_redo */
-    int redone;               /* r5_redo has changed the last accepted step */
-    double h_step, b_step[3 * R5_NMAX]; /* that step's own dense output (h_dense, b), kept
-                                         * by the first r5_redo for the fallback */
     double b[3 * R5_NMAX];    /* b[j*n + i], j = 0..2 for theta^1..theta^3 */
     int dense_ok;             /* extrapolation of the last polynomial is usable for starting values */
     int hit_stop;             /* the last step ended exactly at its t_stop */
@@ -107,6 +104,11 @@ typedef struct {
     double h_nfail;           /* step of the last Newton failure (0: none), a soft cap on growth */
     double err_last;          /* scaled error of the last attempted step */
     double vinv[9];           /* inverse of V_ij = c_i^(j+1), for the dense coefficients */
+
+    /* r5_redo's memory of the last accepted step (after the hot fields above) */
+    int redone;               /* r5_redo has changed the last accepted step */
+    double h_step, b_step[3 * R5_NMAX]; /* that step's own dense output (h_dense, b), kept
+                                         * by the first r5_redo for the fallback */
 } r5_solver;
 
 /* Default options (rtol 1e-6, atol 1e-9 for all components). */

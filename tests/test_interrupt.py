@@ -87,3 +87,32 @@ def test_ctrl_c_during_the_cli_simulate_saves_the_trajectory(tmp_path, capsys):
     assert "wrote the trajectory up to t = " in err and err.strip().endswith("interrupted")
     back = vibrissa.Trajectory.load(out)
     assert back.status == "interrupted" and 0.0 < back.t[-1] < LONG.t_end
+
+
+def test_under_an_application_handler_the_handler_decides(monkeypatch):
+    """With a SIGINT handler of the application's own, it runs at once (the call waits in
+    a runner thread): one that raises KeyboardInterrupt interrupts the run as Ctrl-C
+    does, one that only records lets the run finish."""
+    seen = []
+
+    def raising(signum, frame):
+        seen.append(signum)
+        raise KeyboardInterrupt
+
+    def recording(signum, frame):
+        seen.append(signum)
+
+    old = signal.signal(signal.SIGINT, raising)
+    try:
+        timer = _ctrl_c_after(0.3)
+        with pytest.raises(SimulationInterrupted) as info:
+            simulate(LONG)
+        timer.join()
+        assert seen == [signal.SIGINT] and info.value.trajectory.status == "interrupted"
+        signal.signal(signal.SIGINT, recording)
+        timer = _ctrl_c_after(0.3)
+        tr = simulate(LONG.replace(t_end=30.0))
+        timer.join()
+        assert tr.ok and seen == [signal.SIGINT, signal.SIGINT]
+    finally:
+        signal.signal(signal.SIGINT, old)

@@ -2,14 +2,17 @@
 
 Python runs signal handlers (and raises KeyboardInterrupt) only in the main thread,
 between bytecodes: during one long call into the extension a Ctrl-C would wait until
-the call returns. Here the main thread hands the call to a runner thread and waits in
-short slices. The runner is kept between calls (starting a thread per call cost
-~0.15 ms, a tenth of a short simulation); a call abandoned by a second Ctrl-C keeps its
-runner, and the next call gets a new one.
+the call returns. Either the extension catches SIGINT itself during the call
+(:func:`cancellable` under Python's default handler), or the main thread hands the call
+to a runner thread and waits in short slices, so that any Python handler runs at once.
+The runner is kept between calls (starting a thread per call cost ~0.15 ms, a tenth of
+a short simulation); a call abandoned by a second Ctrl-C keeps its runner, and the next
+call gets a new one.
 """
 from __future__ import annotations
 
 import queue
+import signal
 import threading
 from typing import Any, Callable
 
@@ -86,17 +89,24 @@ def in_background(fn: Callable[[], Any]) -> Any:
     return _start(fn).wait() if _on_main_thread() else fn()
 
 
-def cancellable(fn: Callable[[np.ndarray], Any]) -> tuple[Any, bool]:
-    """``fn(cancel)`` with a fresh int32 flag ``cancel`` (``cancel[0] = 0``) that the
-    extension reads between steps; returns (its result, whether a Ctrl-C interrupted it).
+def cancellable(fn: Callable[[np.ndarray, bool], Any]) -> tuple[Any, bool]:
+    """``fn(cancel, sigint)`` with a fresh int32 flag ``cancel`` (``cancel[0] = 0``) that
+    the extension reads between steps; returns (its result, whether a Ctrl-C interrupted
+    it). A Ctrl-C sets the flag, and the call returns after its current steps with what
+    it computed.
 
-    From the main thread it runs in the runner: a Ctrl-C sets the flag, and the call
-    returns after its current steps with what it computed; a second Ctrl-C abandons it
-    (KeyboardInterrupt). From any other thread, a plain call."""
+    From the main thread with Python's default SIGINT handler, the extension catches the
+    signal itself for the call's duration (``sigint=True``: no thread, no cost). Under
+    another handler (a sweep's, an application's) the call runs in the runner and the
+    handler runs as usual; a KeyboardInterrupt it raises sets the flag, a second one
+    abandons the call. From any other thread, a plain call."""
     cancel = np.zeros(1, dtype=np.int32)
     if not _on_main_thread():
-        return fn(cancel), False
-    call = _start(lambda: fn(cancel))
+        return fn(cancel, False), False
+    if signal.getsignal(signal.SIGINT) is signal.default_int_handler:
+        value = fn(cancel, True)
+        return value, bool(cancel[0])
+    call = _start(lambda: fn(cancel, False))
     try:
         return call.wait(), False
     except KeyboardInterrupt:

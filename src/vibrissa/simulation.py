@@ -247,9 +247,9 @@ def simulate_many(scenarios: Sequence[Any], t_eval: ArrayLike | None = None,
         group = [scenarios[i] for i in idx]
         params, codes, x0, t_end = batch_arrays(group)
         core = _need_core(plant)
-        records, interrupted = cancellable(lambda cancel: core.simulate_batch(
+        records, interrupted = cancellable(lambda cancel, sigint: core.simulate_batch(
             params, codes, x0, t_end, tev, *core_options(options), workers,
-            transient=transient if metrics else None, cancel=cancel, **core_keywords(options)))
+            transient=transient if metrics else None, cancel=cancel, sigint=sigint, **core_keywords(options)))
         for i, sc, rec in zip(idx, group, records):
             traj = _wrap(sc, rec, tev, options)
             out[i] = traj if rec["status"] == 0 else _failure(traj, rec)
@@ -359,15 +359,15 @@ def simulate(scenario: Scenario, t_eval: ArrayLike | None = None, options: Solve
     p, code, x0, t_end = _scenario_arrays(scenario)
     tev = _check_t_eval(t_eval, t_end)
     core = _need_core(scenario.plant)
-    records, interrupted = cancellable(lambda cancel: core.simulate_batch(
+    records, interrupted = cancellable(lambda cancel, sigint: core.simulate_batch(
         p[None, :], np.array([code], dtype=np.int32), x0[None, :], np.array([t_end]), tev,
         *core_options(options), 1, transient=transient if metrics else None, cancel=cancel,
-        **core_keywords(options)))
+        sigint=sigint, **core_keywords(options)))
     rec = records[0]
     traj = _wrap(scenario, rec, tev, options)
     if interrupted:  # the Ctrl-C goes on, with the run (finished if it ended meanwhile)
-        raise SimulationInterrupted(f"simulation {rec['message']}; the trajectory is in .trajectory",
-                                    trajectory=traj)
+        what = rec["message"] if rec["status_name"] == "interrupted" else "interrupted as it ended"
+        raise SimulationInterrupted(f"simulation {what}; the trajectory is in .trajectory", trajectory=traj)
     if rec["status"] != 0:
         raise _failure(traj, rec)
     return traj
