@@ -7,7 +7,6 @@ counts equal, event times close), plus the bending joint theta1 and its rate."""
 from __future__ import annotations
 
 import sys
-import time
 from pathlib import Path
 from types import SimpleNamespace
 

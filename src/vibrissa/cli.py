@@ -86,19 +86,20 @@ def cmd_simulate(args: argparse.Namespace) -> int:
             raise ValueError(f"--out: {exc}") from None
     scenario = _scenario_from_args(args)
     options = solver_options_from_args(args)
+    def save_partial(part) -> None:
+        if args.out and part is not None:
+            t = float(part.t[-1]) if part.t.size else 0.0
+            print(f"wrote the trajectory up to t = {t:.6g} s to {printable(part.save(args.out))}",
+                  file=sys.stderr)
+
     try:
         traj = simulate(scenario, options=options)
     except SimulationInterrupted as exc:  # Ctrl-C: keep what was computed, then exit 130
-        if args.out and exc.trajectory is not None:
-            t = float(exc.trajectory.t[-1]) if exc.trajectory.t.size else 0.0
-            print(f"wrote the trajectory up to t = {t:.6g} s to {printable(exc.trajectory.save(args.out))}",
-                  file=sys.stderr)
+        save_partial(exc.trajectory)
         raise
     except SimulationError as exc:
         print(f"vibrissa simulate: error: simulation failed ({exc.reason}): {exc}", file=sys.stderr)
-        if args.out and exc.trajectory is not None:
-            print(f"wrote the trajectory up to t = {exc.t:.6g} s to "
-                  f"{printable(exc.trajectory.save(args.out))}", file=sys.stderr)
+        save_partial(exc.trajectory)
         return 1  # a run that stopped with a status, as in every command (2: bad input)
     summary = {
         "t_end": float(traj.t[-1]), "k_final": float(traj.k[-1]), "k_max": float(np.max(traj.k)),

@@ -24,7 +24,6 @@ import json
 import logging
 import os
 import signal
-import sys
 import threading
 import time
 from pathlib import Path
@@ -43,7 +42,7 @@ from vibrissa.options import (T_TRANSIENT, SolverOptions, check_count, check_tra
 from vibrissa.scenario import Scenario, scenario_fields
 from vibrissa.sweeps import backend, conventions, store
 from vibrissa.sweeps.store import SweepAborted, SweepExistsError, SweepInterrupted, SweepStoreError
-from vibrissa.sweeps.grid import as_scenario, axis_units, build_grid, check_axes
+from vibrissa.sweeps.grid import as_scenario, build_grid, check_axes
 
 __all__ = ["sweep", "sweep_points", "SweepExistsError", "SweepStoreError", "SweepInterrupted",
            "SweepAborted"]
