@@ -14,9 +14,7 @@ The stand-in backend of ``test_sweep_store`` is used (no integration), except wh
 """
 from __future__ import annotations
 
-import json
 import os
-import shutil
 import signal
 import subprocess
 import sys
@@ -335,7 +333,7 @@ def test_a_sweep_running_in_another_process_is_reported_as_running(backend, tmp_
         for flag in ([], ["--resume"], ["--overwrite"]):
             assert main(CLI_SWEEP + ["--out", str(out)] + flag) == 2
             err = one_line(capsys.readouterr().err)
-            assert f"another process is running the sweep" in err and f"pid {proc.pid}" in err
+            assert "another process is running the sweep" in err and f"pid {proc.pid}" in err
             assert "=True" not in err
         assert snapshot(store.parts_dir(out)) == {**kept, "lock": (store.parts_dir(out) / "lock").read_bytes()}
     finally:

@@ -26,8 +26,6 @@ from vibrissa.trajectory import SimulationError, SimulationInterrupted, Trajecto
 if TYPE_CHECKING:  # pragma: no cover - annotations only
     from numpy.typing import ArrayLike
 
-    from vibrissa.scenario import Scenario
-
 try:
     from vibrissa import _core
 except ImportError as exc:  # pragma: no cover - only without a built extension

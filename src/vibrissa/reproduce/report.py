@@ -134,7 +134,7 @@ def decisions(results: Sequence[CaseResult], sim_defaults: dict[str, Any]) -> li
         "enough for the loop to follow.",
         f"- **Horizon {fmt(HORIZON)} s** (quick runs: {fmt(QUICK_HORIZON)} s): the paper gives none; its gust "
         f"is centred at t = {fmt(base.gust_time)} s. This run: t_end = {fmt(base.t_end)} s.",
-        f"- **Event logic:** integrator defaults " + ", ".join(f"{k} = {v!r}" for k, v in sim_defaults.items())
+        "- **Event logic:** integrator defaults " + ", ".join(f"{k} = {v!r}" for k, v in sim_defaults.items())
         + ". A hysteresis h > 0 recognises an exit only once |e| - lambda reaches h (docs/hybrid.md); the "
         "default is a resolution floor, far below the square-root law's sliding offsets. The two-exponent "
         "adaptor is integrated with |e| - lambda itself as a state (tube coordinates), so its entries and "
