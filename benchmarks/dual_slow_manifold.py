@@ -22,15 +22,24 @@ generated code):
 The reduced motion is kdot = v_i(t, k) from a slide start to the first zero of v_i (the
 entry into the tube; v0 and v1 vanish together, where F(t, 0, 0, k, 0) does). The
 first-order motion hands back to the full law where the slope of its equation in v
-falls below MARGIN x the gain term (there the offset's rate is no longer a correction). The slide starts at the first step point of the unreduced run
-after the phase's exit where the oscillation about the manifold is below ``eps``
-relative: sqrt((s - s*)^2 + ((s' - s*')/omega)^2) <= eps s*, with
+falls below MARGIN x the gain term (there the offset's rate is no longer a correction).
+The slide starts at the first step point of the unreduced run after the phase's exit
+where the oscillation about the manifold is below ``eps`` relative,
+sqrt((s - s*)^2 + ((s' - s*')/omega)^2) <= eps s*, with
 omega^2 = kappa G lam gamma / (2 sqrt(s*)) the linearised frequency there.
+
+A second candidate keeps the unreduced law and only stops resolving the oscillation
+("relaxed"): from the same slide start, scipy Radau at rtol 1e-6 integrates the tube
+chart in (ln s, s', k) with absolute tolerances (eps, eps omega s*, the chart's for k),
+so that s is resolved to eps relative and the oscillation below that is left to the
+method's damping; below s = HAND_BACK it hands back to the tube chart at full
+resolution for the crossing of s = 0.
 
 Printed per phase and eps: the reduced k against the unreduced one (largest relative
 deviation over the phase), the entry-time difference, and the accepted steps of the
 rtol-1e-6 extension run between slide start and entry (what a slide mode would not
-take); then a summary per mode and eps. The last table counts, at rtol 1e-6, 1e-8 and
+take), the relaxed integration's steps, entry time and k at the entry; then a
+summary per mode and eps. The last table counts, at rtol 1e-6, 1e-8 and
 1e-10, the excursions that start within 20 ms after each phase's end: the bounces that
 end a short phase are the same at the three tolerances, the clusters that only the
 loose tolerance shows are the integration's.
@@ -181,6 +190,55 @@ def reduced(M: Manifold, t0: float, k0: float, sg: float, t_stop: float, order: 
                      dense_output=True)
 
 
+def relaxed(M: Manifold, t0: float, y0, sg: float, t_stop: float, eps: float, rtol: float = 1e-6):
+    """The unreduced law from the slide start with the oscillation left unresolved:
+    scipy Radau on the reference's tube chart in z = (ln s, s', k), with absolute
+    tolerances (eps, eps omega s*, the chart's for k) at relative tolerance ``rtol``, so
+    that s is resolved to eps relative only, until s falls below HAND_BACK (or the
+    steps reach the spacing of t, where ln s falls too fast); from there the tube chart
+    at full resolution to the entry (s = 0). Returns (accepted steps, entry time or
+    None, k there or at the end)."""
+    P = M.P
+    C = R.TubeChart(P, sg)
+    f, jac = C.rhs(R.GROW_SQRT), C.jac(R.GROW_SQRT)
+    v = M.v(t0, y0[2], sg)
+    s_star = (v / P.gamma) ** 2
+    omega = np.sqrt(P.kappa * M.G(t0) * P.lam * P.gamma / (2.0 * np.sqrt(s_star)))
+
+    def g(t, z):
+        y = np.array([np.exp(z[0]), z[1], z[2]])
+        fy = f(t, y)
+        return np.array([fy[0] / y[0], fy[1], fy[2]])
+
+    def gj(t, z):
+        y = np.array([np.exp(z[0]), z[1], z[2]])
+        Jz = np.diag([1 / y[0], 1.0, 1.0]) @ jac(t, y) @ np.diag([y[0], 1.0, 1.0])
+        Jz[0, 0] -= f(t, y)[0] / y[0]
+        return Jz
+    hand = lambda t, z: z[0] - np.log(HAND_BACK)
+    hand.terminal, hand.direction = True, -1
+    atol = np.array([eps, eps * omega * s_star, C.atol(1e-9)[2]])
+    r = solve_ivp(g, (t0, t_stop), np.array([np.log(y0[0]), y0[1], y0[2]]), method="Radau", rtol=rtol,
+                  atol=atol, jac=gj, events=hand)
+    steps = len(r.t) - 1
+    if len(r.t_events[0]):
+        t1, z1 = r.t_events[0][0], r.y_events[0][0]
+    elif r.status == -1:
+        t1, z1 = r.t[-1], r.y[:, -1]
+    else:
+        return steps, None, r.y[2][-1]
+    entry = lambda t, y: y[0]
+    entry.terminal, entry.direction = True, -1
+    r2 = solve_ivp(f, (t1, t_stop), np.array([np.exp(z1[0]), z1[1], z1[2]]), method="Radau", rtol=rtol,
+                   atol=C.atol(1e-9), jac=jac, events=entry)
+    if not len(r2.t_events[0]):
+        return steps + len(r2.t) - 1, None, r2.y[2][-1]
+    return steps + len(r2.t) - 1, r2.t_events[0][0], r2.y_events[0][0][2]
+
+
+HAND_BACK = 1e-20   # rad: the relaxed integration hands back to full resolution below this s
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--modes", nargs="+", default=["passive", "exploratory", "foveal"])
@@ -222,24 +280,36 @@ def main() -> None:
                     dk = float(np.max(np.abs(r.sol(tr.t[m])[0] - tr.k[m]) / np.abs(tr.k[m]))) if m.any() else 0.0
                     res[order] = (dk, None if open_end else
                                   (f"hands back {b - t_last:.1e} s before the entry" if handed else te - b))
+                C = R.TubeChart(M.P, sg)
+                y0 = C.from_phys(tr.t[i], np.array([tr.phi[i], tr.dphi[i], tr.k[i]]))
+                n_rx, t_rx, k_rx = relaxed(M, tr.t[i], y0, sg, min(b + 0.05, args.t_end), eps)
+                k_end = tr.k[np.searchsorted(tr.t, b)]
+                if open_end:
+                    res["relaxed"] = (n_rx, None, abs(k_rx - tr.k[-1]) / tr.k[-1])
+                elif t_rx is None:
+                    res["relaxed"] = (n_rx, "no entry", np.nan)
+                else:
+                    res["relaxed"] = (n_rx, t_rx - b, abs(k_rx - k_end) / k_end)
                 saved = int(np.sum((loose.t > tr.t[i]) & (loose.t <= b)))
                 in_phase = int(np.sum((loose.t > a) & (loose.t <= b)))
                 rows.append((mode, a, b, eps, (tr.t[i] - a, res, saved, in_phase)))
-    print("| mode | phase (s) | eps | slide start after exit (s) | k dev, zeroth order | k dev, first order | entry time dev, first order (s) | rtol-1e-6 steps after slide start / in phase |")
-    print("|---|---|---:|---:|---:|---:|---:|---:|")
+    print("| mode | phase (s) | eps | slide start after exit (s) | k dev, zeroth order | k dev, first order | entry time dev, first order (s) | rtol-1e-6 steps after slide start / in phase | relaxed: steps, entry time dev (s), k dev at the entry |")
+    print("|---|---|---:|---:|---:|---:|---:|---:|---:|")
     for mode, a, b, eps, r in rows:
         if r is None:
-            print(f"| {mode} | [{a:.6f}, {b:.6f}] | {eps:.0e} | not reached | | | | |")
+            print(f"| {mode} | [{a:.6f}, {b:.6f}] | {eps:.0e} | not reached | | | | | |")
             continue
         d, res, saved, in_phase = r
         dt = "open end" if res[1][1] is None else (res[1][1] if isinstance(res[1][1], str) else f"{res[1][1]:.1e}")
         dk = [x if isinstance(x, str) else f"{x:.1e}" for x, _ in (res[0], res[1])]
         if isinstance(res[1][0], str):
             dt = ""
-        print(f"| {mode} | [{a:.6f}, {b:.6f}] | {eps:.0e} | {d:.4f} | {dk[0]} | {dk[1]} | {dt} | {saved} / {in_phase} |")
+        n_rx, dt_rx, dk_rx = res["relaxed"]
+        rx = f"{n_rx}, {'open end' if dt_rx is None else dt_rx if isinstance(dt_rx, str) else f'{dt_rx:.1e}'}, {dk_rx:.1e}"
+        print(f"| {mode} | [{a:.6f}, {b:.6f}] | {eps:.0e} | {d:.4f} | {dk[0]} | {dk[1]} | {dt} | {saved} / {in_phase} | {rx} |")
     print()
-    print("| mode | eps | phases with a slide start | largest k dev, zeroth / first order | largest entry time dev, first order (s) | rtol-1e-6 steps after slide starts / whole run |")
-    print("|---|---:|---:|---:|---:|---:|")
+    print("| mode | eps | phases with a slide start | largest k dev, zeroth / first order | largest entry time dev, first order (s) | rtol-1e-6 steps after slide starts / whole run | relaxed: steps, largest entry time dev (s), largest k dev at the entry |")
+    print("|---|---:|---:|---:|---:|---:|---:|")
     total = {(m, r): st for m, r, _, st, _ in ends}
     for mode in args.modes:
         for eps in args.eps:
@@ -250,8 +320,14 @@ def main() -> None:
             k1 = max((num(r[1][1][0]) for r in got), default=np.nan)
             dts = [abs(r[1][1][1]) for r in got if isinstance(r[1][1][1], float)]
             saved = sum(r[2] for r in got)
+            rxs = [r[1]["relaxed"] for r in got]
+            rx_dt = max((abs(x[1]) for x in rxs if isinstance(x[1], float)), default=np.nan)
+            rx_dk = max((x[2] for x in rxs if np.isfinite(x[2])), default=np.nan)
+            rx_lost = sum(isinstance(x[1], str) for x in rxs)
             print(f"| {mode} | {eps:.0e} | {len(got)} / {len(sel)} | {k0:.1e} / {k1:.1e} | "
-                  f"{max(dts, default=np.nan):.1e} | {saved} / {total[(mode, 1e-6)]} |")
+                  f"{max(dts, default=np.nan):.1e} | {saved} / {total[(mode, 1e-6)]} | "
+                  f"{sum(x[0] for x in rxs)}, {rx_dt:.1e}, {rx_dk:.1e}"
+                  + (f" ({rx_lost} without an entry)" if rx_lost else "") + " |")
     print()
     print("| mode | rtol | entries | accepted steps | excursions within 20 ms after each phase's end |")
     print("|---|---:|---:|---:|---|")
