@@ -73,6 +73,13 @@ class Manifold:
 
     def __init__(self, sc: Scenario):
         self.P = R.Params(sc)
+        if self.P.n != 1:
+            raise ValueError("the manifold is written for the rod (one coordinate)")
+        # high-frequency gain dphi''/du: the rod's acceleration is affine in u, its
+        # coefficient a constant
+        acc = lambda u: float(np.ravel(self.P.dynamics.acceleration(
+            self.P, np.array([0.0]), np.array([0.0]), 0.0, u))[0])
+        self.G = acc(1.0) - acc(0.0)
 
     def F(self, t, s, ds, k, v, sg):
         """s'' of the tube chart with kdot = v (rad/s^2)."""
@@ -84,13 +91,6 @@ class Manifold:
         acc = P.dynamics.acceleration(P, np.array([yr - nz + e]), np.array([dyr - dnz + de]),
                                       R.force(P, t), u)
         return sg * (float(np.ravel(acc)[0]) - R.reference_accel(P, t) + R.noise_accel(P, t))
-
-    def G(self, t):
-        """High-frequency gain dphi''/du (the rod's acceleration is affine in u)."""
-        P = self.P
-        acc = lambda u: float(np.ravel(P.dynamics.acceleration(P, np.array([0.0]), np.array([0.0]),
-                                                                 0.0, u))[0])
-        return acc(1.0) - acc(0.0)
 
     def _root(self, g, guess, t):
         """The rate v >= 0 with g(v) = 0; where g(0) <= 0 (inside: no sliding) the root of
@@ -116,11 +116,9 @@ class Manifold:
         return a, (self.v0(t + DIFF, k + a * DIFF, sg) - self.v0(t - DIFF, k - a * DIFF, sg)) / (2 * DIFF)
 
     def v(self, t, k, sg, order=1):
-        a, da = self.dv0(t, k, sg)
-        if order == 0 or a <= 0.0:
-            return a
-        gam = self.P.gamma
-        return self._root(lambda v: self.F(t, (v / gam) ** 2, 2 * v * da / gam ** 2, k, v, sg), a, t)
+        """The rate of the given order (<= 0 off the sliding: v0 continued through the entry)."""
+        m = self.offset(t, k, sg) if order else None
+        return self.v0(t, k, sg) if m is None else m[0]
 
     def margin(self, t, k, sg):
         """Slope of the first-order equation in v at the zeroth-order rate, relative to
@@ -132,18 +130,29 @@ class Manifold:
             return 1.0
         g = lambda v: self.F(t, (v / P.gamma) ** 2, 2 * v * da / P.gamma ** 2, k, v, sg)
         d = 1e-3 * a
-        return -(g(a + d) - g(a - d)) / (2 * d) / (P.kappa * self.G(t) * P.lam)
+        return -(g(a + d) - g(a - d)) / (2 * d) / (P.kappa * self.G * P.lam)
+
+    def omega(self, s_star):
+        """The linearised frequency of the oscillation about the offset s* (rad/s)."""
+        P = self.P
+        return np.sqrt(P.kappa * self.G * P.lam * P.gamma / (2.0 * np.sqrt(s_star)))
+
+    def offset(self, t, k, sg):
+        """(v1, s*, s*') on the first-order manifold, or None off the sliding (v0 <= 0)."""
+        a, da = self.dv0(t, k, sg)
+        if a <= 0.0:
+            return None
+        gam = self.P.gamma
+        v = self._root(lambda v: self.F(t, (v / gam) ** 2, 2 * v * da / gam ** 2, k, v, sg), a, t)
+        return v, (v / gam) ** 2, 2 * v * da / gam ** 2
 
     def amplitude(self, t, s, ds, k, sg):
         """Oscillation about the manifold relative to the offset s* (inf off the sliding)."""
-        P = self.P
-        a, da = self.dv0(t, k, sg)
-        if a <= 0.0:
+        m = self.offset(t, k, sg)
+        if m is None:
             return np.inf
-        v = self.v(t, k, sg)
-        s_star, ds_star = (v / P.gamma) ** 2, 2 * v * da / P.gamma ** 2
-        omega = np.sqrt(P.kappa * self.G(t) * P.lam * P.gamma / (2.0 * np.sqrt(s_star)))
-        return np.hypot(s - s_star, (ds - ds_star) / omega) / s_star
+        _, s_star, ds_star = m
+        return np.hypot(s - s_star, (ds - ds_star) / self.omega(s_star)) / s_star
 
 
 def phases(tr, t_end: float, min_len: float) -> np.ndarray:
@@ -151,26 +160,28 @@ def phases(tr, t_end: float, min_len: float) -> np.ndarray:
     return out[out[:, 1] - out[:, 0] >= min_len]
 
 
-def slide_start(M: Manifold, tr, lam: float, a: float, b: float, eps: float):
+def slide_start(M: Manifold, tr, a: float, b: float, eps: float):
     """Index of the first step point in (a, b) where the oscillation is below eps (a
     coarse scan, then the points since the previous coarse one), or None."""
     idx = np.nonzero((tr.t > a) & (tr.t < b))[0]
     stride = max(1, len(idx) // 400)
     coarse = list(idx[::stride]) + [idx[-1]]
     for lo, hi in zip([idx[0]] + coarse, coarse):
-        if amp_at(M, tr, lam, hi) <= eps:
-            return next(j for j in range(lo, hi + 1) if amp_at(M, tr, lam, j) <= eps)
+        if amp_at(M, tr, hi) <= eps:
+            return next(j for j in range(lo, hi + 1) if amp_at(M, tr, j) <= eps)
     return None
 
 
-def amp_at(M, tr, lam, i):
+def tube_state(M: Manifold, tr, i):
+    """(sigma, (s, s', k)) of step point i, through the reference's tube chart."""
     sg = 1.0 if tr.e[i] >= 0.0 else -1.0
-    s = abs(tr.e[i]) - lam
-    yr, dyr = R.reference_signal(M.P, tr.t[i])
-    nz, dnz = R.noise_signal(M.P, tr.t[i])
-    ds = sg * (tr.dphi[i] - dyr + dnz)
+    return sg, R.TubeChart(M.P, sg).from_phys(tr.t[i], np.array([tr.phi[i], tr.dphi[i], tr.k[i]]))
+
+
+def amp_at(M, tr, i):
+    sg, (s, ds, k) = tube_state(M, tr, i)
     try:
-        return M.amplitude(tr.t[i], s, ds, tr.k[i], sg)
+        return M.amplitude(tr.t[i], s, ds, k, sg)
     except ExpansionFails:
         return np.inf
 
@@ -201,9 +212,8 @@ def relaxed(M: Manifold, t0: float, y0, sg: float, t_stop: float, eps: float, rt
     P = M.P
     C = R.TubeChart(P, sg)
     f, jac = C.rhs(R.GROW_SQRT), C.jac(R.GROW_SQRT)
-    v = M.v(t0, y0[2], sg)
-    s_star = (v / P.gamma) ** 2
-    omega = np.sqrt(P.kappa * M.G(t0) * P.lam * P.gamma / (2.0 * np.sqrt(s_star)))
+    s_star = (M.v(t0, y0[2], sg) / P.gamma) ** 2
+    omega = M.omega(s_star)
 
     def g(t, z):
         y = np.array([np.exp(z[0]), z[1], z[2]])
@@ -261,11 +271,11 @@ def main() -> None:
         for a, b in ph:
             open_end = b >= args.t_end
             for eps in args.eps:
-                i = slide_start(M, tr, sc.lam, a, b, eps)
+                i = slide_start(M, tr, a, b, eps)
                 if i is None:
                     rows.append((mode, a, b, eps, None))
                     continue
-                sg = 1.0 if tr.e[i] >= 0.0 else -1.0
+                sg, y0 = tube_state(M, tr, i)
                 res = {}
                 for order in (0, 1):
                     try:
@@ -280,8 +290,6 @@ def main() -> None:
                     dk = float(np.max(np.abs(r.sol(tr.t[m])[0] - tr.k[m]) / np.abs(tr.k[m]))) if m.any() else 0.0
                     res[order] = (dk, None if open_end else
                                   (f"hands back {b - t_last:.1e} s before the entry" if handed else te - b))
-                C = R.TubeChart(M.P, sg)
-                y0 = C.from_phys(tr.t[i], np.array([tr.phi[i], tr.dphi[i], tr.k[i]]))
                 n_rx, t_rx, k_rx = relaxed(M, tr.t[i], y0, sg, min(b + 0.05, args.t_end), eps)
                 k_end = tr.k[np.searchsorted(tr.t, b)]
                 if open_end:
