@@ -74,6 +74,23 @@ def mode_expressions(sym: Symbols, mode: str, chart: charts.Chart, *, jacobian_f
     return chart.rates(sym.x, sym.sig, sym.sigma, sym.par, sym.lay, qdd, kdot), pt.e, u
 
 
+def derived_quantities(sym: Symbols, pt, chart: charts.Chart) -> dict:
+    """The quantities the switching functions read besides s (see
+    :class:`vibrissa.model.automaton.SwitchingFunction`), at the point ``pt`` of
+    ``chart``: ``settle``, the slide margin with the square-root law's acceleration of
+    s, and ``slide_keep``. The slide mode starts from the tube chart only: elsewhere
+    (and for a plant whose output is not a coordinate) they are constants, which costs
+    the other adaptors' runs nothing."""
+    lay = sym.lay
+    if lay.output_coordinate is None or chart.name not in A.SLIDE_CHARTS:
+        return {"settle": -1 + 0 * pt.s, "slide_keep": 1 + 0 * pt.s}
+    kdot = controller.gain_rate("grow_sqrt", pt.s, pt.k, sym.par)
+    u = controller.control(pt.e, pt.de, pt.k, kdot, sym.par)
+    qdd = lay.plant.acceleration(sym.par, pt.q, pt.dq, sym.T[0], u)
+    sdd = ca.sign(pt.e) * (qdd[lay.output_coordinate] - sym.sig["ddy_ref"] + sym.sig["ddn"])
+    return {"settle": charts.settle_margin(pt, sdd, sym.par, lay), "slide_keep": charts.slide_keep(pt, sym.par, lay)}
+
+
 def functions(lay: P.Layout = P.ROD) -> list[ca.Function]:
     """All Functions the C integrator needs for the closed loop of the layout's plant, in
     a fixed order.
@@ -112,7 +129,7 @@ def functions(lay: P.Layout = P.ROD) -> list[ca.Function]:
     clk = {name: sym.clocks[i] for i, name in enumerate(A.CLOCKS)}
     for c in charts.charts_of(lay):
         pt = c.point(sym.x, sym.sig, sym.sigma, sym.par, lay)
-        sw = controller.switching_functions(sym.t, pt.s, clk, sym.par)
+        sw = controller.switching_functions(sym.t, pt.s, clk, sym.par, derived_quantities(sym, pt, c))
         out.append(ca.Function(f"vib_casadi_switch_{c.name}", [sym.t, sym.T, sym.x, sym.p, sym.clocks, sym.sigma],
                                [sw], ["t", "T", "x", "p", "clk", "sigma"], ["g"]))
         maps = (("phys", ca.vertcat(pt.q, pt.dq, pt.k), "x", "xp"),

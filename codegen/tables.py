@@ -102,15 +102,19 @@ def source(lay: P.Layout = P.ROD) -> str:
            "", "const hyb_chart VIB_CHARTS[VIB_NCHARTS] = {"]
     for c in CH.charts_of(lay):
         atol, hyst = c.scales(lay)
+        fixed = tuple(0.0 if v is None else v for v in c.expand(c.atol_fixed, lay))
         out.append(f'    {{"{c.name}", {int(c.sided)}, {{' + ", ".join(repr(v) for v in atol)
-                   + "}, {" + ", ".join(repr(v) for v in hyst) + f"}}, {c.atol_min!r}"
-                   + f"}}, /* x = {c.coordinates} */")
+                   + "}, {" + ", ".join(repr(v) for v in hyst) + f"}}, {c.atol_min!r}, {{"
+                   + ", ".join(repr(v) for v in fixed) + f"}}}}, /* x = {c.coordinates} */")
     out += ["};",
            "", "const hyb_automaton VIB_AUTOMATA[VIB_NAUTOMATA] = {"]
     for a in A.AUTOMATA:
         out.append(f"    {{ /* {a.description} */")
         out.append(f'        .name = "{a.name}",')
         out.append(f"        .chart = {c_name('VIB_CHART', CH.charts_of(lay)[chart_code(lay, a.chart)].name)},")
+        out.append("        .mode_chart = {" + ", ".join(
+            f"[{c_name('VIB_MODE', m)}] = {c_name('VIB_CHART', CH.charts_of(lay)[chart_code(lay, a.chart_of(m))].name)}"
+            for m in a.modes) + "},")
         out.append(f"        .n_initial = {len(a.initial)},")
         out.append("        .initial = {" + ", ".join(_choice(i.choice, i.event) for i in a.initial) + "},")
         out.append("        .mode = {")

@@ -74,11 +74,13 @@ typedef struct {
     double atol_scale[VIB_NX];      /* absolute tolerance per component / the run's atol */
     double hysteresis_scale[VIB_NX];/* ... at least this times the run's hysteresis */
     double atol_min;                /* the run's atol is taken as at least this (see charts.py) */
+    double atol_fixed[VIB_NX];      /* > 0: this absolute tolerance instead, whatever the run's */
 } hyb_chart;
 
 typedef struct {
     const char *name;
     int chart;                      /* index into VIB_CHARTS */
+    int mode_chart[VIB_NMODES];     /* the chart each mode is integrated in */
     int n_initial;
     hyb_choice initial[HYB_MAX_CHOICE];
     hyb_mode_spec mode[VIB_NMODES]; /* modes the automaton does not use: all empty */

@@ -164,6 +164,12 @@ void hyb_dense(const hyb_view *v, double t, double *x) {
         for (int i = 0; i < VIB_NX; ++i) x[i] = NAN;
 }
 
+static int all_finite_x(const double *x) {
+    for (int i = 0; i < VIB_NX; ++i)
+        if (!isfinite(x[i])) return 0;
+    return 1;
+}
+
 static int all_finite(const double *g) {
     for (int i = 0; i < VIB_NSW; ++i)
         if (!isfinite(g[i])) return 0;
@@ -450,6 +456,11 @@ nomem:
     return HYB_NO_MEMORY;
 }
 
+/* watched: whether the run watches w (its event not switched off by a run option). */
+static int watched(const run *R, const hyb_watch *w) {
+    return !(R->cfg->events_off & (1u << w->event));
+}
+
 /* immediate_event: the event that fires where we stand (0: none): a watched condition
  * that already holds (right after an event, the state recomputed at the event can lie
  * across a nearby threshold; firing keeps the mode consistent with the state, and it
@@ -458,7 +469,7 @@ nomem:
 static int immediate_event(const run *R, int timer, double t_timer) {
     const hyb_mode_spec *m = spec(R);
     for (int k = 0; k < m->n_watch; ++k)
-        if (holds(&m->watch[k].cond, cond_G(&m->watch[k].cond, R->g, R->cfg->hysteresis)))
+        if (watched(R, &m->watch[k]) && holds(&m->watch[k].cond, cond_G(&m->watch[k].cond, R->g, R->cfg->hysteresis)))
             return m->watch[k].event;
     /* due within the event time tolerance: a step that short may not even be representable
      * by the method (t_d = 1e-300 s after t_E = 0) */
@@ -478,6 +489,7 @@ static int sample_step(const run *R, step_probe *q, double gs[HYB_NSAMPLE][VIB_N
     for (int j = 2; j < HYB_NSAMPLE; j += 2) probe_g(q, SAMPLE_THETA[j], gs[j]);
     int near = 0;
     for (int k = 0; k < m->n_watch && !near; ++k) {
+        if (!watched(R, &m->watch[k])) continue;
         double lo = INFINITY, hi = -INFINITY;
         for (int j = 0; j < HYB_NSAMPLE; j += 2) {
             double G = cond_G(&m->watch[k].cond, gs[j], q->hyst);
@@ -505,6 +517,7 @@ static int earliest_watch(const run *R, step_probe *q, double gs[HYB_NSAMPLE][VI
     double best = 2.0;
     int best_k = -1;
     for (int k = 0; k < m->n_watch; ++k) {
+        if (!watched(R, &m->watch[k])) continue;
         const hyb_cond *c = &m->watch[k].cond;
         double Gs[HYB_NSAMPLE];
         for (int j = 0; j < HYB_NSAMPLE; ++j) Gs[j] = cond_G(c, gs[j], q->hyst);
@@ -581,6 +594,30 @@ static int take_step(run *R, double t_stop, int timer, double t_timer, pass *P) 
     return HYB_OK;
 }
 
+/* chart_atol: the absolute tolerances of the chart's components for the run's options. */
+static void chart_atol(const hyb_config *cfg, int chart, double *atol) {
+    const hyb_chart *c = &VIB_CHARTS[chart];
+    for (int i = 0; i < VIB_NX; ++i)
+        atol[i] = c->atol_fixed[i] > 0.0 ? c->atol_fixed[i]
+                  : fmax(fmax(cfg->atol, c->atol_min) * c->atol_scale[i], cfg->hysteresis * c->hysteresis_scale[i]);
+}
+
+/* recoordinate: where the new mode is integrated in another chart (the run option
+ * `coordinates` unset), map the state through physical coordinates into it, on the same
+ * side, and take that chart's tolerances. Returns HYB_OK or HYB_MODEL_ERROR. */
+static int recoordinate(run *R) {
+    const int chart = R->cfg->chart >= 0 ? R->chart : R->A->mode_chart[R->mode];
+    if (chart == R->fc.chart) return HYB_OK;
+    r5_solver *s = R->s;
+    double xp[VIB_NX], xc[VIB_NX];
+    if (field_phys(&R->fc, s->t, s->y, xp) != 0) return HYB_MODEL_ERROR;
+    R->fc.chart = chart;
+    if (field_chart(&R->fc, s->t, xp, R->fc.sigma, xc) != 0 || !all_finite_x(xc)) return HYB_MODEL_ERROR;
+    memcpy(s->y, xc, sizeof xc);
+    chart_atol(R->cfg, chart, s->atol_int);
+    return HYB_OK;
+}
+
 /* transition: report the substep, check the gain limit, then on an event switch mode,
  * reset clocks, record it and restart the solver. Returns HYB_OK or a status. */
 static int transition(run *R, const pass *P) {
@@ -619,6 +656,7 @@ static int transition(run *R, const pass *P) {
     R->fc.mode = new_mode;
     if (new_mode != res->modes.mode[res->modes.n - 1] && modelog_push(&res->modes, P->t, new_mode))
         return HYB_NO_MEMORY;
+    if (recoordinate(R) != HYB_OK) return HYB_MODEL_ERROR;
     if (r5_reset(s) != R5_OK) return map_r5(s->status);
     /* the new mode's field can be much stiffer than the old one (e.g. the square-root
      * law just outside the tube): bound the kept proposal by the starting-step estimate
@@ -741,9 +779,7 @@ int hyb_run(const hyb_config *cfg, const double *p, int automaton, const double 
         return res->status;
     }
     const int chart = cfg->chart >= 0 ? cfg->chart : VIB_AUTOMATA[automaton].chart;
-    for (int i = 0; i < VIB_NX; ++i)
-        opt.atol[i] = fmax(fmax(cfg->atol, VIB_CHARTS[chart].atol_min) * VIB_CHARTS[chart].atol_scale[i],
-                           cfg->hysteresis * VIB_CHARTS[chart].hysteresis_scale[i]);
+    chart_atol(cfg, chart, opt.atol);
     opt.max_steps = cfg->max_steps;
     opt.h_init = cfg->h_init;
     double t_cap;

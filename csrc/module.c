@@ -382,22 +382,25 @@ PyDoc_STRVAR(simulate_batch_doc,
 "cancel (default None): a writable int32 array; once another thread sets cancel[0] != 0,\n"
 "every run stops after its current step with status 'interrupted'. sigint (default False,\n"
 "main thread only): during the call a SIGINT sets cancel[0] = 1 instead of reaching\n"
-"Python's handler (restored afterwards).\n"
+"Python's handler (restored afterwards). events_off (default 0): bit e set switches event\n"
+"code e off (never watched).\n"
 "Results do not depend on nthreads.");
 
 static PyObject *simulate_batch(PyObject *self, PyObject *args, PyObject *kw) {
     static char *kwlist[] = {"params", "adaptors", "x0", "t_end", "t_eval", "rtol", "atol",
                              "hysteresis", "max_steps", "k_max", "max_events", "nthreads",
-                             "transient", "chart", "cancel", "sigint", NULL};
+                             "transient", "chart", "cancel", "sigint", "events_off", NULL};
     PyObject *o_params, *o_adapt, *o_x0, *o_teval, *o_tend;
     double rtol, atol, hyst, k_max;
     long long max_steps, max_events;
     int nthreads;
     PyObject *o_transient = Py_None, *o_cancel = Py_None;
     int chart = -1, sigint = 0;
-    if (!PyArg_ParseTupleAndKeywords(args, kw, "OOOOOdddLdLi|OiOp", kwlist, &o_params, &o_adapt, &o_x0,
+    unsigned int events_off = 0;
+    if (!PyArg_ParseTupleAndKeywords(args, kw, "OOOOOdddLdLi|OiOpI", kwlist, &o_params, &o_adapt, &o_x0,
                                      &o_tend, &o_teval, &rtol, &atol, &hyst, &max_steps, &k_max,
-                                     &max_events, &nthreads, &o_transient, &chart, &o_cancel, &sigint))
+                                     &max_events, &nthreads, &o_transient, &chart, &o_cancel, &sigint,
+                                     &events_off))
         return NULL;
     if (chart < -1 || chart >= VIB_NCHARTS) {
         raise_fmt(PyExc_ValueError, "chart must be -1 (each automaton's own) or a code in [0, %d)", VIB_NCHARTS);
@@ -503,7 +506,7 @@ static PyObject *simulate_batch(PyObject *self, PyObject *args, PyObject *kw) {
     b.transient = transient;
     b.cfg = (hyb_config){.rtol = rtol, .atol = atol, .hysteresis = hyst, .k_max = k_max,
                          .max_steps = (long)max_steps, .max_events = (long)max_events,
-                         .h_init = 0.0, .chart = chart,
+                         .h_init = 0.0, .chart = chart, .events_off = events_off,
                          .cancel = bc.held ? (const volatile int *)bc.view.buf : NULL};
     b.n_points = N;
     b.out = calloc(N > 0 ? (size_t)N : 1, sizeof(point_out));

@@ -24,7 +24,7 @@ from typing import Callable, Mapping
 import casadi as ca
 
 from ._names import lookup
-from .charts import CHART_INDEX, tube_distance
+from .charts import CHART_INDEX
 
 #: Offset added under the square root of the grow_sqrt law in the Jacobian used by
 #: Newton iterations only (keeps it finite on the tube boundary s = 0); rad.
@@ -100,6 +100,7 @@ MODES: tuple[Mode, ...] = (
     Mode("grow_sqrt", _grow_sqrt, False, "gamma sqrt(s)"),
     Mode("hold", _hold, True, "0"),
     Mode("decay", _decay, True, "-sigma k"),
+    Mode("slide", _grow_sqrt, False, "gamma sqrt(s), the oscillation about the sliding offset not resolved"),
 )
 MODE_INDEX: dict[str, int] = {m.name: i for i, m in enumerate(MODES)}
 
@@ -112,8 +113,10 @@ def mode(name: str) -> Mode:
 # ----------------------------------------------------------------------------- switching
 @dataclass(frozen=True)
 class SwitchingFunction:
-    """g(t, s, clocks, par), s = |e| - lam as the chart knows it (rad): its zero
-    crossings are events."""
+    """g(t, s, clocks, par, derived), s = |e| - lam as the chart knows it (rad), derived
+    a mapping of quantities the closed loop computes at the state (``settle``: the
+    margin of :func:`vibrissa.model.charts.settle_margin`, ``slide_keep``: that of
+    :func:`vibrissa.model.charts.slide_keep`): its zero crossings are events."""
 
     name: str
     expr: Callable
@@ -122,11 +125,19 @@ class SwitchingFunction:
 
 #: The switching functions, in vector order (generated as one function g).
 SWITCHING: tuple[SwitchingFunction, ...] = (
-    SwitchingFunction("tube", lambda t, s, clk, par: s, "|e| - lam"),
-    SwitchingFunction("dual", lambda t, s, clk, par: s - par["dual_switch"], "|e| - lam - dual_switch"),
-    SwitchingFunction("dwell", lambda t, s, clk, par: t - clk["t_E"] - par["t_d"], "t - t_E - t_d"),
+    SwitchingFunction("tube", lambda t, s, clk, par, d: s, "|e| - lam"),
+    SwitchingFunction("dual", lambda t, s, clk, par, d: s - par["dual_switch"], "|e| - lam - dual_switch"),
+    SwitchingFunction("dwell", lambda t, s, clk, par, d: t - clk["t_E"] - par["t_d"], "t - t_E - t_d"),
+    SwitchingFunction("settled", lambda t, s, clk, par, d: d["settle"],
+                      "SLIDE_RESOLUTION s - (amplitude of the oscillation about the sliding offset)"),
+    SwitchingFunction("slide_keep", lambda t, s, clk, par, d: d["slide_keep"],
+                      "min(s / SLIDE_FLOOR - 1, 1 - |s'| / (omega s SLIDE_W_BACK))"),
 )
 SWITCH_INDEX: dict[str, int] = {g.name: i for i, g in enumerate(SWITCHING)}
+
+#: The charts the slide mode is entered from and integrated in (the switching
+#: functions' slide quantities are computed there only).
+SLIDE_CHARTS: tuple[str, ...] = ("tube", "slide")
 
 #: Discrete clocks of the automaton (times of past events), in vector order; all 0 at t = 0.
 CLOCKS: tuple[str, ...] = ("t_E",)
@@ -134,11 +145,14 @@ CLOCKS: tuple[str, ...] = ("t_E",)
 
 @dataclass(frozen=True)
 class Event:
-    """An event kind and the Trajectory attribute listing its times."""
+    """An event kind and the Trajectory attribute listing its times; ``option`` names a
+    run option (:class:`vibrissa.options.SolverOptions`, "on" or "off") whose value "off"
+    switches the event off (it is never watched)."""
 
     name: str
     record: str
     description: str
+    option: str | None = None
 
 
 #: Every event kind, in the order of the integer codes (1, 2, ...; 0 is "none").
@@ -147,6 +161,9 @@ EVENTS: tuple[Event, ...] = (
     Event("exit", "exits", "e leaves the tube"),
     Event("dwell", "decay_starts", "the dwell time t_d after the last entry has passed"),
     Event("exponent", "exponent_switches", "s crosses dual_switch (two-exponent law)"),
+    Event("settle", "slide_starts", "the oscillation about the sliding offset has decayed below the slide chart's resolution",
+          option="sliding"),
+    Event("unsettle", "slide_ends", "the slide mode's conditions end (s below SLIDE_FLOOR, or the offset moving fast)"),
 )
 EVENT_INDEX: dict[str, int] = {ev.name: i + 1 for i, ev in enumerate(EVENTS)}
 
@@ -217,7 +234,9 @@ class Automaton:
 
     ``watches`` and ``timers`` map a mode to what it watches, in priority order (earlier
     wins when two events fall at the same time); modes not listed watch nothing.
-    ``chart`` names the coordinates the integrator uses (:mod:`vibrissa.model.charts`)."""
+    ``chart`` names the coordinates the integrator uses (:mod:`vibrissa.model.charts`),
+    ``mode_charts`` those of modes integrated in another chart (the state is mapped
+    through physical coordinates at the switch)."""
 
     name: str
     description: str
@@ -227,6 +246,11 @@ class Automaton:
     watches: Mapping[str, tuple[Watch, ...]]
     timers: Mapping[str, tuple[Timer, ...]] = field(default_factory=dict)
     transitions: tuple[Transition, ...] = ()
+    mode_charts: Mapping[str, str] = field(default_factory=dict)
+
+    def chart_of(self, mode: str) -> str:
+        """The chart mode ``mode`` is integrated in."""
+        return self.mode_charts.get(mode, self.chart)
 
     def transition(self, event: str, source: str) -> Transition:
         for tr in self.transitions:
@@ -240,8 +264,10 @@ INSIDE_NOW = Condition("tube", -1.0, True)                      # |e| - lam < 0
 EXITED = Condition("tube", +1.0, False, offset="hysteresis")    # |e| - lam >= h
 BELOW_SWITCH = Condition("dual", -1.0, True)                     # |e| - lam < dual_switch
 AT_OR_ABOVE_SWITCH = Condition("dual", +1.0, False)              # |e| - lam >= dual_switch
+SETTLED = Condition("settled", +1.0, False)                      # oscillation below the resolution
+SLIDE_ENDS = Condition("slide_keep", -1.0, True)                 # below the floor, or too fast
 
-_ENTRY = Transition("entry", ("grow_sq", "grow_sqrt"), (Choice("hold"),), resets=("t_E",))
+_ENTRY = Transition("entry", ("grow_sq", "grow_sqrt", "slide"), (Choice("hold"),), resets=("t_E",))
 
 #: The adaptors, in the order of their integer codes.
 AUTOMATA: tuple[Automaton, ...] = (
@@ -264,11 +290,14 @@ AUTOMATA: tuple[Automaton, ...] = (
     ),
     Automaton(
         "dual", "two-exponent adaptor: as (9), with gamma sqrt(s) for s < dual_switch", "tube",
-        modes=("grow_sq", "grow_sqrt", "hold", "decay"),
+        modes=("grow_sq", "grow_sqrt", "hold", "decay", "slide"),
         initial=(Initial(Choice("hold", INSIDE_NOW), "entry"),
                  Initial(Choice("grow_sqrt", BELOW_SWITCH)), Initial(Choice("grow_sq"))),
         watches={"grow_sq": (Watch("entry", INSIDE_NOW), Watch("exponent", BELOW_SWITCH)),
-                 "grow_sqrt": (Watch("entry", INSIDE_NOW), Watch("exponent", AT_OR_ABOVE_SWITCH)),
+                 "grow_sqrt": (Watch("entry", INSIDE_NOW), Watch("exponent", AT_OR_ABOVE_SWITCH),
+                               Watch("settle", SETTLED)),
+                 "slide": (Watch("entry", INSIDE_NOW), Watch("exponent", AT_OR_ABOVE_SWITCH),
+                           Watch("unsettle", SLIDE_ENDS)),
                  "hold": (Watch("exit", EXITED),), "decay": (Watch("exit", EXITED),)},
         timers={"hold": (Timer("dwell", "t_E", "t_d"),)},
         transitions=(_ENTRY,
@@ -276,7 +305,10 @@ AUTOMATA: tuple[Automaton, ...] = (
                                 (Choice("grow_sqrt", BELOW_SWITCH), Choice("grow_sq"))),
                      Transition("dwell", ("hold",), (Choice("decay"),)),
                      Transition("exponent", ("grow_sq",), (Choice("grow_sqrt"),)),
-                     Transition("exponent", ("grow_sqrt",), (Choice("grow_sq"),))),
+                     Transition("exponent", ("grow_sqrt", "slide"), (Choice("grow_sq"),)),
+                     Transition("settle", ("grow_sqrt",), (Choice("slide"),)),
+                     Transition("unsettle", ("slide",), (Choice("grow_sqrt"),))),
+        mode_charts={"slide": "slide"},
     ),
 )
 AUTOMATON_INDEX: dict[str, int] = {a.name: i for i, a in enumerate(AUTOMATA)}
@@ -298,6 +330,9 @@ def check(a: Automaton) -> None:
     for m in a.modes:
         need(m in MODE_INDEX, f"unknown mode {m!r}")
     need(a.chart in CHART_INDEX, f"unknown chart {a.chart!r}")
+    for m, c in a.mode_charts.items():
+        need(m in a.modes, f"chart of {m!r}, which is not one of its modes")
+        need(c in CHART_INDEX, f"unknown chart {c!r} of mode {m!r}")
 
     def check_choices(choices, where):
         need(len(choices) > 0 and choices[-1].when is None, f"{where}: the last choice must be unconditional")

@@ -17,6 +17,14 @@ tolerance, resolves it to its own relative accuracy.
               error has moved more than SIDE_FLIP lam across e = 0, the runtime flips
               sigma (a change of coordinates at a step end, not an event).
 
+``slide``     the tube chart with s, s' replaced by ln s and w = s' / (omega s), omega
+              the frequency of the square-root law's oscillation about the sliding
+              offset; defined outside the tube only (s > 0), the chart of the
+              two-exponent adaptor's ``slide`` mode. Both are held to the absolute
+              tolerance SLIDE_RESOLUTION: s to that relative accuracy, and an
+              oscillation about the offset below it is not resolved (the method damps
+              it), while k keeps the run's tolerances.
+
 Each chart gives: the physical state and the error signals from x, the chart's rates
 from the physical ones, the inverse map, the side function (sigma flips where it is
 < 0) and per component the scale of the run's atol. Everything is a CasADi expression;
@@ -66,6 +74,18 @@ TUBE_HYSTERESIS_SCALE = (1e-3, 0.0, 0.0)
 TUBE_ATOL_MIN = 1e-13
 
 
+#: The slide chart resolves ln s and the oscillation coordinate w = s' / (omega s) to this
+#: absolute tolerance: the tube distance to this relative accuracy, an oscillation about
+#: the sliding offset below it not at all. Measured (docs/hybrid.md, "A sliding mode"):
+#: from where the oscillation has decayed to 1e-3 of the offset, k at the entries
+#: within 4e-8 of the fully resolved law.
+SLIDE_RESOLUTION = 1e-3
+
+#: Floor of s under the square root of omega (rad): keeps the slide chart's maps finite
+#: where the runtime evaluates them outside their domain (s <= 0, never integrated).
+SLIDE_S_MIN = 1e-300
+
+
 def tube_distance(e, par: Mapping):
     """s = |e| - lam (rad) from the error e: negative inside the tube."""
     return ca.fabs(e) - par["lam"]
@@ -99,7 +119,10 @@ class Chart:
     ``from_physical(xp, sig, sigma, par, lay)`` -> x; ``side(x, sig, sigma, par, lay)`` ->
     a value whose sign change (to < 0) makes the runtime flip sigma (sided charts only).
     ``needs_output_coordinate``: the chart applies only to plants whose output is one of
-    the coordinates (:attr:`Layout.output_coordinate`)."""
+    the coordinates (:attr:`Layout.output_coordinate`). ``atol_fixed`` (for the same
+    three kinds of slots; None: the scaled tolerance) is an absolute tolerance that
+    does not depend on the run's atol. ``selectable``: the run option ``coordinates`` may
+    name the chart (a chart that holds only outside the tube is a mode's, not a run's)."""
 
     name: str
     sided: bool
@@ -112,6 +135,8 @@ class Chart:
     rates: Callable
     from_physical: Callable
     side: Callable
+    atol_fixed: tuple = (None, None, None)
+    selectable: bool = True
 
     def applies(self, lay) -> bool:
         """Whether the chart can describe the states of the layout's plant."""
@@ -119,12 +144,13 @@ class Chart:
 
     def scales(self, lay) -> tuple[tuple[float, ...], tuple[float, ...]]:
         """(atol scale, hysteresis scale) per state component of ``lay``."""
-        j = lay.output_coordinate if self.needs_output_coordinate else None
+        return self.expand(self.atol_scale, lay), self.expand(self.hysteresis_scale, lay)
 
-        def expand(v):
-            return tuple(v[0] if i == j else v[1] if j is not None and i == lay.n + j else v[2]
-                         for i in range(lay.nx))
-        return expand(self.atol_scale), expand(self.hysteresis_scale)
+    def expand(self, v, lay) -> tuple:
+        """A value per (output slot, rate slot, other) as one per state component."""
+        j = lay.output_coordinate if self.needs_output_coordinate else None
+        return tuple(v[0] if i == j else v[1] if j is not None and i == lay.n + j else v[2]
+                     for i in range(lay.nx))
 
 
 def _split(x, lay):
@@ -176,6 +202,85 @@ def _tube_from_physical(xp, sig, sigma, par, lay):
     return _replace(_replace(xp, j, sigma * e - par["lam"]), n + j, sigma * de)
 
 
+def _slide_omega(s, q, par, lay):
+    """omega = sqrt(kappa G lam gamma / (2 sqrt(s))) (rad/s), the frequency of the
+    square-root law's oscillation about the sliding offset s, with G = d y''/d u the
+    high-frequency gain at the coordinates q."""
+    u = ca.SX.sym("u_G")
+    acc = lay.plant.acceleration(par, q, ca.SX.zeros(lay.n), 0, u)[lay.output_coordinate]
+    G = ca.substitute(ca.jacobian(acc, u), u, 0)
+    return ca.sqrt(par["kappa"] * G * par["lam"] * par["gamma"] / (2 * ca.sqrt(ca.fmax(s, SLIDE_S_MIN))))
+
+
+#: The slide mode starts at s >= SLIDE_SETTLE_MIN only, and ends where s falls below
+#: SLIDE_FLOOR (rad) or the offset moves faster than SLIDE_W_BACK times the oscillation
+#: (|s'| > SLIDE_W_BACK omega s): there the tube chart resolves the rest, the crossing
+#: of s = 0 (which ln s cannot reach; near it ln s' = s'/s grows without bound) and a
+#: fast end of the sliding. The gaps to the start condition keep the slide from
+#: restarting at its own end.
+SLIDE_FLOOR = 1e-20
+SLIDE_SETTLE_MIN = 1e-17
+SLIDE_W_BACK = 10.0
+
+#: The slide mode starts where the oscillation about the offset has decayed below this
+#: fraction of it.
+SLIDE_SETTLE = 1e-5
+
+
+def settle_margin(pt: Point, sdd, par, lay):
+    """SLIDE_RESOLUTION s - A (rad), A = sqrt((s''/omega^2)^2 + (s'/omega)^2) the
+    amplitude of the oscillation about the sliding offset that the state shows (s'' the
+    square-root law's acceleration of s there): >= 0 where the oscillation has decayed
+    below the slide chart's resolution; -1 for s < SLIDE_SETTLE_MIN."""
+    s = pt.s
+    ds = ca.sign(pt.e) * pt.de
+    om = _slide_omega(s, pt.q, par, lay)
+    amp = ca.sqrt((sdd / om**2) ** 2 + (ds / om) ** 2)
+    return ca.if_else(s >= SLIDE_SETTLE_MIN, SLIDE_SETTLE * s - amp, -1)
+
+
+def slide_keep(pt: Point, par, lay):
+    """> 0 while the slide mode's conditions hold: min(s / SLIDE_FLOOR - 1,
+    1 - |s'| / (omega s SLIDE_W_BACK)) (dimensionless)."""
+    s = ca.fmax(pt.s, SLIDE_S_MIN)
+    ratio = ca.fabs(pt.de) / (_slide_omega(s, pt.q, par, lay) * s)
+    return ca.fmin(pt.s / SLIDE_FLOOR - 1, 1 - ratio / SLIDE_W_BACK)
+
+
+def _slide_point(x, sig, sigma, par, lay):
+    n, j, lam = lay.n, lay.output_coordinate, par["lam"]
+    s = ca.exp(x[j])
+    e = sigma * (lam + s)
+    q = _replace(x[0:n], j, sig["y_ref"] - sig["n"] + e)
+    ds = x[n + j] * _slide_omega(s, q, par, lay) * s
+    de = sigma * ds
+    dq = _replace(x[n:2 * n], j, sig["dy_ref"] - sig["dn"] + de)
+    return Point(q, dq, x[2 * n], e, de, s)
+
+
+def _slide_rates(x, sig, sigma, par, lay, qdd, kdot):
+    n, j = lay.n, lay.output_coordinate
+    pt = _slide_point(x, sig, sigma, par, lay)
+    s, ds, w = pt.s, sigma * pt.de, x[n + j]
+    # omega's rate along the motion, from its partial derivatives in s and q
+    s_sym, q_sym = ca.SX.sym("s_w"), ca.SX.sym("q_w", n)
+    om_sym = _slide_omega(s_sym, q_sym, par, lay)
+    dom_sym = ca.jacobian(om_sym, s_sym) * ds + ca.mtimes(ca.jacobian(om_sym, q_sym), pt.dq)
+    om, dom = (ca.substitute(v, ca.vertcat(s_sym, q_sym), ca.vertcat(s, pt.q)) for v in (om_sym, dom_sym))
+    sdd = sigma * (qdd[j] - sig["ddy_ref"] + sig["ddn"])
+    rates_q = _replace(pt.dq, j, ds / s)
+    rates_dq = _replace(qdd, j, sdd / (om * s) - w * (dom / om + ds / s))
+    return ca.vertcat(rates_q, rates_dq, kdot)
+
+
+def _slide_from_physical(xp, sig, sigma, par, lay):
+    n, j = lay.n, lay.output_coordinate
+    xt = _tube_from_physical(xp, sig, sigma, par, lay)
+    s = ca.fmax(xt[j], SLIDE_S_MIN)
+    w = xt[n + j] / (_slide_omega(s, xp[0:n], par, lay) * s)
+    return _replace(_replace(xt, j, ca.log(s)), n + j, w)
+
+
 CHARTS: tuple[Chart, ...] = (
     Chart("physical", False, "(q, q', k)", (1.0, 1.0, 1.0), (0.0, 0.0, 0.0), False, 0.0,
           _phys_point, _phys_rates,
@@ -186,6 +291,11 @@ CHARTS: tuple[Chart, ...] = (
           (TUBE_HYSTERESIS_SCALE[0], TUBE_HYSTERESIS_SCALE[1], TUBE_HYSTERESIS_SCALE[2]), True, TUBE_ATOL_MIN,
           _tube_point, _tube_rates, _tube_from_physical,
           lambda x, sig, sigma, par, lay: x[lay.output_coordinate] + (1 + SIDE_FLIP) * par["lam"]),
+    Chart("slide", True, "(q, q', k) with y, y' replaced by ln s, w = s' / (omega s); s = sigma e - lam > 0",
+          (1.0, 1.0, TUBE_ATOL_SCALE[2]), (0.0, 0.0, 0.0), True, TUBE_ATOL_MIN,
+          _slide_point, _slide_rates, _slide_from_physical,
+          lambda x, sig, sigma, par, lay: 1 + 0 * x[0],
+          atol_fixed=(SLIDE_RESOLUTION, SLIDE_RESOLUTION, None), selectable=False),
 )
 CHART_INDEX: dict[str, int] = {c.name: i for i, c in enumerate(CHARTS)}
 

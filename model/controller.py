@@ -12,7 +12,8 @@ from typing import Mapping
 import casadi as ca
 
 from . import automaton as A
-from .automaton import SQRT_JACOBIAN_OFFSET, tube_distance
+from .automaton import SQRT_JACOBIAN_OFFSET
+from .charts import tube_distance
 
 __all__ = ["SQRT_JACOBIAN_OFFSET", "tube_distance", "gain_rate", "control", "switching_functions"]
 
@@ -39,8 +40,9 @@ def control(e, de, k, kdot, par: Mapping):
     return -(k * e + par["kappa"] * (kdot * e + k * de))
 
 
-def switching_functions(t, s, clocks: Mapping, par: Mapping):
+def switching_functions(t, s, clocks: Mapping, par: Mapping, derived: Mapping):
     """The vector of :data:`vibrissa.model.automaton.SWITCHING` at time t and tube
-    distance s = |e| - lam with the automaton's clocks (a mapping name -> value): its
-    zero crossings are the events."""
-    return ca.vertcat(*[g.expr(t, s, clocks, par) for g in A.SWITCHING])
+    distance s = |e| - lam with the automaton's clocks (a mapping name -> value) and the
+    quantities ``derived`` at the state (see :class:`~vibrissa.model.automaton.SwitchingFunction`):
+    its zero crossings are the events."""
+    return ca.vertcat(*[g.expr(t, s, clocks, par, derived) for g in A.SWITCHING])

@@ -241,8 +241,14 @@ class SolverOptions:
     # for the two-exponent law); 'physical' with hysteresis=1e-10 is the earlier,
     # approximate integration of that law, kept for comparisons and fast exploratory sweeps.
     coordinates: str = _choice(
-        "auto", ("auto",) + tuple(c.name for c in _charts.CHARTS),
+        "auto", ("auto",) + tuple(c.name for c in _charts.CHARTS if c.selectable),
         "state coordinates the integrator uses: auto (each adaptor's own chart) or one chart for every adaptor")
+    # docs/hybrid.md, "The slide mode": 'off' resolves the two-exponent law's oscillation
+    # about its sliding offset throughout (the unreduced integration, for comparisons).
+    sliding: str = _choice(
+        "on", ("on", "off"),
+        "two-exponent adaptor: stop resolving the oscillation about the sliding offset once it has "
+        "decayed (the slide mode), or resolve it throughout")
 
     def __post_init__(self) -> None:
         for f in fields(self):

@@ -110,8 +110,10 @@ class Trajectory:
     decay start, and exits from decay).
 
     Event times (s): ``entries`` (t = 0 is listed when the error starts inside the
-    tube), ``exits``, ``decay_starts`` and ``exponent_switches`` (dual adaptor, either
-    direction). ``status`` is ``'ok'`` for a finished run; ``stats`` counts accepted and
+    tube), ``exits``, ``decay_starts``, ``exponent_switches`` (dual adaptor, either
+    direction), ``slide_starts`` and ``slide_ends`` (dual adaptor: where its integration
+    stops and resumes resolving the oscillation about the sliding offset, docs/hybrid.md;
+    empty in files written before they were recorded). ``status`` is ``'ok'`` for a finished run; ``stats`` counts accepted and
     rejected steps, right-hand sides (nfev), Jacobians (njev), LU decompositions (nlu),
     events and more; ``options`` are the integrator options used.
 
@@ -149,6 +151,8 @@ class Trajectory:
     vibrissa_version: str | None = field(default_factory=lambda: _package_version())
     q: np.ndarray | None = None
     dq: np.ndarray | None = None
+    slide_starts: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    slide_ends: np.ndarray = field(default_factory=lambda: np.zeros(0))
 
     def __post_init__(self) -> None:
         # q, dq: every generalized coordinate of the plant (len(t) x n; the rod: phi alone)
@@ -220,7 +224,7 @@ class Trajectory:
         return out
 
     ARRAYS = ("t", "phi", "dphi", "k", "e", "u", "entries", "exits", "decay_starts",
-              "exponent_switches", "mode_times", "q", "dq")
+              "exponent_switches", "mode_times", "q", "dq", "slide_starts", "slide_ends")
 
     def save(self, path: str | os.PathLike[str] | Any) -> Any:
         """Write the trajectory to ``path`` and return the path written: netCDF for a
@@ -403,7 +407,8 @@ class Trajectory:
 
         col = {sig.name: np.asarray(ds[sig.name].values, dtype=float) for sig in _columns() + A.OUTPUTS}
         col.update({n: np.asarray(ds[n].values, dtype=float) for n in ("q", "dq") if n in ds})
-        times = {ev.record: np.asarray(ds[ev.record].values, dtype=float) for ev in A.EVENTS}
+        times = {ev.record: np.asarray(ds[ev.record].values, dtype=float) for ev in A.EVENTS
+                 if ev.record in ds}
         metrics = None
         if int(ds.attrs.get("metrics_computed", 0)):
             metrics = {}
