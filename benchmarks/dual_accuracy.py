@@ -3,8 +3,9 @@
     python benchmarks/dual_accuracy.py [--horizon 5] [--points 2001]
 
 For the nine paper cases (mode x adaptor) over the horizon: the extension at rtol 1e-6,
-1e-8, 1e-10 (atol 1e-3 rtol, default hysteresis) against the extension at rtol 1e-11 with
-hysteresis 0 (the paper's law exactly), on a grid of --points times: max |k - k_ref| /
+1e-8, 1e-10 (atol 1e-3 rtol, default hysteresis and sliding) against the extension at
+rtol 1e-11 with hysteresis 0 and sliding off (the paper's law exactly, its oscillation
+about the sliding offset resolved throughout), on a grid of --points times: max |k - k_ref| /
 max |k_ref| and max |phi - phi_ref| (rad), and the entry counts of each run. (At rtol
 1e-12 the foveal dual case stops with the step below its floor, at t = 0.38 s.) A run
 that stops early is reported by its status; where the reference stops, the case is
@@ -42,14 +43,14 @@ def main() -> None:
             sc = Scenario.paper(mode, adaptor, t_end=a.horizon)
             note, tt = "", t
             try:
-                ref = simulate(sc, tt, rtol=1e-11, atol=1e-14, hysteresis=0.0, max_steps=10**9)
+                ref = simulate(sc, tt, rtol=1e-11, atol=1e-14, hysteresis=0.0, max_steps=10**9, sliding="off")
             except SimulationError as exc:
                 # compared on the horizon the tight reference reaches
                 T = np.floor(exc.t * 10) / 10
                 note = f" (reference stopped: {exc.reason} at t = {exc.t:.4g} s; compared on [0, {T:g}] s)"
                 sc = sc.replace(t_end=T)
                 tt = t[t <= T]
-                ref = simulate(sc, tt, rtol=1e-11, atol=1e-14, hysteresis=0.0, max_steps=10**9)
+                ref = simulate(sc, tt, rtol=1e-11, atol=1e-14, hysteresis=0.0, max_steps=10**9, sliding="off")
             cells = []
             for r in RTOLS:
                 try:

@@ -35,7 +35,9 @@ def automaton_tables() -> str:
     for a in A.AUTOMATA:
         c = CH.chart(a.chart)
         out += ["", f"### Adaptor `{a.name}`", "", a.description + ".", "",
-                f"Integrated in the `{c.name}` chart: x = {c.coordinates}.", "",
+                f"Integrated in the `{c.name}` chart: x = {c.coordinates}"
+                + "".join(f"; mode {m} in the `{ch}` chart: x = {CH.chart(ch).coordinates}"
+                          for m, ch in a.mode_charts.items()) + ".", "",
                 "Initial mode (first rule that holds at t = 0): "
                 + "; ".join(f"{i.choice.mode}" + (f" if g_{i.choice.when.text()}" if i.choice.when else " otherwise")
                             + (f" (recorded as {i.event} at t = 0)" if i.event else "") for i in a.initial) + ".",

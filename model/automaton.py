@@ -129,7 +129,7 @@ SWITCHING: tuple[SwitchingFunction, ...] = (
     SwitchingFunction("dual", lambda t, s, clk, par, d: s - par["dual_switch"], "|e| - lam - dual_switch"),
     SwitchingFunction("dwell", lambda t, s, clk, par, d: t - clk["t_E"] - par["t_d"], "t - t_E - t_d"),
     SwitchingFunction("settled", lambda t, s, clk, par, d: d["settle"],
-                      "SLIDE_RESOLUTION s - (amplitude of the oscillation about the sliding offset)"),
+                      "SLIDE_SETTLE s - (amplitude of the oscillation about the sliding offset)"),
     SwitchingFunction("slide_keep", lambda t, s, clk, par, d: d["slide_keep"],
                       "min(s / SLIDE_FLOOR - 1, 1 - |s'| / (omega s SLIDE_W_BACK))"),
 )
@@ -161,7 +161,7 @@ EVENTS: tuple[Event, ...] = (
     Event("exit", "exits", "e leaves the tube"),
     Event("dwell", "decay_starts", "the dwell time t_d after the last entry has passed"),
     Event("exponent", "exponent_switches", "s crosses dual_switch (two-exponent law)"),
-    Event("settle", "slide_starts", "the oscillation about the sliding offset has decayed below the slide chart's resolution",
+    Event("settle", "slide_starts", "the oscillation about the sliding offset has decayed below SLIDE_SETTLE of it",
           option="sliding"),
     Event("unsettle", "slide_ends", "the slide mode's conditions end (s below SLIDE_FLOOR, or the offset moving fast)"),
 )

@@ -223,15 +223,18 @@ SLIDE_SETTLE_MIN = 1e-17
 SLIDE_W_BACK = 10.0
 
 #: The slide mode starts where the oscillation about the offset has decayed below this
-#: fraction of it.
+#: fraction of it. Measured (docs/hybrid.md, "The slide mode"): at 1e-3 and 1e-4 the
+#: foveal case's short sliding phases that end in a bounce sequence of the unreduced law
+#: lose or gain bounces (592 or 599 entries over 5 s against 590); at 1e-5 every case
+#: has the unreduced law's entries at rtol 1e-6, 1e-8 and 1e-10.
 SLIDE_SETTLE = 1e-5
 
 
 def settle_margin(pt: Point, sdd, par, lay):
-    """SLIDE_RESOLUTION s - A (rad), A = sqrt((s''/omega^2)^2 + (s'/omega)^2) the
+    """SLIDE_SETTLE s - A (rad), A = sqrt((s''/omega^2)^2 + (s'/omega)^2) the
     amplitude of the oscillation about the sliding offset that the state shows (s'' the
     square-root law's acceleration of s there): >= 0 where the oscillation has decayed
-    below the slide chart's resolution; -1 for s < SLIDE_SETTLE_MIN."""
+    below SLIDE_SETTLE of the offset; -1 for s < SLIDE_SETTLE_MIN."""
     s = pt.s
     ds = ca.sign(pt.e) * pt.de
     om = _slide_omega(s, pt.q, par, lay)
