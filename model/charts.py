@@ -76,10 +76,12 @@ TUBE_ATOL_MIN = 1e-13
 
 #: The slide chart resolves ln s and the oscillation coordinate w = s' / (omega s) to this
 #: absolute tolerance: the tube distance to this relative accuracy, an oscillation about
-#: the sliding offset below it not at all. Measured (docs/hybrid.md, "A sliding mode"):
-#: from where the oscillation has decayed to 1e-3 of the offset, k at the entries
-#: within 4e-8 of the fully resolved law.
-SLIDE_RESOLUTION = 1e-3
+#: the sliding offset below it not at all (the method damps it). Measured (docs/hybrid.md,
+#: "The slide mode"): at 1e-3 the deviation it leaves seeds an oscillation at the hand
+#: back to the tube chart that adds a bounce at the end of a phase at some tolerances
+#: (exploratory: 709 / 709 / 708 entries over 40 s at rtol 1e-6 / 1e-8 / 1e-10); at 1e-5
+#: the counts are the same at the three, with the same steps.
+SLIDE_RESOLUTION = 1e-5
 
 #: Floor of s under the square root of omega (rad): keeps the slide chart's maps finite
 #: where the runtime evaluates them outside their domain (s <= 0, never integrated).
