@@ -102,7 +102,7 @@ def source(lay: P.Layout = P.ROD) -> str:
            "", "const hyb_chart VIB_CHARTS[VIB_NCHARTS] = {"]
     for c in CH.charts_of(lay):
         atol, hyst = c.scales(lay)
-        fixed = tuple(0.0 if v is None else v for v in c.expand(c.atol_fixed, lay))
+        fixed = tuple(0.0 if v is None else v for v in c.expand(c.atol_rtol, lay))
         out.append(f'    {{"{c.name}", {int(c.sided)}, {{' + ", ".join(repr(v) for v in atol)
                    + "}, {" + ", ".join(repr(v) for v in hyst) + f"}}, {c.atol_min!r}, {{"
                    + ", ".join(repr(v) for v in fixed) + f"}}}}, /* x = {c.coordinates} */")

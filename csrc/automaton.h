@@ -74,7 +74,7 @@ typedef struct {
     double atol_scale[VIB_NX];      /* absolute tolerance per component / the run's atol */
     double hysteresis_scale[VIB_NX];/* ... at least this times the run's hysteresis */
     double atol_min;                /* the run's atol is taken as at least this (see charts.py) */
-    double atol_fixed[VIB_NX];      /* > 0: this absolute tolerance instead, whatever the run's */
+    double atol_rtol[VIB_NX];       /* > 0: the absolute tolerance is this times the run's rtol */
 } hyb_chart;
 
 typedef struct {

@@ -598,7 +598,7 @@ static int take_step(run *R, double t_stop, int timer, double t_timer, pass *P) 
 static void chart_atol(const hyb_config *cfg, int chart, double *atol) {
     const hyb_chart *c = &VIB_CHARTS[chart];
     for (int i = 0; i < VIB_NX; ++i)
-        atol[i] = c->atol_fixed[i] > 0.0 ? c->atol_fixed[i]
+        atol[i] = c->atol_rtol[i] > 0.0 ? c->atol_rtol[i] * cfg->rtol
                   : fmax(fmax(cfg->atol, c->atol_min) * c->atol_scale[i], cfg->hysteresis * c->hysteresis_scale[i]);
 }
 

@@ -21,7 +21,7 @@ tolerance, resolves it to its own relative accuracy.
               the frequency of the square-root law's oscillation about the sliding
               offset; defined outside the tube only (s > 0), the chart of the
               two-exponent adaptor's ``slide`` mode. Both are held to the absolute
-              tolerance SLIDE_RESOLUTION: s to that relative accuracy, and an
+              tolerance SLIDE_RESOLUTION rtol: s to that relative accuracy, and an
               oscillation about the offset below it is not resolved (the method damps
               it), while k keeps the run's tolerances.
 
@@ -74,14 +74,16 @@ TUBE_HYSTERESIS_SCALE = (1e-3, 0.0, 0.0)
 TUBE_ATOL_MIN = 1e-13
 
 
-#: The slide chart resolves ln s and the oscillation coordinate w = s' / (omega s) to this
-#: absolute tolerance: the tube distance to this relative accuracy, an oscillation about
-#: the sliding offset below it not at all (the method damps it). Measured (docs/hybrid.md,
-#: "The slide mode"): at 1e-3 the deviation it leaves seeds an oscillation at the hand
-#: back to the tube chart that adds a bounce at the end of a phase at some tolerances
-#: (exploratory: 709 / 709 / 708 entries over 40 s at rtol 1e-6 / 1e-8 / 1e-10); at 1e-5
-#: the counts are the same at the three, with the same steps.
-SLIDE_RESOLUTION = 1e-5
+#: The slide chart resolves ln s and the oscillation coordinate w = s' / (omega s) to the
+#: absolute tolerance SLIDE_RESOLUTION x rtol: the tube distance to that relative
+#: accuracy, an oscillation about the sliding offset below it not at all (the method
+#: damps it), while k and the other components keep the run's tolerances. Measured
+#: (docs/hybrid.md, "The slide mode"): a fixed 1e-3 left a deviation that seeded an
+#: oscillation at the hand back to the tube chart and a bounce at some tolerances
+#: (exploratory: 709 / 709 / 708 entries over 40 s at rtol 1e-6 / 1e-8 / 1e-10); a fixed
+#: 1e-5 made k plateau at ~2e-7 against the unreduced law; 10 rtol has the unreduced
+#: law's counts at the three and k converging with rtol.
+SLIDE_RESOLUTION = 10.0
 
 #: Floor of s under the square root of omega (rad): keeps the slide chart's maps finite
 #: where the runtime evaluates them outside their domain (s <= 0, never integrated).
@@ -121,9 +123,9 @@ class Chart:
     ``from_physical(xp, sig, sigma, par, lay)`` -> x; ``side(x, sig, sigma, par, lay)`` ->
     a value whose sign change (to < 0) makes the runtime flip sigma (sided charts only).
     ``needs_output_coordinate``: the chart applies only to plants whose output is one of
-    the coordinates (:attr:`Layout.output_coordinate`). ``atol_fixed`` (for the same
-    three kinds of slots; None: the scaled tolerance) is an absolute tolerance that
-    does not depend on the run's atol. ``selectable``: the run option ``coordinates`` may
+    the coordinates (:attr:`Layout.output_coordinate`). ``atol_rtol`` (for the same
+    three kinds of slots; None: the scaled tolerance) makes a slot's absolute tolerance
+    that multiple of the run's rtol, whatever its atol. ``selectable``: the run option ``coordinates`` may
     name the chart (a chart that holds only outside the tube is a mode's, not a run's)."""
 
     name: str
@@ -137,7 +139,7 @@ class Chart:
     rates: Callable
     from_physical: Callable
     side: Callable
-    atol_fixed: tuple = (None, None, None)
+    atol_rtol: tuple = (None, None, None)
     selectable: bool = True
 
     def applies(self, lay) -> bool:
@@ -233,23 +235,25 @@ SLIDE_SETTLE = 1e-5
 
 
 def settle_margin(pt: Point, sdd, par, lay):
-    """SLIDE_SETTLE s - A (rad), A = sqrt((s''/omega^2)^2 + (s'/omega)^2) the
-    amplitude of the oscillation about the sliding offset that the state shows (s'' the
-    square-root law's acceleration of s there): >= 0 where the oscillation has decayed
-    below SLIDE_SETTLE of the offset; -1 for s < SLIDE_SETTLE_MIN."""
+    """>= 0 where the oscillation about the sliding offset has decayed below SLIDE_SETTLE
+    of it: A <= SLIDE_SETTLE s with A = sqrt((s''/omega^2)^2 + (s'/omega)^2) the
+    amplitude the state shows (s'' the square-root law's acceleration of s there), as
+    a relative difference in [-1, 1]; -1 for s < SLIDE_SETTLE_MIN or omega = 0."""
     s = pt.s
     ds = ca.sign(pt.e) * pt.de
     om = _slide_omega(s, pt.q, par, lay)
-    amp = ca.sqrt((sdd / om**2) ** 2 + (ds / om) ** 2)
-    return ca.if_else(s >= SLIDE_SETTLE_MIN, SLIDE_SETTLE * s - amp, -1)
+    # A <= SLIDE_SETTLE s, multiplied by omega^2 (no division: finite for every omega)
+    lhs, rhs = SLIDE_SETTLE * s * om**2, ca.sqrt(sdd**2 + (om * ds) ** 2)
+    margin = (lhs - rhs) / ca.fmax(ca.fmax(lhs, rhs), SLIDE_S_MIN)
+    return ca.if_else(ca.logic_and(s >= SLIDE_SETTLE_MIN, om > 0), margin, -1)
 
 
 def slide_keep(pt: Point, par, lay):
-    """> 0 while the slide mode's conditions hold: min(s / SLIDE_FLOOR - 1,
-    1 - |s'| / (omega s SLIDE_W_BACK)) (dimensionless)."""
+    """> 0 while the slide mode's conditions hold, s > SLIDE_FLOOR and |s'| <
+    SLIDE_W_BACK omega s (the smaller of the two margins, dimensionless)."""
     s = ca.fmax(pt.s, SLIDE_S_MIN)
-    ratio = ca.fabs(pt.de) / (_slide_omega(s, pt.q, par, lay) * s)
-    return ca.fmin(pt.s / SLIDE_FLOOR - 1, 1 - ratio / SLIDE_W_BACK)
+    slow, fast = ca.fabs(pt.de), SLIDE_W_BACK * _slide_omega(s, pt.q, par, lay) * s
+    return ca.fmin(pt.s / SLIDE_FLOOR - 1, (fast - slow) / ca.fmax(ca.fmax(fast, slow), SLIDE_S_MIN))
 
 
 def _slide_point(x, sig, sigma, par, lay):
@@ -300,7 +304,7 @@ CHARTS: tuple[Chart, ...] = (
           (1.0, 1.0, TUBE_ATOL_SCALE[2]), (0.0, 0.0, 0.0), True, TUBE_ATOL_MIN,
           _slide_point, _slide_rates, _slide_from_physical,
           lambda x, sig, sigma, par, lay: 1 + 0 * x[0],
-          atol_fixed=(SLIDE_RESOLUTION, SLIDE_RESOLUTION, None), selectable=False),
+          atol_rtol=(SLIDE_RESOLUTION, SLIDE_RESOLUTION, None), selectable=False),
 )
 CHART_INDEX: dict[str, int] = {c.name: i for i, c in enumerate(CHARTS)}
 

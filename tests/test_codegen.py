@@ -51,7 +51,7 @@ def _closed_loop_by_hand(mode, t, x, s: Scenario):
     de = dphi - s.ref_amp * w * np.cos(w * t) + dn
     dist = abs(e) - s.lam
     kdot = {"grow_sq": s.gamma * dist**2, "grow_sqrt": s.gamma * np.sqrt(max(dist, 0.0)),
-            "hold": 0.0, "decay": -s.sigma * k}[mode]
+            "hold": 0.0, "decay": -s.sigma * k, "slide": s.gamma * np.sqrt(max(dist, 0.0))}[mode]
     u = -(k * e + s.kappa * (kdot * e + k * de))
     phidd = eq1_acceleration(phi, dphi, F, u, s.m, s.c, s.d, s.L, s.a, s.g)
     return np.array([dphi, phidd, kdot]), e, u

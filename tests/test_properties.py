@@ -328,8 +328,8 @@ def _options_property(kwargs):
         o = SolverOptions(**kwargs)
         assert SolverOptions.from_dict(json.loads(json.dumps(o.to_dict()))) == o
         for name, v in o.to_dict().items():
-            assert type(v) is (int if name in ("max_steps", "max_events") else str if name == "coordinates"
-                               else float)
+            assert type(v) is (int if name in ("max_steps", "max_events")
+                               else str if name in ("coordinates", "sliding") else float)
         return o
     outcome("options", call)
 

@@ -7,6 +7,7 @@ import numpy as np
 import pytest
 
 from vibrissa import _core
+from vibrissa.model import automaton as A
 from vibrissa.model import parameters as P
 from vibrissa.scenario import Scenario
 from vibrissa.simulation import simulate, simulate_many
@@ -112,8 +113,7 @@ def test_paper_cases_run_and_events_are_consistent(mode, adaptor):
     if adaptor == "monotone":
         assert np.all(np.diff(tr.k) >= 0)
     st = tr.stats
-    assert st["events"] == tr.entries.size + tr.exits.size + tr.decay_starts.size + \
-        tr.exponent_switches.size
+    assert st["events"] == sum(getattr(tr, ev.record).size for ev in A.EVENTS)
     for key in ("accepted", "rejected", "nfev", "njev", "nlu"):
         assert st[key] >= 0
     assert st["accepted"] == len(tr.t) - 1 - st["immediate_events"] or st["accepted"] <= len(tr.t)

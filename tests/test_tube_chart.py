@@ -18,10 +18,11 @@ from vibrissa.model import automaton as A
 from vibrissa.model import charts
 
 CASES = [(mode, ad) for mode in ("passive", "exploratory", "foveal") for ad in ("monotone", "decay", "dual")]
-# The passive dual case still differs between tolerances by clusters of short
-# exit/entry pairs at the ends of some sliding phases (the error sits at ~1e-15 rad
-# there); its counts at rtol 1e-6 / 1e-8 / 1e-10 over 40 s are 353 / 458 / 225.
-NOT_YET = {("passive", "dual")}
+# (The passive dual case differed between tolerances by clusters of short exit/entry
+# pairs at the ends of its long sliding phases, 353 / 458 / 225 entries at rtol 1e-6 /
+# 1e-8 / 1e-10 over 40 s, until the slide mode stopped resolving the decayed
+# oscillation there: 223 at each.)
+NOT_YET: set = set()
 
 
 def _counts(tr):
