@@ -1,6 +1,6 @@
 """Event counts, steps and time of the two-exponent adaptor against rtol, beside decay.
 
-    python benchmarks/dual_convergence.py [--horizon 40] [--repeat 3] [--rtol 1e-6,1e-8,1e-10]
+    python benchmarks/dual_convergence.py [--horizon 40] [--repeat 3] [--rtol 1e-6,1e-8,1e-10] [--sliding on|off]
 
 For each paper mode, the decay adaptor (9) and the two-exponent adaptor ('dual', tube
 chart) over the horizon at each rtol (defaults for everything else): entries / exits /
@@ -17,11 +17,11 @@ import time
 import vibrissa
 
 
-def run(sc, rtol, repeat):
+def run(sc, rtol, repeat, sliding="on"):
     times, tr = [], None
     for _ in range(repeat):
         t0 = time.perf_counter()
-        tr = vibrissa.simulate(sc, rtol=rtol, max_steps=10**9)
+        tr = vibrissa.simulate(sc, rtol=rtol, max_steps=10**9, sliding=sliding)
         times.append(time.perf_counter() - t0)
     return tr, statistics.median(times)
 
@@ -31,6 +31,8 @@ def main() -> None:
     ap.add_argument("--horizon", type=float, default=40.0)
     ap.add_argument("--repeat", type=int, default=3)
     ap.add_argument("--rtol", default="1e-6,1e-8,1e-10")
+    ap.add_argument("--sliding", default="on", choices=("on", "off"),
+                    help="the solver option sliding (off: the oscillation resolved throughout)")
     a = ap.parse_args()
     rtols = [float(r) for r in a.rtol.split(",")]
     print(f"horizon {a.horizon:g} s, medians of {a.repeat}; hysteresis {vibrissa.SolverOptions().hysteresis:g} rad")
@@ -41,7 +43,7 @@ def main() -> None:
         for ad in ("decay", "dual"):
             sc = vibrissa.Scenario.paper(mode, ad, t_end=a.horizon)
             for r in rtols:
-                res[ad, r] = run(sc, r, a.repeat)
+                res[ad, r] = run(sc, r, a.repeat, a.sliding)
         for ad in ("decay", "dual"):
             k_ref = res[ad, rtols[-1]][0].k[-1]
             for r in rtols:
