@@ -74,7 +74,7 @@ def mode_expressions(sym: Symbols, mode: str, chart: charts.Chart, *, jacobian_f
     return chart.rates(sym.x, sym.sig, sym.sigma, sym.par, sym.lay, qdd, kdot), pt.e, u
 
 
-def derived_quantities(sym: Symbols, pt, chart: charts.Chart) -> dict:
+def derived_quantities(sym: Symbols, pt, chart: charts.Chart, checks: bool = False) -> dict:
     """The quantities the switching functions read besides s (see
     :class:`vibrissa.model.automaton.SwitchingFunction`), at the point ``pt`` of
     ``chart``: ``settle``, the slide margin with the square-root law's acceleration of
@@ -82,13 +82,19 @@ def derived_quantities(sym: Symbols, pt, chart: charts.Chart) -> dict:
     (and for a plant whose output is not a coordinate) they are constants, which costs
     the other adaptors' runs nothing."""
     lay = sym.lay
-    if lay.output_coordinate is None or chart.name not in A.SLIDE_CHARTS:
-        return {"settle": -1 + 0 * pt.s, "slide_keep": 1 + 0 * pt.s}
+    out = {"settle": -1 + 0 * pt.s, "slide_keep": 1 + 0 * pt.s}
+    if lay.output_coordinate is None:
+        return out
+    if chart.name == "slide":
+        out["slide_keep"] = charts.slide_keep(pt, sym.par, lay)
+    if not checks or chart.name != "tube":
+        return out
     kdot = controller.gain_rate("grow_sqrt", pt.s, pt.k, sym.par)
     u = controller.control(pt.e, pt.de, pt.k, kdot, sym.par)
     qdd = lay.plant.acceleration(sym.par, pt.q, pt.dq, sym.T[0], u)
     sdd = ca.sign(pt.e) * (qdd[lay.output_coordinate] - sym.sig["ddy_ref"] + sym.sig["ddn"])
-    return {"settle": charts.settle_margin(pt, sdd, sym.par, lay), "slide_keep": charts.slide_keep(pt, sym.par, lay)}
+    out["settle"] = charts.settle_margin(pt, sdd, sym.par, lay)
+    return out
 
 
 def functions(lay: P.Layout = P.ROD) -> list[ca.Function]:
@@ -129,9 +135,10 @@ def functions(lay: P.Layout = P.ROD) -> list[ca.Function]:
     clk = {name: sym.clocks[i] for i, name in enumerate(A.CLOCKS)}
     for c in charts.charts_of(lay):
         pt = c.point(sym.x, sym.sig, sym.sigma, sym.par, lay)
-        sw = controller.switching_functions(sym.t, pt.s, clk, sym.par, derived_quantities(sym, pt, c))
-        out.append(ca.Function(f"vib_casadi_switch_{c.name}", [sym.t, sym.T, sym.x, sym.p, sym.clocks, sym.sigma],
-                               [sw], ["t", "T", "x", "p", "clk", "sigma"], ["g"]))
+        for kind, checks in (("switch", False), ("check", True)):
+            sw = controller.switching_functions(sym.t, pt.s, clk, sym.par, derived_quantities(sym, pt, c, checks))
+            out.append(ca.Function(f"vib_casadi_{kind}_{c.name}", [sym.t, sym.T, sym.x, sym.p, sym.clocks, sym.sigma],
+                                   [sw], ["t", "T", "x", "p", "clk", "sigma"], ["g"]))
         maps = (("phys", ca.vertcat(pt.q, pt.dq, pt.k), "x", "xp"),
                 ("chart", c.from_physical(sym.x, sym.sig, sym.sigma, sym.par, lay), "xp", "x_chart"),
                 ("side", c.side(sym.x, sym.sig, sym.sigma, sym.par, lay), "x", "side"))

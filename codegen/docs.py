@@ -47,6 +47,10 @@ def automaton_tables() -> str:
                 tr = a.transition(w.event, m)
                 out.append(_row([m, w.event, "g_" + w.condition.text(), _targets(tr),
                                  ", ".join(f"{r} := t" for r in tr.resets) or "-"]))
+            for w in a.checks.get(m, ()):
+                tr = a.transition(w.event, m)
+                out.append(_row([m, w.event, "g_" + w.condition.text() + " at a step's end", _targets(tr),
+                                 ", ".join(f"{r} := t" for r in tr.resets) or "-"]))
             for tm in a.timers.get(m, ()):
                 tr = a.transition(tm.event, m)
                 out.append(_row([m, tm.event, f"t = {tm.clock} + {tm.delay}", _targets(tr),

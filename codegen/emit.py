@@ -103,6 +103,10 @@ def _model_header(lay: P.Layout, functions: list[ca.Function]) -> str:
               "/* clk: the VIB_NCLOCKS clocks of the automaton */",
               "int vib_switch_T(int chart, double t, const double *T, const double *x, const double *p,",
               "                 const double *clk, double sigma, double *g);",
+              "/* the same vector with the quantities of the step-end checks too (vib_switch_T",
+              " * gives constants in their place) */",
+              "int vib_check_T(int chart, double t, const double *T, const double *x, const double *p,",
+              "                const double *clk, double sigma, double *g);",
               "/* the physical state xp of the chart's x, and the chart's x of a physical xp */",
               "int vib_phys_T(int chart, const double *T, const double *x, const double *p, double sigma,",
               "               double *xp);",
@@ -157,7 +161,7 @@ def _model_source(lay: P.Layout, functions: list[ca.Function]) -> str:
         body += [f"static const vib_casadi_fn {kind}_table[VIB_NCHARTS][VIB_NMODES] = {{\n{rows}}};", ""]
     body += ["static const vib_casadi_fn out_table[VIB_NMODES] = {"
              + ", ".join(f"vib_casadi_out_{m}" for m in P.MODES) + "};", ""]
-    for kind in ("switch", "phys", "chart", "side"):
+    for kind in ("switch", "check", "phys", "chart", "side"):
         body += [f"static const vib_casadi_fn {kind}_table[VIB_NCHARTS] = {{"
                  + ", ".join(f"vib_casadi_{kind}_{c.name}" for c in charts.charts_of(lay)) + "};", ""]
     for kind, res in (("rhs", "xdot"), ("jac", "J")):
@@ -175,7 +179,11 @@ def _model_source(lay: P.Layout, functions: list[ca.Function]) -> str:
              "int vib_switch_T(int chart, double t, const double *T, const double *x, const double *p,",
              "                 const double *clk, double sigma, double *g) {",
              "  if (chart < 0 || chart >= VIB_NCHARTS) return -1;",
-             "  return call(switch_table[chart], &t, T, x, p, clk, &sigma, g);", "}", ""]
+             "  return call(switch_table[chart], &t, T, x, p, clk, &sigma, g);", "}", "",
+             "int vib_check_T(int chart, double t, const double *T, const double *x, const double *p,",
+             "                const double *clk, double sigma, double *g) {",
+             "  if (chart < 0 || chart >= VIB_NCHARTS) return -1;",
+             "  return call(check_table[chart], &t, T, x, p, clk, &sigma, g);", "}", ""]
     for kind, xin, res in (("phys", "x", "xp"), ("chart", "xp", "x"), ("side", "x", "side")):
         body += [f"int vib_{kind}_T(int chart, const double *T, const double *{xin}, const double *p, double sigma,",
                  f"    double *{res}) {{",

@@ -68,6 +68,13 @@ def _mode_spec(lay: P.Layout, a: A.Automaton, mode: str, indent: str) -> list[st
         for w in ws:
             lines.append(f"{indent}        {{{c_name('VIB_EV', w.event)}, {_cond(w.condition)}}},")
         lines.append(f"{indent}    }},")
+    cs = a.checks.get(mode, ())
+    lines.append(f"{indent}    .n_check = {len(cs)},")
+    if cs:
+        lines.append(f"{indent}    .check = {{")
+        for w in cs:
+            lines.append(f"{indent}        {{{c_name('VIB_EV', w.event)}, {_cond(w.condition)}}},")
+        lines.append(f"{indent}    }},")
     ts = a.timers.get(mode, ())
     lines.append(f"{indent}    .n_timer = {len(ts)},")
     if ts:

@@ -20,6 +20,7 @@
 #define HYB_MAX_WATCH 4   /* located events watched per mode */
 #define HYB_MAX_TIMER 2   /* timed events per mode */
 #define HYB_MAX_CHOICE 4  /* alternatives of a mode selection rule */
+#define HYB_MAX_CHECK 2   /* step-end checks per mode */
 
 typedef struct {
     int g;           /* index into the switching functions */
@@ -62,6 +63,8 @@ typedef struct {
     hyb_watch watch[HYB_MAX_WATCH];
     int n_timer;
     hyb_timer timer[HYB_MAX_TIMER];
+    int n_check;                    /* conditions tested at each accepted step's end (vib_check_T) */
+    hyb_watch check[HYB_MAX_CHECK];
     hyb_target on[VIB_NEVENTS + 1]; /* indexed by event code */
 } hyb_mode_spec;
 

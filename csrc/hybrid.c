@@ -560,6 +560,22 @@ static int relocate(run *R, step_probe *q, const hyb_watch *w, double theta, dou
     return s->status != R5_OK ? map_r5(s->status) : HYB_OK;
 }
 
+/* step_end_check: the event of the first of the mode's step-end checks that holds at the
+ * step's end (0: none; -1: the check function failed). */
+static int step_end_check(run *R, const hyb_mode_spec *m) {
+    int n = 0;
+    for (int k = 0; k < m->n_check; ++k) n += watched(R, &m->check[k]);
+    if (!n) return 0;
+    const r5_solver *s = R->s;
+    const double *T = field_time(&R->fc, s->t);
+    double g[VIB_NSW];
+    if (!T || vib_check_T(R->fc.chart, s->t, T, s->y, R->p, R->clk, R->fc.sigma, g) != 0) return -1;
+    for (int k = 0; k < m->n_check; ++k)
+        if (watched(R, &m->check[k]) && holds(&m->check[k].cond, cond_G(&m->check[k].cond, g, R->cfg->hysteresis)))
+            return m->check[k].event;
+    return 0;
+}
+
 /* take_step: one step to at most t_stop, then the event on it, if any, located and the
  * step cut there; a step that ends on its timer's time fires the timer. */
 static int take_step(run *R, double t_stop, int timer, double t_timer, pass *P) {
@@ -586,6 +602,9 @@ static int take_step(run *R, double t_stop, int timer, double t_timer, pass *P) 
             P->event = m->timer[timer].event;
             P->t = s->t;
         }
+        if (!P->event) P->event = step_end_check(R, m);
+        if (P->event < 0) return HYB_MODEL_ERROR;
+        if (P->event) P->t = s->t;
         return HYB_OK;
     }
     P->event = m->watch[k].event;

@@ -236,7 +236,9 @@ class Automaton:
     wins when two events fall at the same time); modes not listed watch nothing.
     ``chart`` names the coordinates the integrator uses (:mod:`vibrissa.model.charts`),
     ``mode_charts`` those of modes integrated in another chart (the state is mapped
-    through physical coordinates at the switch)."""
+    through physical coordinates at the switch). ``checks`` maps a mode to conditions
+    tested at the end of every accepted step, not located in time: for a switch where
+    the law does not change (the event is at the step's end)."""
 
     name: str
     description: str
@@ -247,6 +249,7 @@ class Automaton:
     timers: Mapping[str, tuple[Timer, ...]] = field(default_factory=dict)
     transitions: tuple[Transition, ...] = ()
     mode_charts: Mapping[str, str] = field(default_factory=dict)
+    checks: Mapping[str, tuple[Watch, ...]] = field(default_factory=dict)
 
     def chart_of(self, mode: str) -> str:
         """The chart mode ``mode`` is integrated in."""
@@ -294,8 +297,7 @@ AUTOMATA: tuple[Automaton, ...] = (
         initial=(Initial(Choice("hold", INSIDE_NOW), "entry"),
                  Initial(Choice("grow_sqrt", BELOW_SWITCH)), Initial(Choice("grow_sq"))),
         watches={"grow_sq": (Watch("entry", INSIDE_NOW), Watch("exponent", BELOW_SWITCH)),
-                 "grow_sqrt": (Watch("entry", INSIDE_NOW), Watch("exponent", AT_OR_ABOVE_SWITCH),
-                               Watch("settle", SETTLED)),
+                 "grow_sqrt": (Watch("entry", INSIDE_NOW), Watch("exponent", AT_OR_ABOVE_SWITCH)),
                  "slide": (Watch("entry", INSIDE_NOW), Watch("exponent", AT_OR_ABOVE_SWITCH),
                            Watch("unsettle", SLIDE_ENDS)),
                  "hold": (Watch("exit", EXITED),), "decay": (Watch("exit", EXITED),)},
@@ -309,6 +311,7 @@ AUTOMATA: tuple[Automaton, ...] = (
                      Transition("settle", ("grow_sqrt",), (Choice("slide"),)),
                      Transition("unsettle", ("slide",), (Choice("grow_sqrt"),))),
         mode_charts={"slide": "slide"},
+        checks={"grow_sqrt": (Watch("settle", SETTLED),)},
     ),
 )
 AUTOMATON_INDEX: dict[str, int] = {a.name: i for i, a in enumerate(AUTOMATA)}
@@ -342,7 +345,7 @@ def check(a: Automaton) -> None:
                 need(c.when.g in SWITCH_INDEX, f"{where}: unknown switching function {c.when.g!r}")
 
     check_choices([i.choice for i in a.initial], "initial rule")
-    for m, ws in list(a.watches.items()) + list(a.timers.items()):
+    for m, ws in list(a.watches.items()) + list(a.timers.items()) + list(a.checks.items()):
         need(m in a.modes, f"watches of {m!r}, which is not one of its modes")
         for w in ws:
             need(w.event in EVENT_INDEX, f"unknown event {w.event!r}")
