@@ -1,12 +1,13 @@
 """Event counts, steps and time of the two-exponent adaptor against rtol, beside decay.
 
-    python benchmarks/dual_convergence.py [--horizon 40] [--repeat 3] [--rtol 1e-6,1e-8,1e-10] [--sliding on|off]
+    python benchmarks/dual_convergence.py [--horizon 40] [--repeat 3] [--rtol 1e-6,1e-8,1e-10] [--sliding on|off|both]
 
 For each paper mode, the decay adaptor (9) and the two-exponent adaptor ('dual', tube
 chart) over the horizon at each rtol (defaults for everything else): entries / exits /
 decay starts, accepted steps, wall time (median of --repeat runs), k(t_end) relative to
 the tightest rtol, and the ratio of dual to decay steps and time at the same rtol,
-measured in the same run.
+measured in the same run; with ``--sliding both`` also the dual adaptor with the slide
+mode off, and the on/off ratios of its steps and time.
 """
 from __future__ import annotations
 
@@ -31,31 +32,37 @@ def main() -> None:
     ap.add_argument("--horizon", type=float, default=40.0)
     ap.add_argument("--repeat", type=int, default=3)
     ap.add_argument("--rtol", default="1e-6,1e-8,1e-10")
-    ap.add_argument("--sliding", default="on", choices=("on", "off"),
-                    help="the solver option sliding (off: the oscillation resolved throughout)")
+    ap.add_argument("--sliding", default="on", choices=("on", "off", "both"),
+                    help="the dual adaptor's solver option sliding (off: the oscillation resolved "
+                         "throughout; both: each, and the on/off ratios of steps and time)")
     a = ap.parse_args()
     rtols = [float(r) for r in a.rtol.split(",")]
+    slidings = ("on", "off") if a.sliding == "both" else (a.sliding,)
+    rows = [("decay", "on")] + [("dual", sl) for sl in slidings]
     print(f"horizon {a.horizon:g} s, medians of {a.repeat}; hysteresis {vibrissa.SolverOptions().hysteresis:g} rad")
-    print("| mode | adaptor | rtol | entries/exits/decays | steps | ms | k rel. to tightest | dual/decay steps | dual/decay time |")
-    print("|---|---|---|---|---:|---:|---:|---:|---:|")
+    print("| mode | adaptor | sliding | rtol | entries/exits/decays | steps | ms | k rel. to tightest "
+          "| dual/decay steps | dual/decay time | on/off steps | on/off time |")
+    print("|---|---|---|---|---|---:|---:|---:|---:|---:|---:|---:|")
     for mode in ("passive", "exploratory", "foveal"):
         res = {}
-        for ad in ("decay", "dual"):
+        for ad, sl in rows:
             sc = vibrissa.Scenario.paper(mode, ad, t_end=a.horizon)
             for r in rtols:
-                res[ad, r] = run(sc, r, a.repeat, a.sliding)
-        for ad in ("decay", "dual"):
-            k_ref = res[ad, rtols[-1]][0].k[-1]
+                res[ad, sl, r] = run(sc, r, a.repeat, sl)
+        for ad, sl in rows:
+            k_ref = res[ad, sl, rtols[-1]][0].k[-1]
             for r in rtols:
-                tr, wall = res[ad, r]
-                ratio = ""
+                tr, wall = res[ad, sl, r]
+                ratios = [" ", " ", " ", " "]
                 if ad == "dual":
-                    d, w = res["decay", r]
-                    ratio = f"{tr.stats['accepted'] / d.stats['accepted']:.1f} | {wall / w:.1f}"
-                else:
-                    ratio = " | "
-                print(f"| {mode} | {ad} | {r:g} | {len(tr.entries)}/{len(tr.exits)}/{len(tr.decay_starts)} | "
-                      f"{tr.stats['accepted']} | {1e3 * wall:.1f} | {abs(tr.k[-1] - k_ref) / k_ref:.1e} | {ratio} |",
+                    d, w = res["decay", "on", r]
+                    ratios[:2] = f"{tr.stats['accepted'] / d.stats['accepted']:.1f}", f"{wall / w:.1f}"
+                    if sl == "on" and ("dual", "off", r) in res:
+                        o, wo = res["dual", "off", r]
+                        ratios[2:] = f"{tr.stats['accepted'] / o.stats['accepted']:.2f}", f"{wall / wo:.2f}"
+                print(f"| {mode} | {ad} | {sl if ad == 'dual' else ''} | {r:g} | "
+                      f"{len(tr.entries)}/{len(tr.exits)}/{len(tr.decay_starts)} | {tr.stats['accepted']} | "
+                      f"{1e3 * wall:.1f} | {abs(tr.k[-1] - k_ref) / k_ref:.1e} | {' | '.join(ratios)} |",
                       flush=True)
 
 

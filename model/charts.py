@@ -78,12 +78,13 @@ TUBE_ATOL_MIN = 1e-13
 #: absolute tolerance SLIDE_RESOLUTION x rtol: the tube distance to that relative
 #: accuracy, an oscillation about the sliding offset below it not at all (the method
 #: damps it), while k and the other components keep the run's tolerances. Measured
-#: (docs/hybrid.md, "The slide mode"): a fixed 1e-3 left a deviation that seeded an
-#: oscillation at the hand back to the tube chart and a bounce at some tolerances
-#: (exploratory: 709 / 709 / 708 entries over 40 s at rtol 1e-6 / 1e-8 / 1e-10); a fixed
-#: 1e-5 made k plateau at ~2e-7 against the unreduced law; 10 rtol has the unreduced
-#: law's counts at the three and k converging with rtol.
-SLIDE_RESOLUTION = 10.0
+#: (docs/hybrid.md, "The slide mode"): a fixed 1e-3 left a deviation that seeded a
+#: bounce at the hand back to the tube chart (exploratory: 709 / 709 / 708 entries over
+#: 40 s at rtol 1e-6 / 1e-8 / 1e-10); a fixed 1e-5 made k plateau at ~2e-7 against the
+#: unreduced law; 10 rtol ended a phase early enough at rtol 1e-6 for its tangential
+#: entry to re-exit (710 / 708 / 708); 1 rtol has the unreduced law's counts at the three
+#: and k converging with rtol, at 0.5 % more steps than 10 rtol.
+SLIDE_RESOLUTION = 1.0
 
 #: Floor of s under the square root of omega (rad): keeps the slide chart's maps finite
 #: where the runtime evaluates them outside their domain (s <= 0, never integrated).

@@ -10,12 +10,15 @@ from __future__ import annotations
 
 from collections.abc import Mapping
 from functools import lru_cache
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import casadi as ca
 import numpy as np
 
 from .mechanics import EquationsOfMotion, MultibodySystem, Scalar
+
+if TYPE_CHECKING:
+    from .normal_form import IOModel
 
 #: Names of the plant parameters, in the order used by :func:`plant_symbols`.
 PLANT_PARAMETERS: tuple[str, ...] = ("m", "c", "d", "L", "a", "g")

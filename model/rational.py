@@ -250,7 +250,6 @@ def to_rational(expr: ca.SX) -> Rational:
     f = ca.Function("f", syms, [expr])
     work: dict[int, Rational] = {}
     result: Rational | None = None
-    trig_cache: dict[int, tuple[str, str]] = {}
     for k in range(f.n_instructions()):
         op = f.instruction_id(k)
         ins = f.instruction_input(k)
