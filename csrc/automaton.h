@@ -20,6 +20,7 @@
 #define HYB_MAX_WATCH 4   /* located events watched per mode */
 #define HYB_MAX_TIMER 2   /* timed events per mode */
 #define HYB_MAX_CHOICE 4  /* alternatives of a mode selection rule */
+#define HYB_MAX_CHECK 2   /* step-end checks per mode */
 
 typedef struct {
     int g;           /* index into the switching functions */
@@ -62,6 +63,8 @@ typedef struct {
     hyb_watch watch[HYB_MAX_WATCH];
     int n_timer;
     hyb_timer timer[HYB_MAX_TIMER];
+    int n_check;                    /* conditions tested at each accepted step's end (vib_check_T) */
+    hyb_watch check[HYB_MAX_CHECK];
     hyb_target on[VIB_NEVENTS + 1]; /* indexed by event code */
 } hyb_mode_spec;
 
@@ -74,11 +77,13 @@ typedef struct {
     double atol_scale[VIB_NX];      /* absolute tolerance per component / the run's atol */
     double hysteresis_scale[VIB_NX];/* ... at least this times the run's hysteresis */
     double atol_min;                /* the run's atol is taken as at least this (see charts.py) */
+    double atol_rtol[VIB_NX];       /* > 0: the absolute tolerance is this times the run's rtol */
 } hyb_chart;
 
 typedef struct {
     const char *name;
     int chart;                      /* index into VIB_CHARTS */
+    int mode_chart[VIB_NMODES];     /* the chart each mode is integrated in */
     int n_initial;
     hyb_choice initial[HYB_MAX_CHOICE];
     hyb_mode_spec mode[VIB_NMODES]; /* modes the automaton does not use: all empty */
