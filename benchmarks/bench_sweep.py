@@ -14,6 +14,10 @@ workers. A sampled subset of the same points is integrated
   which is smooth (C^1) and needs no events; for a like-for-like number the sweep backend is
   timed on the same monotone points too.
 
+``--earlier`` also times the earlier method (physical coordinates, hysteresis 1e-10 rad)
+and ``--sliding-off`` the default with the two-exponent adaptor's slide mode off, each on
+the same grid in the same run, with the ratios of points/s.
+
 With ``--distributed`` it measures the dask path instead (vibrissa[distributed]), in one
 run on one grid (default 6 x 6 x 6 = 216 points of the 10-s foveal dual case), the three
 paths taking turns ``--repeat`` times:
@@ -30,7 +34,7 @@ paths taking turns ``--repeat`` times:
 
 Medians of ``--repeat`` runs (the machine is shared).
 
-Run:  python benchmarks/bench_sweep.py [--n 10] [--sample 5] [--earlier] [--json FILE]
+Run:  python benchmarks/bench_sweep.py [--n 10] [--sample 5] [--earlier] [--sliding-off] [--json FILE]
       python benchmarks/bench_sweep.py --distributed [--dist-n 6] [--dist-t-end 10] [--repeat 3]
 """
 from __future__ import annotations
@@ -331,6 +335,8 @@ def main(argv=None) -> int:
     ap.add_argument("--no-reference", action="store_true", help="skip the scipy Radau reference")
     ap.add_argument("--earlier", action="store_true",
                     help="also time the earlier method (coordinates=physical, hysteresis 1e-10) on the grid")
+    ap.add_argument("--sliding-off", action="store_true",
+                    help="also time the default with the dual adaptor's slide mode off (sliding='off')")
     ap.add_argument("--no-casadi", action="store_true", help="skip CasADi CVODES")
     ap.add_argument("--json", metavar="FILE", help="also write the results as JSON")
     ap.add_argument("--distributed", action="store_true",
@@ -378,6 +384,17 @@ def main(argv=None) -> int:
                                              "exits_mean": float(np.nanmean(ds.exits.values))})
     if 1 in rates and 2 in rates:
         results["scaling_2_over_1"] = rates[2] / rates[1]
+    if args.sliding_off:
+        # the same law with its oscillation about the sliding offset resolved throughout
+        unslid = dict(sweep_options, sliding="off")
+        for w in [int(x) for x in args.workers.split(",")]:
+            seconds, cpu, ds = time_sweep(base, axes, w, args.repeat, unslid)
+            failed = int((ds.status.values != 0).sum())
+            r = add(f"vibrissa.sweep, sliding off, {w} worker{'s' if w > 1 else ''}", "dual", n_points,
+                    seconds, cpu, failed, f"the slide mode off; hysteresis {hyst_text}")
+            if w in rates:
+                results.setdefault("sliding_on_over_off", {})[w] = rates[w] / r
+                print(f"  sliding on / off points/s, {w} worker(s): {rates[w] / r:.2f}", file=sys.stderr)
     if args.earlier:
         # the earlier method for the same grid, in the same run: the two-exponent law in
         # physical coordinates with the hysteresis that kept it cheap (docs/hybrid.md)

@@ -1,24 +1,49 @@
 """Event counts, steps and time of the two-exponent adaptor against rtol, beside decay.
 
     python benchmarks/dual_convergence.py [--horizon 40] [--repeat 3] [--rtol 1e-6,1e-8,1e-10] [--sliding on|off|both]
+        [--instructions] [--gamma G]
 
 For each paper mode, the decay adaptor (9) and the two-exponent adaptor ('dual', tube
 chart) over the horizon at each rtol (defaults for everything else): entries / exits /
 decay starts, accepted steps, wall time (median of --repeat runs), k(t_end) relative to
 the tightest rtol, and the ratio of dual to decay steps and time at the same rtol,
 measured in the same run; with ``--sliding both`` also the dual adaptor with the slide
-mode off, and the on/off ratios of its steps and time.
+mode off, and the on/off ratios of its steps and time. ``--instructions`` replaces the wall
+times by the machine instructions executed in the extension (valgrind's callgrind: exact,
+independent of the load on a shared machine; ~50x slower to run), ``--gamma`` sets every
+scenario's gamma.
 """
 from __future__ import annotations
 
 import argparse
 import statistics
+import sys
 import time
+from pathlib import Path
 
 import vibrissa
 
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from _timing import instructions  # noqa: E402  (benchmarks/_timing.py)
 
-def run(sc, rtol, repeat, sliding="on"):
+#: One run under callgrind (``--instructions``): mode, adaptor, horizon, rtol, sliding, gamma.
+INSTRUCTIONS = r'''
+import sys, vibrissa
+mode, adaptor, horizon, rtol, sliding, gamma = sys.argv[1:7]
+sc = vibrissa.Scenario.paper(mode, adaptor, t_end=float(horizon))
+if gamma != "paper":
+    sc = sc.replace(gamma=float(gamma))
+vibrissa.simulate(sc, rtol=float(rtol), max_steps=10**9, sliding=sliding)
+'''
+
+
+def run(sc, rtol, repeat, sliding="on", count=False, gamma="paper", mode=""):
+    """The run's trajectory and its median wall time (s), or with ``count`` its
+    instructions in simulate_batch (callgrind; the trajectory from one plain run)."""
+    if count:
+        n = instructions(INSTRUCTIONS, [mode, sc.adaptor, repr(sc.t_end), repr(rtol), sliding, gamma],
+                         f"{mode}.{sc.adaptor}.{rtol:g}.{sliding}")
+        return vibrissa.simulate(sc, rtol=rtol, max_steps=10**9, sliding=sliding), float(n)
     times, tr = [], None
     for _ in range(repeat):
         t0 = time.perf_counter()
@@ -35,20 +60,29 @@ def main() -> None:
     ap.add_argument("--sliding", default="on", choices=("on", "off", "both"),
                     help="the dual adaptor's solver option sliding (off: the oscillation resolved "
                          "throughout; both: each, and the on/off ratios of steps and time)")
+    ap.add_argument("--instructions", action="store_true",
+                    help="count machine instructions in simulate_batch (callgrind, independent of the "
+                         "machine's load) instead of timing")
+    ap.add_argument("--gamma", default="paper", help="gamma of every scenario (default: the paper's)")
     a = ap.parse_args()
     rtols = [float(r) for r in a.rtol.split(",")]
     slidings = ("on", "off") if a.sliding == "both" else (a.sliding,)
     rows = [("decay", "on")] + [("dual", sl) for sl in slidings]
-    print(f"horizon {a.horizon:g} s, medians of {a.repeat}; hysteresis {vibrissa.SolverOptions().hysteresis:g} rad")
-    print("| mode | adaptor | sliding | rtol | entries/exits/decays | steps | ms | k rel. to tightest "
+    cost = "M instructions" if a.instructions else "ms"
+    print(f"horizon {a.horizon:g} s, " + ("instructions in simulate_batch (callgrind)" if a.instructions
+                                          else f"medians of {a.repeat}")
+          + f"; hysteresis {vibrissa.SolverOptions().hysteresis:g} rad; gamma {a.gamma}")
+    print(f"| mode | adaptor | sliding | rtol | entries/exits/decays | steps | {cost} | k rel. to tightest "
           "| dual/decay steps | dual/decay time | on/off steps | on/off time |")
     print("|---|---|---|---|---|---:|---:|---:|---:|---:|---:|---:|")
     for mode in ("passive", "exploratory", "foveal"):
         res = {}
         for ad, sl in rows:
             sc = vibrissa.Scenario.paper(mode, ad, t_end=a.horizon)
+            if a.gamma != "paper":
+                sc = sc.replace(gamma=float(a.gamma))
             for r in rtols:
-                res[ad, sl, r] = run(sc, r, a.repeat, sl)
+                res[ad, sl, r] = run(sc, r, a.repeat, sl, a.instructions, a.gamma, mode)
         for ad, sl in rows:
             k_ref = res[ad, sl, rtols[-1]][0].k[-1]
             for r in rtols:
@@ -62,7 +96,7 @@ def main() -> None:
                         ratios[2:] = f"{tr.stats['accepted'] / o.stats['accepted']:.2f}", f"{wall / wo:.2f}"
                 print(f"| {mode} | {ad} | {sl if ad == 'dual' else ''} | {r:g} | "
                       f"{len(tr.entries)}/{len(tr.exits)}/{len(tr.decay_starts)} | {tr.stats['accepted']} | "
-                      f"{1e3 * wall:.1f} | {abs(tr.k[-1] - k_ref) / k_ref:.1e} | {' | '.join(ratios)} |",
+                      f"{(1e-6 if a.instructions else 1e3) * wall:.1f} | {abs(tr.k[-1] - k_ref) / k_ref:.1e} | {' | '.join(ratios)} |",
                       flush=True)
 
 

@@ -29,6 +29,9 @@ import sys
 import tempfile
 from pathlib import Path
 
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from _timing import instructions as count_instructions  # noqa: E402  (benchmarks/_timing.py)
+
 ROOT = Path(__file__).resolve().parents[1]
 
 WORKLOAD = r'''
@@ -63,19 +66,13 @@ vibrissa.simulate(vibrissa.Scenario.paper(case[0], case[1], t_end=horizon))
 CASES = [f"{m}/{a}" for m in ("passive", "exploratory", "foveal") for a in ("monotone", "decay", "dual")]
 
 
-def instructions(site: Path | None, horizon: float, case: str, tmp: Path) -> int:
+def instructions(site: Path | None, horizon: float, case: str) -> int:
     """Instructions executed in simulate_batch for one case (callgrind)."""
     env = {k: v for k, v in os.environ.items() if k != "PYTHONPATH"}
     if site is not None:
         env["PYTHONPATH"] = str(site)
-    out = tmp / f"cg.{os.getpid()}.{case.replace('/', '_')}.{'rev' if site else 'this'}"
-    subprocess.run(["valgrind", "--tool=callgrind", "--collect-atstart=no", "--toggle-collect=simulate_batch",
-                    f"--callgrind-out-file={out}", sys.executable, "-c", INSTRUCTIONS, str(horizon), case],
-                   env=env, check=True, capture_output=True, cwd=tempfile.gettempdir())
-    for line in out.read_text().splitlines():
-        if line.startswith("summary:") or line.startswith("totals:"):
-            return int(line.split()[1])
-    raise RuntimeError(f"no instruction count in {out}")
+    tag = f"{case.replace('/', '_')}.{'rev' if site else 'this'}"
+    return count_instructions(INSTRUCTIONS, [str(horizon), case], tag, env)
 
 
 def build(rev: str, tmp: Path) -> Path:
@@ -113,7 +110,7 @@ def main() -> None:
                 print(f"{'case':24s} {'this (Ir)':>14s} {args.rev + ' (Ir)':>14s} {'ratio':>7s}")
                 tot = [0, 0]
                 for case in CASES:
-                    a, b = instructions(None, args.horizon, case, tmp), instructions(site, args.horizon, case, tmp)
+                    a, b = instructions(None, args.horizon, case), instructions(site, args.horizon, case)
                     tot[0] += a
                     tot[1] += b
                     print(f"{case:24s} {a:14d} {b:14d} {a / b:7.4f}", flush=True)
