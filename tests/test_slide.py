@@ -42,7 +42,7 @@ def test_sliding_off_never_slides():
 
 @pytest.mark.parametrize("rtol", [1e-6, 1e-8, 1e-10])
 def test_the_slide_follows_the_unreduced_law_with_its_events(unreduced, rtol):
-    """Same events, and k(t_end) within rtol of the unreduced law (1.5e-9, 2e-10, 5e-13
+    """Same events, and k(t_end) within rtol of the unreduced law (2.2e-9, 6e-11, 1.3e-13
     measured): the error shrinks with rtol."""
     tr = simulate(SC, rtol=rtol)
     for name in ("entries", "exits"):
@@ -53,7 +53,7 @@ def test_the_slide_follows_the_unreduced_law_with_its_events(unreduced, rtol):
 
 def test_the_slide_takes_fewer_steps():
     on, off = simulate(SC, rtol=1e-6, t_eval=[]), simulate(SC, rtol=1e-6, t_eval=[], sliding="off")
-    assert on.stats["accepted"] < 0.9 * off.stats["accepted"]   # 35 257 against 43 419
+    assert on.stats["accepted"] < 0.9 * off.stats["accepted"]   # 35 667 against 43 419
 
 
 def test_the_slide_chart_holds_outside_the_tube_only():

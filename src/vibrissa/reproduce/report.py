@@ -138,7 +138,9 @@ def decisions(results: Sequence[CaseResult], sim_defaults: dict[str, Any]) -> li
         + ". A hysteresis h > 0 recognises an exit only once |e| - lambda reaches h (docs/hybrid.md); the "
         "default is a resolution floor, far below the square-root law's sliding offsets. The two-exponent "
         "adaptor is integrated with |e| - lambda itself as a state (tube coordinates), so its entries and "
-        "exits are the law's own and do not depend on the tolerance (docs/hybrid.md, Coordinates).",
+        "exits are the law's own and do not depend on the tolerance (docs/hybrid.md, Coordinates); once a "
+        "sliding phase has settled, the same law is integrated in ln(|e| - lambda) with the decayed "
+        "oscillation about its offset left unresolved (docs/hybrid.md, The slide mode).",
         f"- **Metrics** (docs/metrics.md): transient T_tr = {fmt(M.T_TRANSIENT)} s; gust window G = "
         f"[{fmt(M.gust_window(base.gust_time, base.gust_width)[0])}, "
         f"{fmt(M.gust_window(base.gust_time, base.gust_width)[1])}] s; D_q = ptp(q on G) / max ptp(q) on the "
