@@ -75,6 +75,7 @@ def test_metadata_states_versions_license_and_typing():
     assert "MIT License" in (ROOT / "LICENSE").read_text() and "vibrissa developers" in (ROOT / "LICENSE").read_text()
 
 
+@pytest.mark.slow  # ~1 min: builds the extension and a venv; the sdist's contents are checked above
 def test_wheel_built_from_the_sdist_alone_works_in_a_fresh_venv(sdist, tmp_path):
     # unpack the sdist far from the checkout, build the wheel from it alone
     with tarfile.open(sdist) as tar:
