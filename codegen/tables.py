@@ -61,20 +61,14 @@ def _choice(ch: A.Choice, event: str | None = None) -> str:
 
 def _mode_spec(lay: P.Layout, a: A.Automaton, mode: str, indent: str) -> list[str]:
     lines = [f"{indent}[{c_name('VIB_MODE', mode)}] = {{"]
-    ws = a.watches.get(mode, ())
-    lines.append(f"{indent}    .n_watch = {len(ws)},")
-    if ws:
-        lines.append(f"{indent}    .watch = {{")
-        for w in ws:
-            lines.append(f"{indent}        {{{c_name('VIB_EV', w.event)}, {_cond(w.condition)}}},")
-        lines.append(f"{indent}    }},")
-    cs = a.checks.get(mode, ())
-    lines.append(f"{indent}    .n_check = {len(cs)},")
-    if cs:
-        lines.append(f"{indent}    .check = {{")
-        for w in cs:
-            lines.append(f"{indent}        {{{c_name('VIB_EV', w.event)}, {_cond(w.condition)}}},")
-        lines.append(f"{indent}    }},")
+    for field, watches in (("watch", a.watches), ("check", a.checks)):  # located / step-end
+        ws = watches.get(mode, ())
+        lines.append(f"{indent}    .n_{field} = {len(ws)},")
+        if ws:
+            lines.append(f"{indent}    .{field} = {{")
+            for w in ws:
+                lines.append(f"{indent}        {{{c_name('VIB_EV', w.event)}, {_cond(w.condition)}}},")
+            lines.append(f"{indent}    }},")
     ts = a.timers.get(mode, ())
     lines.append(f"{indent}    .n_timer = {len(ts)},")
     if ts:
