@@ -1,7 +1,7 @@
 """Event counts, steps and time of the two-exponent adaptor against rtol, beside decay.
 
     python benchmarks/dual_convergence.py [--horizon 40] [--repeat 3] [--rtol 1e-6,1e-8,1e-10] [--sliding on|off|both]
-        [--instructions] [--gamma G]
+        [--instructions] [--gamma G] [--plant P] [--modes M,...]
 
 For each paper mode, the decay adaptor (9) and the two-exponent adaptor ('dual', tube
 chart) over the horizon at each rtol (defaults for everything else): entries / exits /
@@ -11,7 +11,7 @@ measured in the same run; with ``--sliding both`` also the dual adaptor with the
 mode off, and the on/off ratios of its steps and time. ``--instructions`` replaces the wall
 times by the machine instructions executed in the extension (valgrind's callgrind: exact,
 independent of the load on a shared machine; ~50x slower to run), ``--gamma`` sets every
-scenario's gamma.
+scenario's gamma, ``--plant`` its plant (e.g. ``elastic:2``), ``--modes`` the modes.
 """
 from __future__ import annotations
 
@@ -26,23 +26,23 @@ import vibrissa
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from _timing import instructions  # noqa: E402  (benchmarks/_timing.py)
 
-#: One run under callgrind (``--instructions``): mode, adaptor, horizon, rtol, sliding, gamma.
+#: One run under callgrind (``--instructions``): mode, adaptor, horizon, rtol, sliding, gamma, plant.
 INSTRUCTIONS = r'''
 import sys, vibrissa
-mode, adaptor, horizon, rtol, sliding, gamma = sys.argv[1:7]
-sc = vibrissa.Scenario.paper(mode, adaptor, t_end=float(horizon))
+mode, adaptor, horizon, rtol, sliding, gamma, plant = sys.argv[1:8]
+sc = vibrissa.Scenario.paper(mode, adaptor, t_end=float(horizon), plant=plant)
 if gamma != "paper":
     sc = sc.replace(gamma=float(gamma))
 vibrissa.simulate(sc, rtol=float(rtol), max_steps=10**9, sliding=sliding)
 '''
 
 
-def run(sc, rtol, repeat, sliding="on", count=False, gamma="paper", mode=""):
+def run(sc, rtol, repeat, sliding="on", count=False, gamma="paper", mode="", plant="rod"):
     """The run's trajectory and its median wall time (s), or with ``count`` its
     instructions in simulate_batch (callgrind; the trajectory from one plain run)."""
     if count:
-        n = instructions(INSTRUCTIONS, [mode, sc.adaptor, repr(sc.t_end), repr(rtol), sliding, gamma],
-                         f"{mode}.{sc.adaptor}.{rtol:g}.{sliding}")
+        n = instructions(INSTRUCTIONS, [mode, sc.adaptor, repr(sc.t_end), repr(rtol), sliding, gamma, plant],
+                         f"{plant.replace(':', '')}.{mode}.{sc.adaptor}.{rtol:g}.{sliding}")
         return vibrissa.simulate(sc, rtol=rtol, max_steps=10**9, sliding=sliding), float(n)
     times, tr = [], None
     for _ in range(repeat):
@@ -64,6 +64,8 @@ def main() -> None:
                     help="count machine instructions in simulate_batch (callgrind, independent of the "
                          "machine's load) instead of timing")
     ap.add_argument("--gamma", default="paper", help="gamma of every scenario (default: the paper's)")
+    ap.add_argument("--plant", default="rod", help="the plant of every scenario (rod, elastic:N, ...)")
+    ap.add_argument("--modes", default="passive,exploratory,foveal")
     a = ap.parse_args()
     rtols = [float(r) for r in a.rtol.split(",")]
     slidings = ("on", "off") if a.sliding == "both" else (a.sliding,)
@@ -71,18 +73,18 @@ def main() -> None:
     cost = "M instructions" if a.instructions else "ms"
     print(f"horizon {a.horizon:g} s, " + ("instructions in simulate_batch (callgrind)" if a.instructions
                                           else f"medians of {a.repeat}")
-          + f"; hysteresis {vibrissa.SolverOptions().hysteresis:g} rad; gamma {a.gamma}")
+          + f"; hysteresis {vibrissa.SolverOptions().hysteresis:g} rad; gamma {a.gamma}; plant {a.plant}")
     print(f"| mode | adaptor | sliding | rtol | entries/exits/decays | steps | {cost} | k rel. to tightest "
           "| dual/decay steps | dual/decay time | on/off steps | on/off time |")
     print("|---|---|---|---|---|---:|---:|---:|---:|---:|---:|---:|")
-    for mode in ("passive", "exploratory", "foveal"):
+    for mode in a.modes.split(","):
         res = {}
         for ad, sl in rows:
-            sc = vibrissa.Scenario.paper(mode, ad, t_end=a.horizon)
+            sc = vibrissa.Scenario.paper(mode, ad, t_end=a.horizon, plant=a.plant)
             if a.gamma != "paper":
                 sc = sc.replace(gamma=float(a.gamma))
             for r in rtols:
-                res[ad, sl, r] = run(sc, r, a.repeat, sl, a.instructions, a.gamma, mode)
+                res[ad, sl, r] = run(sc, r, a.repeat, sl, a.instructions, a.gamma, mode, a.plant)
         for ad, sl in rows:
             k_ref = res[ad, sl, rtols[-1]][0].k[-1]
             for r in rtols:
