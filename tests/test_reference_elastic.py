@@ -282,7 +282,12 @@ CONVERGENCE = {
 }
 
 
-@pytest.mark.parametrize("case", [pytest.param(c, marks=pytest.mark.slow) if c == "dual-80ms" else c
+#: In the default run: the dual case (the hardest: bounces and sliding); the others
+#: (~9 s each) and the whole onset (~90 s) in the slow run.
+DEFAULT_CONVERGENCE = ("dual",)
+
+
+@pytest.mark.parametrize("case", [c if c in DEFAULT_CONVERGENCE else pytest.param(c, marks=pytest.mark.slow)
                                   for c in CONVERGENCE])
 def test_self_convergence_with_noise(case):
     """rtol 1e-8 against 1e-10, noise (1e-3 rad, 300 rad/s, 0.1 rad): the same event
