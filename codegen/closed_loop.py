@@ -89,10 +89,9 @@ def derived_quantities(sym: Symbols, pt, chart: charts.Chart, checks: bool = Fal
         out["slide_keep"] = charts.slide_keep(pt, sym.par, lay)
     if not checks or chart.name != "tube":
         return out
-    kdot = controller.gain_rate("grow_sqrt", pt.s, pt.k, sym.par)
-    u = controller.control(pt.e, pt.de, pt.k, kdot, sym.par)
-    qdd = lay.plant.acceleration(sym.par, pt.q, pt.dq, sym.T[0], u)
-    sdd = ca.sign(pt.e) * (qdd[lay.output_coordinate] - sym.sig["ddy_ref"] + sym.sig["ddn"])
+    # s'' under the square-root law: the tube chart's rate of its s' component
+    xdot, _, _ = mode_expressions(sym, "grow_sqrt", chart)
+    sdd = xdot[lay.n + lay.output_coordinate]
     out["settle"] = charts.settle_margin(pt, sdd, sym.par, lay)
     return out
 
