@@ -1,6 +1,6 @@
 """Accuracy of every paper case against a tight integration of the unreduced law.
 
-    python benchmarks/dual_accuracy.py [--horizon 5] [--points 2001]
+    python benchmarks/dual_accuracy.py [--horizon 5] [--points 2001] [--unreduced]
 
 For the nine paper cases (mode x adaptor) over the horizon: the extension at rtol 1e-6,
 1e-8, 1e-10 (atol 1e-3 rtol, default hysteresis and sliding) against the extension at
@@ -10,6 +10,13 @@ max |k_ref| and max |phi - phi_ref| (rad), and the entry counts of each run. (At
 1e-12 the foveal dual case stops with the step below its floor, at t = 0.38 s.) A run
 that stops early is reported by its status; where the reference stops, the case is
 compared on the horizon it reaches and the row says so.
+
+--unreduced adds the unreduced law's own spread at the default hysteresis: the largest k
+deviation from the reference of `sliding="off"` runs at (rtol, atol) in UNREDUCED. It
+bounds what any run at the default hysteresis can be expected to reach: touches at the
+ends of sliding phases (s rising by less than the hysteresis between two zeros) are
+exits and entries of the reference (h = 0) but not of these runs, and where they fall
+decides the dwell clock's start.
 """
 from __future__ import annotations
 
@@ -20,6 +27,7 @@ import numpy as np
 from vibrissa import Scenario, SimulationError, simulate
 
 RTOLS = (1e-6, 1e-8, 1e-10)
+UNREDUCED = ((1e-10, 1e-12), (1e-10, 1e-13), (1e-11, 1e-14))
 
 
 def errors(tr, ref) -> tuple[float, float]:
@@ -33,11 +41,14 @@ def main() -> None:
     ap.add_argument("--points", type=int, default=2001)
     ap.add_argument("--modes", nargs="+", default=["passive", "exploratory", "foveal"])
     ap.add_argument("--adaptors", nargs="+", default=["monotone", "decay", "dual"])
+    ap.add_argument("--unreduced", action="store_true",
+                    help="add the spread of sliding-off runs at the default hysteresis (UNREDUCED)")
     a = ap.parse_args()
     t = np.linspace(0.0, a.horizon, a.points)
     cols = " | ".join(f"rtol {r:g}: k rel / phi (rad) / entries" for r in RTOLS)
-    print(f"| mode | adaptor | {cols} | ref entries |")
-    print("|---|---|" + "---|" * (len(RTOLS) + 1))
+    extra = " | unreduced at the default hysteresis: k rel" if a.unreduced else ""
+    print(f"| mode | adaptor | {cols} | ref entries{extra} |")
+    print("|---|---|" + "---|" * (len(RTOLS) + 1 + a.unreduced))
     for mode in a.modes:
         for adaptor in a.adaptors:
             sc = Scenario.paper(mode, adaptor, t_end=a.horizon)
@@ -60,7 +71,17 @@ def main() -> None:
                     continue
                 ek, ep = errors(tr, ref)
                 cells.append(f"{ek:.1e} / {ep:.1e} / {len(tr.entries)}")
-            print(f"| {mode} | {adaptor} | " + " | ".join(cells) + f" | {len(ref.entries)}{note} |", flush=True)
+            cells.append(f"{len(ref.entries)}{note}")
+            if a.unreduced:
+                spread = []
+                for r, at in UNREDUCED:
+                    try:
+                        spread.append(errors(simulate(sc, tt, rtol=r, atol=at, max_steps=10**9, sliding="off"), ref)[0])
+                    except SimulationError as exc:
+                        spread.append(float("nan"))
+                        note += f" (unreduced at rtol {r:g}: {exc.reason})"
+                cells.append(f"{max(spread):.1e}")
+            print(f"| {mode} | {adaptor} | " + " | ".join(cells) + " |", flush=True)
 
 
 if __name__ == "__main__":

@@ -109,7 +109,8 @@ def functions(lay: P.Layout = P.ROD) -> list[ca.Function]:
     ``switch_<c>`` (t, T, x, p, clk, sigma) -> switching functions (clk: the automaton's
     clocks), ``phys_<c>`` (T, x, p, sigma) -> the physical state, ``chart_<c>`` (T, xp,
     p, sigma) -> the chart's coordinates of a physical state xp, ``side_<c>`` (T, x, p,
-    sigma) -> the side function. ``time_scale`` (t, p) -> (tau, t_next, t_valid): the
+    sigma) -> the side function; for a chart with tube maps, ``totube_<c>`` and
+    ``fromtube_<c>`` (T, x, p, sigma) -> x in the tube chart's coordinates and back. ``time_scale`` (t, p) -> (tau, t_next, t_valid): the
     shortest time scale of the time signals that act at t, where a shorter one may
     start, and until when both hold (s; :func:`signals.time_scale`).
     Expressions go through common-subexpression elimination.
@@ -141,6 +142,9 @@ def functions(lay: P.Layout = P.ROD) -> list[ca.Function]:
         maps = (("phys", ca.vertcat(pt.q, pt.dq, pt.k), "x", "xp"),
                 ("chart", c.from_physical(sym.x, sym.sig, sym.sigma, sym.par, lay), "xp", "x_chart"),
                 ("side", c.side(sym.x, sym.sig, sym.sigma, sym.par, lay), "x", "side"))
+        if c.to_tube is not None:
+            maps += (("totube", c.to_tube(sym.x, sym.sig, sym.sigma, sym.par, lay), "x", "x_tube"),
+                     ("fromtube", c.from_tube(sym.x, sym.sig, sym.sigma, sym.par, lay), "x_tube", "x"))
         for kind, expr, xin, res in maps:
             out.append(ca.Function(f"vib_casadi_{kind}_{c.name}", args, [ca.cse(expr)],
                                    ["T", xin, "p", "sigma"], [res]))

@@ -112,6 +112,12 @@ def _model_header(lay: P.Layout, functions: list[ca.Function]) -> str:
               "               double *xp);",
               "int vib_chart_T(int chart, const double *T, const double *xp, const double *p, double sigma,",
               "                double *x);",
+              "/* x in the tube chart's coordinates (same side) and back, without the physical",
+              " * state in between; -2 for a chart without these maps */",
+              "int vib_totube_T(int chart, const double *T, const double *x, const double *p, double sigma,",
+              "                 double *xt);",
+              "int vib_fromtube_T(int chart, const double *T, const double *xt, const double *p, double sigma,",
+              "                   double *x);",
               "/* the side function: the runtime flips sigma where it is < 0 */",
               "int vib_side_T(int chart, const double *T, const double *x, const double *p, double sigma,",
               "               double *side);",
@@ -184,11 +190,18 @@ def _model_source(lay: P.Layout, functions: list[ca.Function]) -> str:
              "                const double *clk, double sigma, double *g) {",
              "  if (chart < 0 || chart >= VIB_NCHARTS) return -1;",
              "  return call(check_table[chart], &t, T, x, p, clk, &sigma, g);", "}", ""]
-    for kind, xin, res in (("phys", "x", "xp"), ("chart", "xp", "x"), ("side", "x", "side")):
+    for kind in ("totube", "fromtube"):
+        body += [f"static const vib_casadi_fn {kind}_table[VIB_NCHARTS] = {{"
+                 + ", ".join(f"vib_casadi_{kind}_{c.name}" if c.to_tube else "0" for c in charts.charts_of(lay))
+                 + "};", ""]
+    for kind, xin, res in (("phys", "x", "xp"), ("chart", "xp", "x"), ("side", "x", "side"),
+                           ("totube", "x", "xt"), ("fromtube", "xt", "x")):
         body += [f"int vib_{kind}_T(int chart, const double *T, const double *{xin}, const double *p, double sigma,",
                  f"    double *{res}) {{",
-                 "  if (chart < 0 || chart >= VIB_NCHARTS) return -1;",
-                 f"  return call({kind}_table[chart], T, {xin}, p, &sigma, 0, 0, {res});", "}", ""]
+                 "  if (chart < 0 || chart >= VIB_NCHARTS) return -1;"]
+        if kind in ("totube", "fromtube"):
+            body += [f"  if (!{kind}_table[chart]) return -2;"]
+        body += [f"  return call({kind}_table[chart], T, {xin}, p, &sigma, 0, 0, {res});", "}", ""]
     body += ["int vib_time_scale(double t, const double *p, double *tau, double *t_next, double *t_valid) {",
              "  double r[3];",
              "  int rc = call(vib_casadi_time_scale, &t, p, 0, 0, 0, 0, r);",

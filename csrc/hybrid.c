@@ -628,10 +628,19 @@ static int recoordinate(run *R) {
     const int chart = R->cfg->chart >= 0 ? R->chart : R->A->mode_chart[R->mode];
     if (chart == R->fc.chart) return HYB_OK;
     r5_solver *s = R->s;
+    const double *T = field_time(&R->fc, s->t);
+    if (!T) return HYB_MODEL_ERROR;
     double xp[VIB_NX], xc[VIB_NX];
-    if (field_phys(&R->fc, s->t, s->y, xp) != 0) return HYB_MODEL_ERROR;
+    /* between charts with tube maps through the tube coordinates, which keep s exactly;
+     * otherwise through the physical state */
+    int rc = vib_totube_T(R->fc.chart, T, s->y, R->p, R->fc.sigma, xp);
+    if (rc == 0) rc = vib_fromtube_T(chart, T, xp, R->p, R->fc.sigma, xc);
+    if (rc == -2) {
+        if (field_phys(&R->fc, s->t, s->y, xp) != 0) return HYB_MODEL_ERROR;
+        rc = vib_chart_T(chart, T, xp, R->p, R->fc.sigma, xc);
+    }
     R->fc.chart = chart;
-    if (field_chart(&R->fc, s->t, xp, R->fc.sigma, xc) != 0 || !all_finite_x(xc)) return HYB_MODEL_ERROR;
+    if (rc != 0 || !all_finite_x(xc)) return HYB_MODEL_ERROR;
     memcpy(s->y, xc, sizeof xc);
     chart_atol(R->cfg, chart, s->atol_int);
     return HYB_OK;

@@ -127,7 +127,12 @@ class Chart:
     the coordinates (:attr:`Layout.output_coordinate`). ``atol_rtol`` (for the same
     three kinds of slots; None: the scaled tolerance) makes a slot's absolute tolerance
     that multiple of the run's rtol, whatever its atol. ``selectable``: the run option ``coordinates`` may
-    name the chart (a chart that holds only outside the tube is a mode's, not a run's)."""
+    name the chart (a chart that holds only outside the tube is a mode's, not a run's).
+    ``to_tube(x, sig, sigma, par, lay)`` and ``from_tube(xt, sig, sigma, par, lay)`` (sided
+    charts): x in the tube chart's coordinates on the same side and back, without the
+    physical state in between. The runtime changes between two such charts through them:
+    e = sigma (lam + s) keeps s only to the rounding of lam (2.8e-17 rad at lam = 0.2
+    rad), while the sliding offset goes down to 1e-20 rad before the slide hands back."""
 
     name: str
     sided: bool
@@ -142,6 +147,8 @@ class Chart:
     side: Callable
     atol_rtol: tuple = (None, None, None)
     selectable: bool = True
+    to_tube: Callable | None = None
+    from_tube: Callable | None = None
 
     def applies(self, lay) -> bool:
         """Whether the chart can describe the states of the layout's plant."""
@@ -283,12 +290,26 @@ def _slide_rates(x, sig, sigma, par, lay, qdd, kdot):
     return ca.vertcat(rates_q, rates_dq, kdot)
 
 
-def _slide_from_physical(xp, sig, sigma, par, lay):
+def _slide_from_tube(xt, sig, sigma, par, lay):
     n, j = lay.n, lay.output_coordinate
-    xt = _tube_from_physical(xp, sig, sigma, par, lay)
+    pt = _tube_point(xt, sig, sigma, par, lay)
     s = ca.fmax(xt[j], SLIDE_S_MIN)
-    w = xt[n + j] / (_slide_omega(s, xp[0:n], par, lay) * s)
+    w = xt[n + j] / (_slide_omega(s, pt.q, par, lay) * s)
     return _replace(_replace(xt, j, ca.log(s)), n + j, w)
+
+
+def _slide_to_tube(x, sig, sigma, par, lay):
+    n, j = lay.n, lay.output_coordinate
+    pt = _slide_point(x, sig, sigma, par, lay)
+    return _replace(_replace(x, j, pt.s), n + j, sigma * pt.de)
+
+
+def _slide_from_physical(xp, sig, sigma, par, lay):
+    return _slide_from_tube(_tube_from_physical(xp, sig, sigma, par, lay), sig, sigma, par, lay)
+
+
+def _same(x, sig, sigma, par, lay):
+    return x
 
 
 CHARTS: tuple[Chart, ...] = (
@@ -300,12 +321,14 @@ CHARTS: tuple[Chart, ...] = (
           (TUBE_ATOL_SCALE[0], TUBE_ATOL_SCALE[1], TUBE_ATOL_SCALE[2]),
           (TUBE_HYSTERESIS_SCALE[0], TUBE_HYSTERESIS_SCALE[1], TUBE_HYSTERESIS_SCALE[2]), True, TUBE_ATOL_MIN,
           _tube_point, _tube_rates, _tube_from_physical,
-          lambda x, sig, sigma, par, lay: x[lay.output_coordinate] + (1 + SIDE_FLIP) * par["lam"]),
+          lambda x, sig, sigma, par, lay: x[lay.output_coordinate] + (1 + SIDE_FLIP) * par["lam"],
+          to_tube=_same, from_tube=_same),
     Chart("slide", True, "(q, q', k) with y, y' replaced by ln s, w = s' / (omega s); s = sigma e - lam > 0",
           (1.0, 1.0, TUBE_ATOL_SCALE[2]), (0.0, 0.0, 0.0), True, TUBE_ATOL_MIN,
           _slide_point, _slide_rates, _slide_from_physical,
           lambda x, sig, sigma, par, lay: 1 + 0 * x[0],
-          atol_rtol=(SLIDE_RESOLUTION, SLIDE_RESOLUTION, None), selectable=False),
+          atol_rtol=(SLIDE_RESOLUTION, SLIDE_RESOLUTION, None), selectable=False,
+          to_tube=_slide_to_tube, from_tube=_slide_from_tube),
 )
 CHART_INDEX: dict[str, int] = {c.name: i for i, c in enumerate(CHARTS)}
 

@@ -7,11 +7,13 @@ unreduced law, on the exploratory case's first long sliding phase (t = 0.070 ...
 """
 from __future__ import annotations
 
+import casadi as ca
 import numpy as np
 import pytest
 
 from vibrissa import Scenario, SolverOptions, simulate
 from vibrissa.model import automaton as A
+from vibrissa.codegen import closed_loop as CL
 from vibrissa.model import charts
 
 SC = Scenario.paper("exploratory", adaptor="dual", t_end=0.6)
@@ -62,3 +64,37 @@ def test_the_slide_chart_holds_outside_the_tube_only():
     assert "slide" not in SolverOptions.__dataclass_fields__["coordinates"].metadata["choices"]
     with pytest.raises(ValueError, match="coordinates"):
         SolverOptions(coordinates="slide")
+
+
+def test_the_change_of_chart_keeps_s_below_the_rounding_of_lam():
+    """slide -> tube -> slide through the tube coordinates keeps s = 1e-20 rad and s' to
+    rounding; through the physical state (e = sigma (lam + s)) s is lost."""
+    sym = CL.symbols()
+    slide, tube = charts.chart("slide"), charts.chart("tube")
+    f = ca.Function("f", [sym.T, sym.x, sym.p, sym.sigma],
+                    [tube.from_physical(ca.vertcat(*[slide.point(sym.x, sym.sig, sym.sigma, sym.par, sym.lay).q,
+                                                     slide.point(sym.x, sym.sig, sym.sigma, sym.par, sym.lay).dq,
+                                                     sym.x[2]]), sym.sig, sym.sigma, sym.par, sym.lay),
+                     slide.to_tube(sym.x, sym.sig, sym.sigma, sym.par, sym.lay)])
+    back = ca.Function("b", [sym.T, sym.x, sym.p, sym.sigma], [slide.from_tube(sym.x, sym.sig, sym.sigma, sym.par, sym.lay)])
+    sc = Scenario.paper("passive", adaptor="dual")
+    p = sc.to_vector()
+    T = np.array(ca.Function("T", [sym.t, sym.p], [CL.time_signals(sym)])(1.0, p)).ravel()
+    for sigma in (1.0, -1.0):
+        xt = np.array([1e-20, -3e-13, 0.01])
+        x = np.array(back(T, xt, p, sigma)).ravel()
+        via_phys, via_tube = (np.array(v).ravel() for v in f(T, x, p, sigma))
+        np.testing.assert_allclose(via_tube, xt, rtol=1e-14, atol=0)
+        assert abs(via_phys[0] / 1e-20 - 1) > 0.5     # the physical route rounds s to lam's ulp
+
+
+def test_a_tangential_entry_after_a_slide_comes_when_the_unreduced_law_enters():
+    """The passive case's first sliding phase ends tangentially at t = 1.0487 s (s ~ a (t -
+    t_end)^2, a ~ 1e-7 rad/s^2); the slide hands back at s = 1e-20 rad, ~3e-7 s before the
+    entry. Through the physical state the tube chart entered at once (3.0e-7 s early)."""
+    sc = Scenario.paper("passive", adaptor="dual", t_end=1.1)
+    on, off = simulate(sc, rtol=1e-8, t_eval=[1.1]), simulate(sc, rtol=1e-8, t_eval=[1.1], sliding="off")
+    assert on.slide_ends.size == 1 and 1.0487 < on.slide_ends[0] < 1.0488
+    entry_on, entry_off = on.entries[on.entries > 1.0][0], off.entries[off.entries > 1.0][0]
+    assert entry_on - on.slide_ends[0] > 1e-7
+    assert abs(entry_on - entry_off) < 1e-9
