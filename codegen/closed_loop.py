@@ -110,9 +110,10 @@ def functions(lay: P.Layout = P.ROD) -> list[ca.Function]:
     clocks), ``phys_<c>`` (T, x, p, sigma) -> the physical state, ``chart_<c>`` (T, xp,
     p, sigma) -> the chart's coordinates of a physical state xp, ``side_<c>`` (T, x, p,
     sigma) -> the side function; for a chart with tube maps, ``totube_<c>`` and
-    ``fromtube_<c>`` (T, x, p, sigma) -> x in the tube chart's coordinates and back. ``time_scale`` (t, p) -> (tau, t_next, t_valid): the
-    shortest time scale of the time signals that act at t, where a shorter one may
-    start, and until when both hold (s; :func:`signals.time_scale`).
+    ``fromtube_<c>`` (T, x, p, sigma) -> x in the tube chart's coordinates and back.
+    ``time_scale`` (t, p) -> (tau, t_next, t_valid): the shortest time scale of the time
+    signals that act at t, where a shorter one may start, and until when both hold (s;
+    :func:`signals.time_scale`).
     Expressions go through common-subexpression elimination.
     """
     sym = symbols(lay)

@@ -49,6 +49,9 @@
  * vibrissa.model.charts), with per-component absolute tolerances
  * max(max(atol, atol_min) * atol_scale, hysteresis * hysteresis_scale) of the chart; the switching functions are evaluated in it (the tube chart carries
  * s = |e| - lam itself). Observers, hyb_dense and the result see the physical state.
+ * A mode in another chart maps the state at the switch: through the tube coordinates
+ * where both charts have maps to them (they keep s, which the physical error e =
+ * sigma (lam + s) rounds to lam's ulp), else through the physical state.
  *
  * Per-step observers: hyb_run calls an optional observer once at the start and once per
  * accepted (sub)step [t0, t1] (a step that ends in an event is cut at the event), with the
