@@ -235,11 +235,13 @@ SLIDE_SETTLE_MIN = 1e-17
 SLIDE_W_BACK = 10.0
 
 #: The slide mode starts where the oscillation about the offset has decayed below this
-#: fraction of it. Measured (docs/hybrid.md, "The slide mode"): at 1e-3 and 1e-4 the
-#: foveal case's short sliding phases that end in a bounce sequence of the unreduced law
-#: lose or gain bounces (592 or 599 entries over 5 s against 590); at 1e-5 every case
-#: has the unreduced law's entries at rtol 1e-6, 1e-8 and 1e-10.
-SLIDE_SETTLE = 1e-5
+#: fraction of it. Measured over 40 s (docs/hybrid.md, "The slide mode"): at 1e-4 every
+#: case has the unreduced law's entries at rtol 1e-6, 1e-8 and 1e-10, in 8 / 10 / 3 %
+#: fewer steps (passive / exploratory / foveal) than at 1e-5; at 1e-3 the foveal case
+#: gains a bounce pair at rtol 1e-6 (1294 entries against 1292) and stops with its step
+#: below the floor at 1e-10 (t = 38.26 s). (Before the change of chart through the tube
+#: coordinates, 1e-4 too changed the foveal entries: 592 over 5 s against 590.)
+SLIDE_SETTLE = 1e-4
 
 
 def settle_margin(pt: Point, sdd, par, lay):

@@ -26,7 +26,7 @@ def unreduced():
 
 def test_the_slide_starts_once_settled_and_ends_before_the_entry():
     tr = simulate(SC, rtol=1e-8)
-    # the first long phase settles ~20 ms after its exit and slides up to its entry; the
+    # the first long phase settles ~20 ms after its exit (at 0.0904 s) and slides up to its entry; the
     # next one is still sliding at t_end
     assert len(tr.slide_starts) == 2 and len(tr.slide_ends) == 1
     assert 0.09 < tr.slide_starts[0] < 0.1
@@ -55,7 +55,7 @@ def test_the_slide_follows_the_unreduced_law_with_its_events(unreduced, rtol):
 
 def test_the_slide_takes_fewer_steps():
     on, off = simulate(SC, rtol=1e-6, t_eval=[]), simulate(SC, rtol=1e-6, t_eval=[], sliding="off")
-    assert on.stats["accepted"] < 0.9 * off.stats["accepted"]   # 35 667 against 43 419
+    assert on.stats["accepted"] < 0.9 * off.stats["accepted"]   # 34 746 against 43 419
 
 
 def test_the_slide_chart_holds_outside_the_tube_only():
