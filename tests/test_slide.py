@@ -71,14 +71,12 @@ def test_the_change_of_chart_keeps_s_below_the_rounding_of_lam():
     rounding; through the physical state (e = sigma (lam + s)) s is lost."""
     sym = CL.symbols()
     slide, tube = charts.chart("slide"), charts.chart("tube")
-    f = ca.Function("f", [sym.T, sym.x, sym.p, sym.sigma],
-                    [tube.from_physical(ca.vertcat(*[slide.point(sym.x, sym.sig, sym.sigma, sym.par, sym.lay).q,
-                                                     slide.point(sym.x, sym.sig, sym.sigma, sym.par, sym.lay).dq,
-                                                     sym.x[2]]), sym.sig, sym.sigma, sym.par, sym.lay),
-                     slide.to_tube(sym.x, sym.sig, sym.sigma, sym.par, sym.lay)])
-    back = ca.Function("b", [sym.T, sym.x, sym.p, sym.sigma], [slide.from_tube(sym.x, sym.sig, sym.sigma, sym.par, sym.lay)])
-    sc = Scenario.paper("passive", adaptor="dual")
-    p = sc.to_vector()
+    args = (sym.sig, sym.sigma, sym.par, sym.lay)
+    pt = slide.point(sym.x, *args)
+    via_physical = tube.from_physical(ca.vertcat(pt.q, pt.dq, pt.k), *args)
+    f = ca.Function("f", [sym.T, sym.x, sym.p, sym.sigma], [via_physical, slide.to_tube(sym.x, *args)])
+    back = ca.Function("b", [sym.T, sym.x, sym.p, sym.sigma], [slide.from_tube(sym.x, *args)])
+    p = Scenario.paper("passive", adaptor="dual").to_vector()
     T = np.array(ca.Function("T", [sym.t, sym.p], [CL.time_signals(sym)])(1.0, p)).ravel()
     for sigma in (1.0, -1.0):
         xt = np.array([1e-20, -3e-13, 0.01])
