@@ -77,14 +77,13 @@ def main() -> None:
                 cells.append(f"{ek:.1e} / {ep:.1e} / {len(tr.entries)}")
             cells.append(f"{len(ref.entries)}{note}")
             if a.unreduced:
-                spread = []
+                spread, stopped = [], ""
                 for r, at in UNREDUCED:
                     try:
                         spread.append(errors(simulate(sc, tt, rtol=r, atol=at, max_steps=10**9, sliding="off"), ref)[0])
                     except SimulationError as exc:
-                        spread.append(float("nan"))
-                        note += f" (unreduced at rtol {r:g}: {exc.reason})"
-                cells.append(f"{max(spread):.1e}")
+                        stopped += f" (rtol {r:g}, atol {at:g} stopped: {exc.reason})"
+                cells.append((f"{max(spread):.1e}" if spread else "n/a") + stopped)
             print(f"| {mode} | {adaptor} | " + " | ".join(cells) + " |", flush=True)
 
 
