@@ -728,7 +728,13 @@ static void run_finish(run *R, int status) {
     res->mode = R->mode;
     res->st = s->st;
     switch (status) {
-    case HYB_OK: set_msg(res, "ok", 0, 0); break;
+    case HYB_OK:
+        if (s->st.floor_steps > 0)
+            set_msg(res, "ok; %.0f steps at the floor 16 eps |t| were taken above the tolerance "
+                    "(scaled error estimate up to %.3g)", (double)s->st.floor_steps, s->floor_err_max);
+        else
+            set_msg(res, "ok", 0, 0);
+        break;
     case HYB_STEP_TOO_SMALL:
         set_msg(res, "step size %.3g fell below the floor at t = %.17g", s->h, s->t); break;
     case HYB_MAX_STEPS:

@@ -325,7 +325,8 @@ static PyObject *point_dict(const point_out *o, long n_eval, int with_metrics) {
     struct { const char *k; long v; } items[] = {
         {"accepted", r->st.accepted}, {"rejected", r->st.rejected}, {"nfev", r->st.nfev},
         {"njev", r->st.njev}, {"nlu", r->st.nlu}, {"newton_failures", r->st.newton_fail},
-        {"step_attempts", r->st.steps}, {"full_newton", r->st.full_newton}, {"events", events},
+        {"step_attempts", r->st.steps}, {"full_newton", r->st.full_newton},
+        {"floor_steps", r->st.floor_steps}, {"events", events},
     };
     for (size_t k = 0; k < sizeof items / sizeof items[0]; ++k)
         if (dict_set(stats, items[k].k, PyLong_FromLong(items[k].v))) goto fail_stats;
@@ -570,7 +571,7 @@ done:
 /* ------------------------------------------------------------------ built-in test problems */
 
 typedef struct {
-    int kind;      /* 0 Van der Pol, 1 Robertson, 2 Prothero-Robinson */
+    int kind;      /* 0 Van der Pol, 1 Robertson, 2 Prothero-Robinson, 3 square-root crossing */
     double mu;
     double fail_lo, fail_hi; /* f fails for t in (fail_lo, fail_hi) (test_redo) */
 } test_ctx;
@@ -590,6 +591,10 @@ static int test_f(void *ctx, double t, const double *y, double *f) {
         return 0;
     case 2: /* y' = mu (y - sin t) + cos t: exact y = sin t from y(0) = 0 */
         f[0] = c->mu * (y[0] - sin(t)) + cos(t);
+        return 0;
+    case 3: /* y1' = -1, y2' = mu sqrt(max(y1, 0)): not smooth where y1 reaches 0 */
+        f[0] = -1.0;
+        f[1] = c->mu * sqrt(fmax(y[0], 0.0));
         return 0;
     }
     return 1;
@@ -611,36 +616,46 @@ static int test_jac(void *ctx, double t, const double *y, double *J) {
     case 2:
         J[0] = c->mu;
         return 0;
+    case 3:
+        J[0] = 0.0; J[1] = y[0] > 0.0 ? 0.5 * c->mu / sqrt(y[0]) : 0.0;
+        J[2] = 0.0; J[3] = 0.0;
+        return 0;
     }
     return 1;
 }
 
 PyDoc_STRVAR(test_problem_doc,
-"test_problem(name, y0, t_end, t_eval, rtol, atol, mu, max_steps) -> dict\n\n"
-"Integrate a built-in problem from t = 0 with the same Radau IIA integrator:\n"
-"'vdp' (Van der Pol, y2' = mu (1 - y1^2) y2 - y1), 'robertson', or 'prothero'\n"
-"(y' = mu (y - sin t) + cos t). t_eval None: accepted step points; else dense output.\n"
+"test_problem(name, y0, t_end, t_eval, rtol, atol, mu, max_steps, t0=0.0) -> dict\n\n"
+"Integrate a built-in problem from t0 to t_end with the same Radau IIA integrator:\n"
+"'vdp' (Van der Pol, y2' = mu (1 - y1^2) y2 - y1), 'robertson', 'prothero'\n"
+"(y' = mu (y - sin t) + cos t) or 'sqrt' (y1' = -1, y2' = mu sqrt(max(y1, 0)): not\n"
+"smooth where y1 reaches 0). t_eval None: accepted step points; else dense output.\n"
 "Returns status, t_stop, t (bytes or None), y (bytes, rows x n) and stats.");
 
 static PyObject *test_problem(PyObject *self, PyObject *args, PyObject *kw) {
-    static char *kwlist[] = {"name", "y0", "t_end", "t_eval", "rtol", "atol", "mu", "max_steps", NULL};
+    static char *kwlist[] = {"name", "y0", "t_end", "t_eval", "rtol", "atol", "mu", "max_steps", "t0", NULL};
     const char *name;
     PyObject *o_y0, *o_teval;
-    double t_end, rtol, atol, mu;
+    double t_end, rtol, atol, mu, t0 = 0.0;
     long long max_steps;
-    if (!PyArg_ParseTupleAndKeywords(args, kw, "sOdOdddL", kwlist, &name, &o_y0, &t_end, &o_teval,
-                                     &rtol, &atol, &mu, &max_steps))
+    if (!PyArg_ParseTupleAndKeywords(args, kw, "sOdOdddL|d", kwlist, &name, &o_y0, &t_end, &o_teval,
+                                     &rtol, &atol, &mu, &max_steps, &t0))
         return NULL;
     test_ctx c = {0, mu, 0.0, 0.0};
     int n;
     if (!strcmp(name, "vdp")) { c.kind = 0; n = 2; }
     else if (!strcmp(name, "robertson")) { c.kind = 1; n = 3; }
     else if (!strcmp(name, "prothero")) { c.kind = 2; n = 1; }
+    else if (!strcmp(name, "sqrt")) { c.kind = 3; n = 2; }
     else {
-        PyErr_Format(PyExc_ValueError, "name must be 'vdp', 'robertson' or 'prothero', got '%s'", name);
+        PyErr_Format(PyExc_ValueError, "name must be 'vdp', 'robertson', 'prothero' or 'sqrt', got '%s'", name);
         return NULL;
     }
     if (check_pos(t_end, "t_end") || check_rtol(rtol) || check_pos(atol, "atol")) return NULL;
+    if (!isfinite(t0) || !(t0 < t_end)) {
+        PyErr_SetString(PyExc_ValueError, "t0 must be finite and below t_end");
+        return NULL;
+    }
     if (!isfinite(mu)) { PyErr_SetString(PyExc_ValueError, "mu must be finite"); return NULL; }
     if (max_steps < 1) { PyErr_SetString(PyExc_ValueError, "max_steps must be >= 1"); return NULL; }
     buf by = {0}, bt = {0};
@@ -650,7 +665,7 @@ static PyObject *test_problem(PyObject *self, PyObject *args, PyObject *kw) {
     if (get_f64(o_y0, "y0", 1, &shy, &by, shape_text)) return NULL;
     long n_eval = -1;
     if (o_teval != Py_None) {
-        if (get_t_eval(o_teval, 0.0, t_end, &bt)) { buf_release(&by); return NULL; }
+        if (get_t_eval(o_teval, t0, t_end, &bt)) { buf_release(&by); return NULL; }
         n_eval = (long)bt.view.shape[0];
     }
     r5_options opt;
@@ -666,7 +681,7 @@ static PyObject *test_problem(PyObject *self, PyObject *args, PyObject *kw) {
     if (!s) { PyErr_NoMemory(); goto out; }
     /* a failed start (e.g. f not finite at y0) is a status, with the start point as the
      * trajectory in step mode (NaN rows for t_eval) */
-    status = r5_init(s, n, test_f, test_jac, &c, &opt, 0.0, by.view.buf);
+    status = r5_init(s, n, test_f, test_jac, &c, &opt, t0, by.view.buf);
     if (n_eval >= 0) {
         cap = n_eval > 0 ? n_eval : 1;
         ys = malloc(sizeof(double) * n * cap);
@@ -677,7 +692,7 @@ static PyObject *test_problem(PyObject *self, PyObject *args, PyObject *kw) {
         ts = malloc(sizeof(double) * cap);
         ys = malloc(sizeof(double) * n * cap);
         if (!ts || !ys) { PyErr_NoMemory(); goto out; }
-        ts[0] = 0.0;
+        ts[0] = t0;
         memcpy(ys, by.view.buf, sizeof(double) * n);
         rows = 1;
     }
@@ -686,7 +701,7 @@ static PyObject *test_problem(PyObject *self, PyObject *args, PyObject *kw) {
     Py_BEGIN_ALLOW_THREADS
     if (status == R5_OK) {
         if (n_eval >= 0)
-            while (next < n_eval && te[next] <= 0.0) { memcpy(ys + n * next, s->y, sizeof(double) * n); next++; }
+            while (next < n_eval && te[next] <= t0) { memcpy(ys + n * next, s->y, sizeof(double) * n); next++; }
         while (s->t < t_end) {
             status = r5_step(s, t_end);
             if (status != R5_OK) break;
@@ -723,6 +738,7 @@ static PyObject *test_problem(PyObject *self, PyObject *args, PyObject *kw) {
     dict_set(stats, "njev", PyLong_FromLong(s->st.njev));
     dict_set(stats, "nlu", PyLong_FromLong(s->st.nlu));
     dict_set(stats, "newton_failures", PyLong_FromLong(s->st.newton_fail));
+    dict_set(stats, "floor_steps", PyLong_FromLong(s->st.floor_steps));
     dict_set(d, "stats", stats);
     dict_set(d, "status", PyLong_FromLong(status));
     dict_set(d, "t_stop", PyFloat_FromDouble(s->t));

@@ -559,6 +559,7 @@ int r5_step(r5_solver *s, double t_stop) {
     const int n = s->n;
     double z[3 * R5_NMAX];
     int jac_fresh = 0; /* J was evaluated at the current point in this call */
+    int at_floor = 0;  /* a step at the floor was attempted in this call */
     s->hit_stop = 0;
     if (!(s->h > 0.0)) s->h = r5_initial_step(s, t_stop - s->t);
     const double nmax = (double)(2 * s->opt.newton_max);
@@ -573,7 +574,14 @@ int r5_step(r5_solver *s, double t_stop) {
          * current time only, so that the floor does not depend on how far away t_stop
          * is (a step that reaches t_stop is clipped to end exactly there, and is exempt) */
         double hmin = 16.0 * DBL_EPSILON * fabs(s->t);
-        if (!clip && h < hmin) return s->status = R5_STEP_TOO_SMALL;
+        if (!clip && h < hmin) {
+            /* a proposal below the floor (e.g. kept from a field's square-root
+             * approach across an event) is tried once at the floor; the run stops
+             * only when the error control rejects a step at the floor itself */
+            if (at_floor) return s->status = R5_STEP_TOO_SMALL;
+            h = hmin;
+            at_floor = 1;
+        }
         if (!(h > 0.0)) return s->status = R5_STEP_TOO_SMALL;
         if (clip && !isfinite(s->gam / h)) return tiny_step(s, t_stop, h);
         s->st.steps++;
@@ -641,7 +649,16 @@ int r5_step(r5_solver *s, double t_stop) {
         double qmin = 1.0 / s->opt.fac_max, qmax = 1.0 / s->opt.fac_min;
         double quot = fmax(qmin, fmin(qmax, sqrt(sqrt(err)) / fac));
         double hnew = h / quot;
-        if (err < 1.0) {
+        /* at the floor, a step above the tolerance but within R5_FLOOR_ERR is taken, up
+         * to R5_FLOOR_RUN in a row */
+        const int floor_step = err >= 1.0 && at_floor && err <= R5_FLOOR_ERR &&
+                               s->floor_run < R5_FLOOR_RUN;
+        if (err < 1.0 || floor_step) {
+            s->floor_run = floor_step ? s->floor_run + 1 : 0;
+            if (floor_step) {
+                s->st.floor_steps++;
+                s->floor_err_max = fmax(s->floor_err_max, err);
+            }
             if (s->gus_ok) {
                 /* predictive controller (Gustafsson) */
                 double facgus = (s->h_acc / h) * sqrt(sqrt(err * err / s->err_acc)) / s->opt.safe;

@@ -29,6 +29,15 @@
 
 #define R5_NMAX 16
 
+/* A step at the floor 16 eps |t| (below it t + h would no longer advance) is accepted
+ * with a scaled error estimate up to R5_FLOOR_ERR, up to R5_FLOOR_RUN times in a row: a
+ * field that is not smooth at a point (the square-root law where s reaches 0 at speed,
+ * an error ~ h^(3/2) there) can ask for steps the time cannot resolve within a few floor
+ * steps of that point. Such steps are counted (r5_stats.floor_steps); one above
+ * R5_FLOOR_ERR, or one more in a row, stops the run (R5_STEP_TOO_SMALL). */
+#define R5_FLOOR_ERR 100.0
+#define R5_FLOOR_RUN 8
+
 /* Right-hand side and Jacobian (column-major n x n: J[i + n*j] = d f_i / d y_j).
  * Return 0 on success; anything else is treated like a non-finite value (the step
  * is retried smaller). */
@@ -62,6 +71,7 @@ typedef struct {
     long newton_fail;         /* steps shrunk because Newton diverged / f failed */
     long steps;               /* attempts */
     long full_newton;         /* steps whose stages were solved by full Newton after simplified Newton failed */
+    long floor_steps;         /* steps at the floor accepted with an error estimate in [1, R5_FLOOR_ERR] */
 } r5_stats;
 
 typedef struct {
@@ -100,6 +110,8 @@ typedef struct {
     int gus_ok;               /* predictive controller has history */
     int first;                /* no step accepted since init/reset */
     int last_rejected;
+    int floor_run;            /* floor steps above the tolerance accepted in a row */
+    double floor_err_max;     /* largest scaled error estimate of those steps */
     int status;
     double h_nfail;           /* step of the last Newton failure (0: none), a soft cap on growth */
     double err_last;          /* scaled error of the last attempted step */

@@ -164,6 +164,7 @@ def test_max_steps_stops_with_status():
     (dict(atol=0.0), "atol"),
     (dict(t_end=-1.0), "t_end"),
     (dict(max_steps=0), "max_steps"),
+    (dict(t0=1.0), "t0 must be finite and below t_end"),
 ])
 def test_test_problem_argument_errors(kwargs, match):
     args = dict(name="vdp", y0=np.array([2.0, 0.0]), t_end=1.0, t_eval=None, rtol=1e-6,
@@ -187,3 +188,40 @@ def test_test_problem_buffer_errors():
         _core.test_problem(y0=np.zeros(2), **{**base, "t_eval": np.array([0.5, 0.1])})
     with pytest.raises(ValueError, match="t_eval must lie in"):
         _core.test_problem(y0=np.zeros(2), **{**base, "t_eval": np.array([0.5, 2.0])})
+
+
+# ----------------------------------------------------------------------------- the step floor
+# y1' = -1, y2' = mu sqrt(max(y1, 0)) from y1 = TAU: y1 reaches 0 at speed after TAU s, and
+# y2 = (2/3) mu (TAU^1.5 - max(TAU - (t - t0), 0)^1.5) has an error ~ mu h^1.5 in a step
+# of length h across that point, the square-root law's behaviour where s reaches 0.
+TAU = 1e-6
+
+
+def sqrt_crossing(t0, rtol):
+    r = _core.test_problem("sqrt", np.array([TAU, 0.0]), t0 + 2 * TAU, None, rtol, 1e-30, 1.0,
+                           10**6, t0=t0)
+    y = np.frombuffer(r["y"]).reshape(-1, 2)
+    exact = (2.0 / 3.0) * TAU**1.5
+    return r, (y[-1, 1] - exact) / exact
+
+
+@pytest.mark.parametrize("t0", [0.0, 1.0])
+@pytest.mark.parametrize("rtol", [1e-9, 1e-11, 1e-13])
+def test_square_root_crossing_meets_rtol_where_time_resolves_it(t0, rtol):
+    r, rel = sqrt_crossing(t0, rtol)
+    assert r["status"] == 0 and r["stats"]["floor_steps"] == 0
+    assert abs(rel) < 10 * rtol
+
+
+def test_square_root_crossing_at_the_time_resolution_floor():
+    # at t ~ 1000 s the floor 16 eps t = 3.6e-12 s is too long to follow y1 to 0 at rtol
+    # 1e-11: the crossing is taken in steps at the floor above the tolerance (counted),
+    # where the runtime without them stopped; their error stays within R5_FLOOR_ERR
+    r, rel = sqrt_crossing(1000.0, 1e-11)
+    assert r["status"] == 0 and r["stats"]["floor_steps"] >= 1
+    assert 1e-11 < abs(rel) < 100 * 1e-11   # 2.4e-10
+    # at rtol 1e-13 a floor step would exceed the tolerance more than R5_FLOOR_ERR times:
+    # the run stops at the crossing instead of returning an answer that far off
+    r, _ = sqrt_crossing(1000.0, 1e-13)
+    assert r["status"] == 1  # R5_STEP_TOO_SMALL
+    assert abs(r["t_stop"] - (1000.0 + TAU)) < 1e-10

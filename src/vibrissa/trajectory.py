@@ -115,7 +115,9 @@ class Trajectory:
     stops and resumes resolving the oscillation about the sliding offset, docs/hybrid.md;
     empty in files written before they were recorded). ``status`` is ``'ok'`` for a finished run; ``stats`` counts accepted and
     rejected steps, right-hand sides (nfev), Jacobians (njev), LU decompositions (nlu),
-    events and more; ``options`` are the integrator options used.
+    events and more (``floor_steps``: steps at the step floor 16 eps |t| taken above the
+    tolerance, which the message then names; docs/hybrid.md "Step control"); ``options``
+    are the integrator options used.
 
     The automaton's mode sequence: ``modes[i]`` (a mode name of
     :data:`vibrissa.model.automaton.MODES`) holds from ``mode_times[i]`` on
