@@ -67,10 +67,12 @@ TUBE_HYSTERESIS_SCALE = (1e-3, 0.0, 0.0)
 #: before its scale): s is not resolved below 1e-22 rad, nor s' below 1e-19 rad/s. s''
 #: is the difference of the plant's and the reference's accelerations (up to ~5e3 rad/s^2
 #: in the foveal case), so its rounding (~1e-12 rad/s^2) sets how finely s' and s can be
-#: controlled near s = 0. Measured: the foveal dual case at rtol 1e-11 stops with its step
-#: below the floor right after an entry at t = 3.0019 s with atol 1e-14 (s to 1e-23 rad),
-#: and runs with atol 1e-13, 1e-12, 1e-11 (427 entries each, k(3.1 s) equal to 1.4e-12).
-#: Runs with atol >= 1e-13 (the default is 1e-9) are unaffected.
+#: controlled near s = 0, and where the square-root law crosses s = 0 at speed a tighter
+#: hold on s' asks for steps below the step floor (csrc/radau5.h, R5_FLOOR_ERR). Measured
+#: over 40 s at rtol 1e-11 with atol 1e-14: the foveal dual case takes 2 steps at the floor
+#: above the tolerance, 40 without this minimum (1292 entries either way); before such
+#: steps were taken, it stopped right after an entry at t = 3.0019 s without it. Runs
+#: with atol >= 1e-13 (the default is 1e-9) are unaffected.
 TUBE_ATOL_MIN = 1e-13
 
 
