@@ -98,6 +98,8 @@ METRICS: tuple[Metric, ...] = (
     Metric("njev", "counter", "1", "Jacobian evaluations", "njev", counter="njev"),
     Metric("nlu", "counter", "1", "LU decompositions", "nlu", counter="nlu"),
     Metric("events", "counter", "1", "switching events located", "events", counter="events"),
+    Metric("floor_steps", "counter", "1", "steps at the step floor taken above the tolerance",
+           "floor steps", counter="floor_steps"),
 )
 
 NAMES: tuple[str, ...] = tuple(m.name for m in METRICS)

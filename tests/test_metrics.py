@@ -172,7 +172,11 @@ def test_c_metrics_agree_with_the_sampled_reference(mode, adaptor):
     before = M.gust_detectability(tr.t, tr.k, gust_time=sc.gust_time, gust_width=sc.gust_width,
                                   t_end=min(M.gust_window(sc.gust_time, sc.gust_width)[1], sc.t_end))
     assert got["gust_k_before"] == pytest.approx(before, rel=2e-2, abs=1e-9)
-    assert got["accepted"] == tr.stats["accepted"] and got["events"] == tr.stats["events"]
+    from vibrissa.model.metrics import METRICS
+    counters = [m for m in METRICS if m.kind == "counter"]
+    assert {m.counter for m in counters} >= {"accepted", "events", "floor_steps"}
+    for m in counters:
+        assert got[m.name] == tr.stats[m.counter], m.name
 
 
 def test_metrics_are_the_same_numbers_from_simulate_simulate_many_and_sweep():

@@ -208,7 +208,7 @@ HEADINGS = {
     "gust_u_before": "D_Mu before", "gust_k_before": "D_k before",
     "bend_max": "max\\|theta_i\\| [rad]",
     "accepted": "accepted steps", "rejected": "rejected steps", "nfev": "nfev", "njev": "njev", "nlu": "nlu",
-    "events": "events", "seconds": "wall [s]", "us_per_step": "wall/step [us]",
+    "events": "events", "floor_steps": "floor steps", "seconds": "wall [s]", "us_per_step": "wall/step [us]",
 }
 #: The two tables of ``extended.md``: the run metrics, then solver statistics and times.
 METRICS_TABLE = ("plant", "mode", "adaptor") + METRIC_COLUMNS + ("bend_max",)
