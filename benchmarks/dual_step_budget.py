@@ -12,10 +12,14 @@ By the interval of the hybrid solution that holds the step's end (first table):
 * a sliding excursion: longer (one exit, the oscillation about the offset decaying, the
   quasi-steady sliding, one entry).
 
-Printed per class: intervals, steps, steps per interval. The inside and bounce steps are
-what an integration that resolves the law's events needs even if the sliding
-excursions cost nothing: the last column is that floor as a ratio to the decay
-adaptor's steps.
+Printed per class: intervals, steps, steps per interval, and the ramp steps: steps
+shorter than RAMP times the longest step of their interval (between two consecutive
+entries or exits). In a bounce they are the geometric growth of the step after the exit
+and its shrinking before the entry, where the square-root law is not smooth (an error ~
+h^(3/2) at s = 0); inside, the growth from the short step the entry was approached with.
+The inside and bounce steps are what an integration that resolves the law's events needs
+even if the sliding excursions cost nothing: the last row is that floor as a ratio to the
+decay adaptor's steps.
 
 By the state at the step's end (second table):
 
@@ -43,6 +47,7 @@ from vibrissa.model.sliding import equivalent_gain_rate
 S_SMALL = 1e-5      # rad: below this an outside state is near the boundary
 QUASI_STEADY = 1e-3  # relative mismatch of gamma sqrt(s) and kdot_eq
 BOUNCE_MAX = 1e-3    # s: excursions shorter than this are bounces
+RAMP = 0.2           # a step shorter than this times its interval's longest is a ramp step
 
 
 def by_interval(tr, t_end: float) -> dict:
@@ -55,10 +60,18 @@ def by_interval(tr, t_end: float) -> dict:
     jj = np.maximum(j, 0)
     outside = (j >= 0) & (t1 <= out[jj, 1])
     bounce = outside & (length[jj] < BOUNCE_MAX)
+    # ramp steps: against the longest step between the same two entries/exits
+    h = np.diff(tr.t)
+    events = np.sort(np.concatenate([np.asarray(tr.entries), np.asarray(tr.exits)]))
+    iid = np.searchsorted(events, t1, side="left")
+    hmax = np.zeros(len(events) + 1)
+    np.maximum.at(hmax, iid, h)
+    ramp = h < RAMP * hmax[iid]
+    sliding = outside & ~bounce
     return {
-        "inside": (len(tr.intervals(inside=True, t_end=t_end)), int((~outside).sum())),
-        "bounce": (int((length < BOUNCE_MAX).sum()), int(bounce.sum())),
-        "sliding excursion": (int((length >= BOUNCE_MAX).sum()), int((outside & ~bounce).sum())),
+        "inside": (len(tr.intervals(inside=True, t_end=t_end)), int((~outside).sum()), int((ramp & ~outside).sum())),
+        "bounce": (int((length < BOUNCE_MAX).sum()), int(bounce.sum()), int((ramp & bounce).sum())),
+        "sliding excursion": (int((length >= BOUNCE_MAX).sum()), int(sliding.sum()), int((ramp & sliding).sum())),
     }
 
 
@@ -93,14 +106,16 @@ def main() -> None:
     args = ap.parse_args()
     runs = [budget(mode, args.t_end, args.rtol) for mode in args.modes]
     print(f"rtol {args.rtol:g}, {args.t_end:g} s")
-    print("| mode | interval | intervals | steps | steps per interval |")
-    print("|---|---|---:|---:|---:|")
+    print(f"| mode | interval | intervals | steps | steps per interval | ramp steps (h < {RAMP:g} h_max) |")
+    print("|---|---|---:|---:|---:|---:|")
     for b in runs:
-        for name, (n, k) in b["intervals"].items():
-            print(f"| {b['mode']} | {name} | {n} | {k} | {k / max(n, 1):.0f} |")
+        for name, (n, k, r) in b["intervals"].items():
+            # in a sliding excursion the slide's long steps make nearly every resolved step a "ramp"
+            ramp = "-" if name == "sliding excursion" else f"{r} ({r / max(k, 1):.0%})"
+            print(f"| {b['mode']} | {name} | {n} | {k} | {k / max(n, 1):.0f} | {ramp} |")
         floor = b["intervals"]["inside"][1] + b["intervals"]["bounce"][1]
         print(f"| {b['mode']} | inside + bounces / decay adaptor | | {floor} / {b['decay_steps']} | "
-              f"{floor / b['decay_steps']:.1f} |")
+              f"{floor / b['decay_steps']:.1f} | |")
     print()
     print("| mode | class | steps | time (s) | median h (s) |")
     print("|---|---|---:|---:|---:|")
