@@ -7,7 +7,9 @@ For the nine paper cases (mode x adaptor) over the horizon: the extension at rto
 rtol 1e-11 with hysteresis 0 and sliding off (the paper's law exactly, its oscillation
 about the sliding offset resolved throughout), on a grid of --points times: max |k - k_ref| /
 max |k_ref| and max |phi - phi_ref| (rad), and the entry counts of each run. (At rtol
-1e-12 the foveal dual case stops with the step below its floor, at t = 0.38 s.) A run
+1e-12 the foveal dual case used to stop with the step below its floor, at t = 0.38 s;
+since a proposal below the floor is tried at the floor it finishes, with 609 entries
+over 5 s against the reference's 610.) A run
 that stops early is reported by its status; where the reference stops, the case is
 compared on the horizon it reaches and the row says so.
 
