@@ -54,6 +54,8 @@ import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "tests"))  # the independent reference lives with the tests
+sys.path.insert(0, str(ROOT / "benchmarks"))
+from _methods import EARLIER  # noqa: E402  (benchmarks/_methods.py)
 
 
 def grid_axes(n: int) -> dict[str, list[float]]:
@@ -398,7 +400,7 @@ def main(argv=None) -> int:
     if args.earlier:
         # the earlier method for the same grid, in the same run: the two-exponent law in
         # physical coordinates with the hysteresis that kept it cheap (docs/hybrid.md)
-        earlier = dict(options, coordinates="physical", hysteresis=1e-10)
+        earlier = dict(options, **EARLIER)
         for w in [int(x) for x in args.workers.split(",")]:
             seconds, cpu, ds = time_sweep(base, axes, w, args.repeat, earlier)
             failed = int((ds.status.values != 0).sum())

@@ -20,15 +20,19 @@ from __future__ import annotations
 
 import argparse
 import statistics
+import sys
 import time
+from pathlib import Path
 
 import numpy as np
 
 from vibrissa import Scenario, SimulationError, simulate
 
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from _methods import EARLIER  # noqa: E402  (benchmarks/_methods.py)
+
 DEFAULT_RTOLS = (1e-3, 1e-4, 1e-5, 1e-6, 1e-7)
 EARLIER_RTOLS = (1e-5, 1e-6, 1e-7, 1e-8)
-EARLIER = dict(coordinates="physical", hysteresis=1e-10)
 
 
 def main() -> None:

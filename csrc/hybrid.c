@@ -636,8 +636,8 @@ static int recoordinate(run *R) {
     int rc = vib_totube_T(R->fc.chart, T, s->y, R->p, R->fc.sigma, xp);
     if (rc == 0) rc = vib_fromtube_T(chart, T, xp, R->p, R->fc.sigma, xc);
     if (rc == -2) {
-        if (field_phys(&R->fc, s->t, s->y, xp) != 0) return HYB_MODEL_ERROR;
-        rc = vib_chart_T(chart, T, xp, R->p, R->fc.sigma, xc);
+        rc = vib_phys_T(R->fc.chart, T, s->y, R->p, R->fc.sigma, xp);
+        if (rc == 0) rc = vib_chart_T(chart, T, xp, R->p, R->fc.sigma, xc);
     }
     R->fc.chart = chart;
     if (rc != 0 || !all_finite_x(xc)) return HYB_MODEL_ERROR;
