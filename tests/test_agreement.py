@@ -91,12 +91,12 @@ def deviations(traj, ref, sc=None):
     return out
 
 
-def assert_agrees(dev, state_tol, time_tol, context):
+def assert_agrees(dev, state_tol, time_tol, context, signals=SIGNALS):
     for name in EVENTS:
         na, nb = dev["n_" + name]
         assert na == nb, f"{context}: {name}: extension {na}, reference {nb}"
         assert dev["dt_" + name] <= time_tol, f"{context}: {name} times differ by {dev['dt_' + name]:.3g} s"
-    for name in SIGNALS:
+    for name in signals:
         assert dev[name] <= state_tol, f"{context}: {name} deviates by {dev[name]:.3g} (relative)"
 
 
@@ -203,23 +203,67 @@ def test_paper_modes_full_horizon(mode, adaptor):
 DUAL_LONG = {"passive": 0.07, "exploratory": 0.3, "foveal": 0.3}
 
 
+def outside_torque_check(sc, ref, fine, coarse, scale):
+    """M_u at the samples where the reference is in grow_sqrt, by what decides it there.
+
+    M_u = -(k e + kappa (kdot e + k de)) with kdot = gamma sqrt(s), s = |e| - lam, so
+    dM_u/ds = -kappa e gamma / (2 sqrt(s)) grows without bound as s -> 0: near the
+    boundary a state error far inside the 1e3-rtol allowance moves M_u by more than 1e3
+    rtol of its scale (passive, t = 0.0581 s: s = 1.2e-9 rad, a difference of 3.3e-12
+    rad in s at rtol 1e-9 is 4.8e-7 N m in M_u). There M_u must (a) differ from the
+    reference by what the difference of s implies through the law, within a factor 2
+    (plus 1e3 rtol of the scale), and (b) converge: 5x closer at 10x smaller rtol.
+    Returns the largest relative deviation at those samples for each of the two runs."""
+    P = R.Params(sc)
+    outside = np.array([m == R.GROW_SQRT for m in ref.mode])
+    assert outside.any()
+    dev = {}
+    for name, (tr, rtol) in {"fine": fine, "coarse": coarse}.items():
+        du = np.abs(np.asarray(tr.u) - ref.u)
+        implied = np.array([P.kappa * abs(e) * abs(R.kdot_law(P, R.GROW_SQRT, abs(e) - P.lam, k)[0]
+                                                    - R.kdot_law(P, R.GROW_SQRT, abs(er) - P.lam, k)[0])
+                            for e, er, k in zip(tr.e, ref.e, ref.k)])
+        allowed = 2.0 * implied + 1e3 * rtol * scale
+        bad = outside & (du > allowed)
+        assert not bad.any(), (f"{name} rtol {rtol:g}: M_u off by more than the difference of s "
+                               f"implies at t = {ref.t[bad][:5]}: {du[bad][:5]} > {allowed[bad][:5]}")
+        dev[name] = float(du[outside].max() / scale)
+    assert dev["fine"] < dev["coarse"] / 5, dev
+    return dev
+
+
+# Dual horizons of the slow run: the passive case through its chattering start
+# (117 entries by 0.06 s) into the sliding phase, where scipy's Radau at rtol 1e-10
+# needs steps of ~1.5e-7 s (the sliding oscillation of s near 1e-7 rad at ~8e4 rad/s).
+DUAL_LONG = {"passive": 0.07, "exploratory": 0.3, "foveal": 0.3}
+
+
 @pytest.mark.slow
 @pytest.mark.parametrize("mode", ["passive", "exploratory", "foveal"])
-def test_paper_modes_dual_longer(mode, request):
+def test_paper_modes_dual_longer(mode):
     """Dual adaptor on longer horizons than the default run: both sides integrate it in
-    tube coordinates (docs/hybrid.md, "Coordinates"), and the extension at rtol 1e-9
-    agrees with the reference at rtol 1e-10 within 1e3 rtol in the exploratory and
-    foveal cases (in physical coordinates M_u deviated by 1.1e-5 and grazing entry
-    times by 5.2e-6 s there). The passive case is still a strict expected failure."""
-    if mode == "passive":
-        request.applymarker(pytest.mark.xfail(
-            strict=True, reason="passive dual: beyond 1e3 rtol near the ends of sliding phases"))
+    tube coordinates (docs/hybrid.md, "Coordinates"). The extension at rtol 1e-9 has
+    the reference's events (at rtol 1e-10) within 1e-6 s and its state within 1e3 rtol
+    (in physical coordinates M_u deviated by 1.1e-5 and grazing entry times by 5.2e-6 s
+    in the exploratory and foveal cases); M_u too off grow_sqrt (inside the tube), and
+    in grow_sqrt by :func:`outside_torque_check`. Measured (relative to the scales of deviations()):
+    phi 7.6e-11 / 3.2e-11 / 8.6e-11, k 3.5e-9 / 6.8e-10 / 8.0e-10 (passive /
+    exploratory / foveal); M_u inside the tube 9.0e-9 / 1.3e-9 / 1.0e-9, outside 8.0e-6
+    / 2.0e-7 / 1.1e-7, 8.4e-5 / 2.1e-6 / 1.2e-6 at rtol 1e-8."""
     T = DUAL_LONG[mode]
     sc = Scenario.paper(mode, adaptor="dual").replace(t_end=T)
     t = np.linspace(0.0, T, 201)
     ref = R.simulate_reference(sc, t, rtol=1e-10, atol=1e-13, hysteresis=HYST["dual"], max_events=20000)
-    dev = deviations(ext(sc, t, 1e-9, HYST["dual"]), ref)
-    assert_agrees(dev, STATE_TOL_1E9, TIME_TOL_1E9, f"{mode}/dual {T} s")
+    tr = ext(sc, t, 1e-9, HYST["dual"])
+    dev = deviations(tr, ref)
+    context = f"{mode}/dual {T} s"
+    assert_agrees(dev, STATE_TOL_1E9, TIME_TOL_1E9, context, signals=[n for n in SIGNALS if n != "u"])
+    scale = torque_scale(sc, ref)
+    smooth = np.array([m != R.GROW_SQRT for m in ref.mode])   # M_u smooth in the state there
+    assert smooth.any()
+    du_in = float(np.abs(np.asarray(tr.u) - ref.u)[smooth].max() / scale)
+    assert du_in <= STATE_TOL_1E9, f"{context}: M_u off grow_sqrt deviates by {du_in:.3g}"
+    outside_torque_check(sc, ref, (tr, 1e-9), (ext(sc, t, 1e-8, HYST["dual"]), 1e-8), scale)
 
 
 @pytest.mark.parametrize("seed", [11, 12, 13])
