@@ -161,7 +161,7 @@ def test_json_errors_name_the_field():
     ({0.1: 1}, r"t_eval must be None or a 1-D sequence of real times"),
     ([0.0, math.nan], "t_eval must be finite"),
     ([0.2, 0.1], "t_eval must be sorted"),
-    ([0.0, 0.6], r"t_eval must lie in \[0, t_end\] = \[0, 0.5\] s"),
+    ([0.0, 0.6], r"t_eval must lie in \[0, t_end\] = \[0, 0.5\] s, got values from 0.0 to 0.6 s"),
 ])
 def test_bad_t_eval_is_refused_clearly(t_eval, match):
     """Issue 13: complex and masked t_eval were accepted silently (the imaginary part and

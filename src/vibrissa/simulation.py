@@ -130,7 +130,7 @@ def _check_t_eval(t_eval, t_end: float) -> np.ndarray | None:
         raise ValueError("t_eval must be sorted (non-decreasing)")
     if arr.size and (arr[0] < 0.0 or arr[-1] > t_end):
         raise ValueError(f"t_eval must lie in [0, t_end] = [0, {t_end!r}] s, "
-                         f"got [{arr.min()!r}, {arr.max()!r}]")
+                         f"got values from {float(arr.min())!r} to {float(arr.max())!r} s")
     return np.ascontiguousarray(arr)
 
 
