@@ -7,12 +7,21 @@ y1' = y2, y2' = -y1 (period 2 pi, amplitude 2, atol = 1e-3 rtol), over --periods
 periods: accepted steps per period and the error at the end relative to the amplitude.
 This is what any oscillation the integrator resolves costs, in particular the
 two-exponent adaptor's bounces (half an oscillation about the sliding offset each,
-docs/hybrid.md). The steps grow as rtol^(-1/4), the order of the embedded error
-estimate (local error ~ h^4), not of the fifth-order solution.
+docs/hybrid.md). The steps grow as rtol^(-1/4) (the embedded error estimate is
+~ h^4), and the error with them.
+
+Beside it, the fewest constant steps per period with which Radau IIA reaches the same
+error at the end, from its stability function (the (s-1, s) Pade approximant of exp,
+exact for this linear problem): s = 3 stages (order 5, this integrator's method) and
+s = 5 (order 9). The steps are nearly constant on this problem, so the first column
+checks the model against the runtime (the same where the runtime's error is the
+method's); the second is what a higher-order method would need for the same error, each
+of its steps solving a system 5/3 the size.
 """
 from __future__ import annotations
 
 import argparse
+import math
 
 import numpy as np
 
@@ -30,16 +39,35 @@ def run(rtol: float, periods: int) -> tuple[int, float]:
     return r["stats"]["accepted"], float(np.abs(y - y0).max() / 2.0)
 
 
+def constant_steps(stages: int, err: float, periods: int) -> float:
+    """Fewest steps per period (in halves) with which Radau IIA with `stages` stages
+    reaches `err` (relative to the amplitude) after `periods` periods of y'' = -y."""
+    k, j = stages - 1, stages
+    p = [math.factorial(k + j - i) * math.factorial(k) / (math.factorial(k + j) * math.factorial(i)
+                                                           * math.factorial(k - i)) for i in range(k + 1)]
+    q = [math.factorial(k + j - i) * math.factorial(j) / (math.factorial(k + j) * math.factorial(i)
+                                                           * math.factorial(j - i)) for i in range(j + 1)]
+    for n in np.arange(2.0, 100000.0, 0.5):
+        z = 2j * np.pi / n
+        r = sum(c * z**i for i, c in enumerate(p)) / sum(c * (-z)**i for i, c in enumerate(q))
+        if abs(r ** (periods * n) - np.exp(z * periods * n)) <= err:
+            return float(n)
+    return math.inf
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--periods", type=int, default=20)
     ap.add_argument("--rtol", default="1e-4,1e-6,1e-8,1e-10")
     a = ap.parse_args()
-    print("| rtol | steps per period | error at the end / rtol |")
-    print("|---:|---:|---:|")
+    print("| rtol | steps per period | error at the end | constant steps, 3 stages | "
+          "constant steps, 5 stages | steps / 5-stage steps |")
+    print("|---:|---:|---:|---:|---:|---:|")
     for rtol in (float(x) for x in a.rtol.split(",")):
         steps, err = run(rtol, a.periods)
-        print(f"| {rtol:g} | {steps / a.periods:.1f} | {err / rtol:.2g} |")
+        n3, n5 = constant_steps(3, err, a.periods), constant_steps(5, err, a.periods)
+        per = steps / a.periods
+        print(f"| {rtol:g} | {per:.1f} | {err:.2g} | {n3:g} | {n5:g} | {per / n5:.1f} |")
 
 
 if __name__ == "__main__":
