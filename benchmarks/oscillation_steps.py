@@ -43,10 +43,11 @@ def constant_steps(stages: int, err: float, periods: int) -> float:
     """Fewest steps per period (in halves) with which Radau IIA with `stages` stages
     reaches `err` (relative to the amplitude) after `periods` periods of y'' = -y."""
     k, j = stages - 1, stages
-    p = [math.factorial(k + j - i) * math.factorial(k) / (math.factorial(k + j) * math.factorial(i)
-                                                           * math.factorial(k - i)) for i in range(k + 1)]
-    q = [math.factorial(k + j - i) * math.factorial(j) / (math.factorial(k + j) * math.factorial(i)
-                                                           * math.factorial(j - i)) for i in range(j + 1)]
+    f = math.factorial
+
+    def coeffs(m: int) -> list[float]:   # of the Pade numerator (m = k) and denominator (m = j)
+        return [f(k + j - i) * f(m) / (f(k + j) * f(i) * f(m - i)) for i in range(m + 1)]
+    p, q = coeffs(k), coeffs(j)
     for n in np.arange(2.0, 100000.0, 0.5):
         z = 2j * np.pi / n
         r = sum(c * z**i for i, c in enumerate(p)) / sum(c * (-z)**i for i, c in enumerate(q))

@@ -232,12 +232,6 @@ def outside_torque_check(sc, ref, fine, coarse, scale):
     return dev
 
 
-# Dual horizons of the slow run: the passive case through its chattering start
-# (117 entries by 0.06 s) into the sliding phase, where scipy's Radau at rtol 1e-10
-# needs steps of ~1.5e-7 s (the sliding oscillation of s near 1e-7 rad at ~8e4 rad/s).
-DUAL_LONG = {"passive": 0.07, "exploratory": 0.3, "foveal": 0.3}
-
-
 @pytest.mark.slow
 @pytest.mark.parametrize("mode", ["passive", "exploratory", "foveal"])
 def test_paper_modes_dual_longer(mode):
