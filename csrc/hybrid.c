@@ -816,6 +816,11 @@ int hyb_run(const hyb_config *cfg, const double *p, int automaton, const double 
     chart_atol(cfg, chart, opt.atol);
     opt.max_steps = cfg->max_steps;
     opt.h_init = cfg->h_init;
+    opt.stages = cfg->stages;
+    if (opt.stages != 3 && opt.stages != 5) {
+        set_msg(res, "stages must be 3 or 5", 0, 0);
+        return res->status;
+    }
     double t_cap;
     scale_cache sc = {.t_from = INFINITY, .t_valid = -INFINITY};
     if (signal_step_limit(&sc, p, 0.0, &opt.h_max, &t_cap)) {

@@ -369,7 +369,7 @@ fail:
 PyDoc_STRVAR(simulate_batch_doc,
 "simulate_batch(params, adaptors, x0, t_end, t_eval, rtol, atol, hysteresis, max_steps,\n"
 "               k_max, max_events, nthreads) -> list of dict\n\n"
-"Integrate N closed-loop scenarios on [0, t_end] with Radau IIA (order 5) and the hybrid\n"
+"Integrate N closed-loop scenarios on [0, t_end] with Radau IIA and the hybrid\n"
 "automaton of docs/hybrid.md, releasing the GIL and running on nthreads threads.\n\n"
 "params: float64 (N, NP); adaptors: int32 or int64 (N,), automaton codes (AUTOMATA); x0: float64\n"
 "(N, NX); t_end: float64 (N,); t_eval: None for the accepted step points (with event points), or a sorted\n"
@@ -384,25 +384,30 @@ PyDoc_STRVAR(simulate_batch_doc,
 "every run stops after its current step with status 'interrupted'. sigint (default False,\n"
 "main thread only): during the call a SIGINT sets cancel[0] = 1 instead of reaching\n"
 "Python's handler (restored afterwards). events_off (default 0): bit e set switches event\n"
-"code e off (never watched).\n"
+"code e off (never watched). stages (default 3): Radau IIA with 3 stages (order 5) or 5\n"
+"(order 9).\n"
 "Results do not depend on nthreads.");
 
 static PyObject *simulate_batch(PyObject *self, PyObject *args, PyObject *kw) {
     static char *kwlist[] = {"params", "adaptors", "x0", "t_end", "t_eval", "rtol", "atol",
                              "hysteresis", "max_steps", "k_max", "max_events", "nthreads",
-                             "transient", "chart", "cancel", "sigint", "events_off", NULL};
+                             "transient", "chart", "cancel", "sigint", "events_off", "stages", NULL};
     PyObject *o_params, *o_adapt, *o_x0, *o_teval, *o_tend;
     double rtol, atol, hyst, k_max;
     long long max_steps, max_events;
     int nthreads;
     PyObject *o_transient = Py_None, *o_cancel = Py_None;
-    int chart = -1, sigint = 0;
+    int chart = -1, sigint = 0, stages = 3;
     unsigned int events_off = 0;
-    if (!PyArg_ParseTupleAndKeywords(args, kw, "OOOOOdddLdLi|OiOpI", kwlist, &o_params, &o_adapt, &o_x0,
+    if (!PyArg_ParseTupleAndKeywords(args, kw, "OOOOOdddLdLi|OiOpIi", kwlist, &o_params, &o_adapt, &o_x0,
                                      &o_tend, &o_teval, &rtol, &atol, &hyst, &max_steps, &k_max,
                                      &max_events, &nthreads, &o_transient, &chart, &o_cancel, &sigint,
-                                     &events_off))
+                                     &events_off, &stages))
         return NULL;
+    if (stages != 3 && stages != 5) {
+        raise_fmt(PyExc_ValueError, "stages must be 3 or 5, got %d", stages);
+        return NULL;
+    }
     if (chart < -1 || chart >= VIB_NCHARTS) {
         raise_fmt(PyExc_ValueError, "chart must be -1 (each automaton's own) or a code in [0, %d)", VIB_NCHARTS);
         return NULL;
@@ -507,7 +512,7 @@ static PyObject *simulate_batch(PyObject *self, PyObject *args, PyObject *kw) {
     b.transient = transient;
     b.cfg = (hyb_config){.rtol = rtol, .atol = atol, .hysteresis = hyst, .k_max = k_max,
                          .max_steps = (long)max_steps, .max_events = (long)max_events,
-                         .h_init = 0.0, .chart = chart, .events_off = events_off,
+                         .h_init = 0.0, .chart = chart, .events_off = events_off, .stages = stages,
                          .cancel = bc.held ? (const volatile int *)bc.view.buf : NULL};
     b.n_points = N;
     b.out = calloc(N > 0 ? (size_t)N : 1, sizeof(point_out));
@@ -625,22 +630,28 @@ static int test_jac(void *ctx, double t, const double *y, double *J) {
 }
 
 PyDoc_STRVAR(test_problem_doc,
-"test_problem(name, y0, t_end, t_eval, rtol, atol, mu, max_steps, t0=0.0) -> dict\n\n"
+"test_problem(name, y0, t_end, t_eval, rtol, atol, mu, max_steps, t0=0.0, stages=3) -> dict\n\n"
 "Integrate a built-in problem from t0 to t_end with the same Radau IIA integrator:\n"
 "'vdp' (Van der Pol, y2' = mu (1 - y1^2) y2 - y1), 'robertson', 'prothero'\n"
 "(y' = mu (y - sin t) + cos t) or 'sqrt' (y1' = -1, y2' = mu sqrt(max(y1, 0)): not\n"
 "smooth where y1 reaches 0). t_eval None: accepted step points; else dense output.\n"
+"stages: Radau IIA with 3 stages (order 5) or 5 (order 9).\n"
 "Returns status, t_stop, t (bytes or None), y (bytes, rows x n) and stats.");
 
 static PyObject *test_problem(PyObject *self, PyObject *args, PyObject *kw) {
-    static char *kwlist[] = {"name", "y0", "t_end", "t_eval", "rtol", "atol", "mu", "max_steps", "t0", NULL};
+    static char *kwlist[] = {"name", "y0", "t_end", "t_eval", "rtol", "atol", "mu", "max_steps", "t0", "stages", NULL};
     const char *name;
     PyObject *o_y0, *o_teval;
     double t_end, rtol, atol, mu, t0 = 0.0;
     long long max_steps;
-    if (!PyArg_ParseTupleAndKeywords(args, kw, "sOdOdddL|d", kwlist, &name, &o_y0, &t_end, &o_teval,
-                                     &rtol, &atol, &mu, &max_steps, &t0))
+    int stages = 3;
+    if (!PyArg_ParseTupleAndKeywords(args, kw, "sOdOdddL|di", kwlist, &name, &o_y0, &t_end, &o_teval,
+                                     &rtol, &atol, &mu, &max_steps, &t0, &stages))
         return NULL;
+    if (stages != 3 && stages != 5) {
+        PyErr_Format(PyExc_ValueError, "stages must be 3 or 5, got %d", stages);
+        return NULL;
+    }
     test_ctx c = {0, mu, 0.0, 0.0};
     int n;
     if (!strcmp(name, "vdp")) { c.kind = 0; n = 2; }
@@ -673,6 +684,7 @@ static PyObject *test_problem(PyObject *self, PyObject *args, PyObject *kw) {
     opt.rtol = rtol;
     for (int i = 0; i < n; ++i) opt.atol[i] = atol;
     opt.max_steps = (long)max_steps;
+    opt.stages = stages;
     r5_solver *s = malloc(sizeof *s);
     double *ts = NULL, *ys = NULL;
     long rows = 0, cap = 0;
@@ -816,6 +828,39 @@ out:
     return d;
 }
 
+PyDoc_STRVAR(radau_tableau_doc,
+"radau_tableau(stages) -> dict\n\n"
+"The integrator's Radau IIA coefficients for 3 or 5 stages, as computed at its start:\n"
+"c (nodes), A, T and Ti (row-major lists: A^{-1} = T Lambda Ti), gam, alp, bet (Lambda's\n"
+"real eigenvalue and complex pairs alp +- i bet), g0 and e (error-estimate weights), vinv\n"
+"(dense output from the stage increments).");
+
+static PyObject *float_list(const double *v, int n) {
+    PyObject *l = PyList_New(n);
+    for (int i = 0; l && i < n; ++i) {
+        PyObject *o = PyFloat_FromDouble(v[i]);
+        if (!o) { Py_DECREF(l); return NULL; }
+        PyList_SET_ITEM(l, i, o);
+    }
+    return l;
+}
+
+static PyObject *radau_tableau(PyObject *self, PyObject *args) {
+    int stages;
+    if (!PyArg_ParseTuple(args, "i", &stages)) return NULL;
+    r5_tableau t;
+    if (r5_make_tableau(stages, &t)) {
+        PyErr_Format(PyExc_ValueError, "stages must be 3 or 5, got %d", stages);
+        return NULL;
+    }
+    const int s = t.s, ss = s * s;
+    return Py_BuildValue("{s:i,s:N,s:N,s:N,s:N,s:d,s:N,s:N,s:d,s:N,s:N}", "stages", s,
+                         "c", float_list(t.c, s), "A", float_list(t.A, ss), "T", float_list(t.T, ss),
+                         "Ti", float_list(t.Ti, ss), "gam", t.gam, "alp", float_list(t.alp, t.npair),
+                         "bet", float_list(t.bet, t.npair), "g0", t.g0, "e", float_list(t.e, s),
+                         "vinv", float_list(t.vinv, ss));
+}
+
 /* ------------------------------------------------------------------ module */
 
 static PyMethodDef methods[] = {
@@ -824,6 +869,7 @@ static PyMethodDef methods[] = {
     {"test_problem", (PyCFunction)(void (*)(void))test_problem, METH_VARARGS | METH_KEYWORDS,
      test_problem_doc},
     {"test_redo", test_redo, METH_VARARGS, test_redo_doc},
+    {"radau_tableau", radau_tableau, METH_VARARGS, radau_tableau_doc},
     {NULL, NULL, 0, NULL},
 };
 
@@ -839,7 +885,7 @@ static PyMethodDef methods[] = {
 
 static struct PyModuleDef moddef = {
     PyModuleDef_HEAD_INIT, "vibrissa." VIB_STR(VIB_MODULE),
-    "Compiled closed-loop integrator: Radau IIA (order 5) with the hybrid adaptor automaton.",
+    "Compiled closed-loop integrator: Radau IIA (3 or 5 stages) with the hybrid adaptor automaton.",
     -1, methods,
 };
 

@@ -1,31 +1,10 @@
-/* Radau IIA order 5; see radau5.h for the method and its sources. */
+/* Radau IIA with 3 or 5 stages; see radau5.h for the method and its sources. */
 #include "radau5.h"
 
 #include <complex.h>
 #include <float.h>
 #include <math.h>
 #include <string.h>
-
-#define S6 2.4494897427831780982 /* sqrt(6) */
-
-/* Nodes and Butcher matrix of Radau IIA (s = 3). */
-static const double C1 = (4.0 - S6) / 10.0;
-static const double C2 = (4.0 + S6) / 10.0;
-static const double A[3][3] = {
-    {(88.0 - 7.0 * S6) / 360.0, (296.0 - 169.0 * S6) / 1800.0, (-2.0 + 3.0 * S6) / 225.0},
-    {(296.0 + 169.0 * S6) / 1800.0, (88.0 + 7.0 * S6) / 360.0, (-2.0 - 3.0 * S6) / 225.0},
-    {(16.0 - S6) / 36.0, (16.0 + S6) / 36.0, 1.0 / 9.0},
-};
-/* g0 = 1 / (real eigenvalue of A^{-1}), 1/g0 = 30 / (6 + 81^(1/3) - 9^(1/3)). */
-static const double G0 = 0.27488882959567734;
-/* Error-estimate weights e_i = g0 * d_i with d = (-(13 + 7 sqrt6)/3, (-13 + 7 sqrt6)/3, -1/3):
- * then g0 h f(t0, y0) + sum e_i Z_i is the difference of the solution and an
- * embedded formula of order 3. */
-static const double D1 = -(13.0 + 7.0 * S6) / 3.0;
-static const double D2 = (-13.0 + 7.0 * S6) / 3.0;
-static const double D3 = -1.0 / 3.0;
-
-static double node(int k) { return k == 0 ? C1 : (k == 1 ? C2 : 1.0); }
 
 static int all_finite(const double *v, int n) {
     for (int i = 0; i < n; ++i)
@@ -140,22 +119,226 @@ static void clu_solve(const double complex *a, int m, const int *piv, double com
     }
 }
 
-/* The stage system (I - h A (x) J) dZ = r is solved in the eigenbasis of A^{-1}:
- * A^{-1} = T diag(gam, [[alp, bet], [-bet, alp]]) T^{-1} splits it (Hairer & Wanner II,
- * IV.8) into one real system (gam/h I - J) and one complex system ((alp - i bet)/h I - J)
- * of size n. Build and factor both. */
-static int factor(r5_solver *s, double h) {
-    const int n = s->n;
-    double g = s->gam / h;
-    double complex c = (s->alp - I * s->bet) / h;
-    for (int r = 0; r < n; ++r)
-        for (int k = 0; k < n; ++k) {
-            double j = s->J[r + n * k];
-            s->M1[r * n + k] = (r == k ? g : 0.0) - j;
-            s->M2[r * n + k] = (r == k ? c : 0.0) - j;
+/* ------------------------------------------------------------------ tableau */
+
+/* Value of the polynomial sum_k p[k] x^k (degree d) at complex x. */
+static double complex cpoly_eval(const double *p, int d, double complex x) {
+    double complex v = p[d];
+    for (int k = d - 1; k >= 0; --k) v = v * x + p[k];
+    return v;
+}
+
+/* x = M^{-1} b for the row-major m x m matrix M (copied), by the LU above. */
+static int solve_small(const double *M, int m, double *b) {
+    double a[R5_SMAX * R5_SMAX];
+    int piv[R5_SMAX];
+    memcpy(a, M, sizeof(double) * m * m);
+    if (lu_factor_inl(a, m, piv)) return 1;
+    lu_solve_inl(a, m, piv, b);
+    return 0;
+}
+
+/* inv = M^{-1}, row-major m x m. */
+static int invert_small(const double *M, int m, double *inv) {
+    double col[R5_SMAX];
+    for (int j = 0; j < m; ++j) {
+        for (int i = 0; i < m; ++i) col[i] = (i == j);
+        if (solve_small(M, m, col)) return 1;
+        for (int i = 0; i < m; ++i) inv[i * m + j] = col[i];
+    }
+    return 0;
+}
+
+/* Eigenvector v of the row-major s x s matrix M for the eigenvalue mu, normalized to
+ * v[s-1] = 1: the first s - 1 rows of (M - mu I) v = 0 solved for v[0..s-2]; *res is the
+ * last row's residual (M v)[s-1] - mu, zero for an exact eigenpair. */
+static int eigenvector(const double *M, int s, double complex mu, double complex *v, double complex *res) {
+    double complex a[R5_SMAX * R5_SMAX];
+    int piv[R5_SMAX];
+    const int m = s - 1;
+    for (int r = 0; r < m; ++r) {
+        for (int c = 0; c < m; ++c) a[r * m + c] = M[r * s + c] - (r == c ? mu : 0.0);
+        v[r] = -M[r * s + m];
+    }
+    if (clu_factor(a, m, piv)) return 1;
+    clu_solve(a, m, piv, v);
+    v[m] = 1.0;
+    double complex acc = 0.0;
+    for (int c = 0; c < s; ++c) acc += M[m * s + c] * v[c];
+    *res = acc - mu;
+    return 0;
+}
+
+/* An eigenpair (mu, v) of M near mu0, consistent with M to rounding: the secant method on
+ * the last row's residual of eigenvector(), from mu0 (the root of the stability
+ * function's denominator, which M reproduces only up to its own rounding). */
+static int eigenpair(const double *M, int s, double complex *mu, double complex *v) {
+    double complex m0 = *mu, m1 = *mu * (1.0 + 1e-9), r0, r1;
+    if (eigenvector(M, s, m0, v, &r0)) return 1;
+    for (int it = 0; it < 8; ++it) {
+        if (eigenvector(M, s, m1, v, &r1)) return 1;
+        if (r1 == r0 || r1 == 0.0) break;
+        double complex m2 = m1 - r1 * (m1 - m0) / (r1 - r0);
+        m0 = m1; r0 = r1; m1 = m2;
+        if (cabs(m1 - m0) <= 4.0 * DBL_EPSILON * cabs(m1)) break;
+    }
+    *mu = m1;
+    return eigenvector(M, s, m1, v, &r1);
+}
+
+/* P_s(u) - P_{s-1}(u) (Legendre polynomials, by their three-term recurrence) at
+ * u = 2x - 1: its zeros are the nodes of Radau IIA with s stages. */
+static double radau_node_poly(int s, double x) {
+    const double u = 2.0 * x - 1.0;
+    double pm = 1.0, p = u; /* P_0, P_1 */
+    for (int k = 1; k < s; ++k) {
+        double pn = ((2 * k + 1) * u * p - k * pm) / (k + 1);
+        pm = p;
+        p = pn;
+    }
+    return p - pm;
+}
+
+/* Nodes: the zeros of P_s(2x-1) - P_{s-1}(2x-1), all simple and in (0, 1]; c[s-1] = 1
+ * exactly, the others by bisection between the sign changes on a grid. A = C V^{-1} with
+ * C_iq = c_i^(q+1)/(q+1), V_jq = c_j^q (the collocation conditions). The eigenvalues of
+ * A^{-1} are the roots of det(I - z A) = sum_j q_j z^j, the denominator of the method's
+ * stability function, the (s-1, s) Pade approximant of exp:
+ * q_j = (-1)^j (2s-1-j)! s! / ((2s-1)! j! (s-j)!); found by Durand-Kerner iteration,
+ * then each made an eigenpair of the computed A^{-1} (eigenpair()). Error weights: the embedded formula y0 + h (g0 f(t0, y0) +
+ * sum bh_i f(Y_i)) of order s (sum_i bh_i c_i^q = 1/(q+1) - g0 [q = 0], q < s) gives
+ * e = (bh - b) A^{-1}, b the last row of A. */
+int r5_make_tableau(int s, r5_tableau *tab) {
+    if (s != 3 && s != 5) return 1;
+    memset(tab, 0, sizeof *tab);
+    tab->s = s;
+    tab->npair = (s - 1) / 2;
+    double fact[2 * R5_SMAX + 1];
+    fact[0] = 1.0;
+    for (int k = 1; k <= 2 * R5_SMAX; ++k) fact[k] = fact[k - 1] * k;
+    /* nodes */
+    const int grid = 4096;
+    int nc = 0;
+    double xl = 0.0, fl = radau_node_poly(s, 0.0);
+    for (int g = 1; g < grid && nc < s - 1; ++g) {
+        double xr = (double)g / grid, fr = radau_node_poly(s, xr);
+        if ((fl < 0.0) != (fr < 0.0)) {
+            double a = xl, b = xr, fa = fl;
+            for (;;) {
+                double mid = 0.5 * (a + b);
+                if (mid <= a || mid >= b) break;
+                double fm = radau_node_poly(s, mid);
+                if (fm == 0.0) { a = b = mid; break; }
+                if ((fm < 0.0) == (fa < 0.0)) { a = mid; fa = fm; } else b = mid;
+            }
+            tab->c[nc++] = fabs(radau_node_poly(s, a)) <= fabs(radau_node_poly(s, b)) ? a : b;
         }
+        xl = xr; fl = fr;
+    }
+    if (nc != s - 1) return 1;
+    tab->c[s - 1] = 1.0;
+    /* Butcher matrix and its inverse */
+    double V[R5_SMAX * R5_SMAX], Vi[R5_SMAX * R5_SMAX], Ai[R5_SMAX * R5_SMAX];
+    for (int j = 0; j < s; ++j)
+        for (int q = 0; q < s; ++q) V[j * s + q] = pow(tab->c[j], q);
+    if (invert_small(V, s, Vi)) return 1;
+    for (int i = 0; i < s; ++i)
+        for (int j = 0; j < s; ++j) {
+            double acc = 0.0;
+            for (int q = 0; q < s; ++q) acc += pow(tab->c[i], q + 1) / (q + 1) * Vi[q * s + j];
+            tab->A[i * s + j] = acc;
+        }
+    if (invert_small(tab->A, s, Ai)) return 1;
+    /* eigenvalues of A^{-1}: roots of the monic q(z) / q_s */
+    double q[R5_SMAX + 1];
+    for (int j = 0; j <= s; ++j)
+        q[j] = ((j % 2) ? -1.0 : 1.0) * fact[2 * s - 1 - j] * fact[s] / (fact[2 * s - 1] * fact[j] * fact[s - j]);
+    const double qs = q[s];
+    for (int j = 0; j <= s; ++j) q[j] /= qs;
+    double complex z[R5_SMAX];
+    const double complex w0 = 0.4 + 0.9 * I;
+    double complex w = 1.0;
+    for (int k = 0; k < s; ++k) { w *= w0; z[k] = 5.0 * w; }
+    for (int it = 0; it < 500; ++it) {
+        double change = 0.0;
+        for (int k = 0; k < s; ++k) {
+            double complex den = 1.0;
+            for (int l = 0; l < s; ++l)
+                if (l != k) den *= z[k] - z[l];
+            double complex dz = cpoly_eval(q, s, z[k]) / den;
+            z[k] -= dz;
+            change = fmax(change, cabs(dz) / cabs(z[k]));
+        }
+        if (change < 1e-15) break;
+    }
+    /* the real root (smallest |imaginary part|), then the roots with positive imaginary
+     * parts, by increasing imaginary part */
+    int kr = 0;
+    for (int k = 1; k < s; ++k)
+        if (fabs(cimag(z[k])) < fabs(cimag(z[kr]))) kr = k;
+    double gam = creal(z[kr]);
+    double complex mus[(R5_SMAX - 1) / 2];
+    int np = 0;
+    for (int k = 0; k < s; ++k)
+        if (k != kr && cimag(z[k]) > 0.0) mus[np++] = z[k];
+    if (np != tab->npair) return 1;
+    for (int a = 0; a < np; ++a)
+        for (int b = a + 1; b < np; ++b)
+            if (cimag(mus[b]) < cimag(mus[a])) { double complex t = mus[a]; mus[a] = mus[b]; mus[b] = t; }
+    /* eigenbasis T = [v_real, Re v_1, Im v_1, ...] */
+    double complex v[R5_SMAX], mu = gam;
+    if (eigenpair(Ai, s, &mu, v)) return 1;
+    gam = creal(mu);
+    for (int r = 0; r < s; ++r) tab->T[r * s] = creal(v[r]);
+    for (int a = 0; a < np; ++a) {
+        if (eigenpair(Ai, s, &mus[a], v)) return 1;
+        for (int r = 0; r < s; ++r) {
+            tab->T[r * s + 1 + 2 * a] = creal(v[r]);
+            tab->T[r * s + 2 + 2 * a] = cimag(v[r]);
+        }
+        tab->alp[a] = creal(mus[a]);
+        tab->bet[a] = cimag(mus[a]);
+    }
+    if (invert_small(tab->T, s, tab->Ti)) return 1;
+    tab->gam = gam;
+    tab->g0 = 1.0 / gam;
+    /* error weights */
+    double M[R5_SMAX * R5_SMAX], bh[R5_SMAX];
+    for (int r = 0; r < s; ++r) {
+        for (int i = 0; i < s; ++i) M[r * s + i] = pow(tab->c[i], r);
+        bh[r] = 1.0 / (r + 1) - (r == 0 ? tab->g0 : 0.0);
+    }
+    if (solve_small(M, s, bh)) return 1;
+    for (int j = 0; j < s; ++j) {
+        double acc = 0.0;
+        for (int i = 0; i < s; ++i) acc += (bh[i] - tab->A[(s - 1) * s + i]) * Ai[i * s + j];
+        tab->e[j] = acc;
+    }
+    /* dense output: V_kj = c_k^(j+1) */
+    for (int k = 0; k < s; ++k)
+        for (int j = 0; j < s; ++j) V[k * s + j] = pow(tab->c[k], j + 1);
+    if (invert_small(V, s, tab->vinv)) return 1;
+    return 0;
+}
+
+/* The stage system (I - h A (x) J) dZ = r is solved in the eigenbasis of A^{-1}:
+ * A^{-1} = T diag(gam, [[alp_p, bet_p], [-bet_p, alp_p]]) T^{-1} splits it (Hairer &
+ * Wanner II, IV.8) into one real system (gam/h I - J) and one complex system
+ * ((alp_p - i bet_p)/h I - J) per pair p, each of size n. Build and factor them. */
+static int factor(r5_solver *s, double h) {
+    const int n = s->n, np = s->tab.npair;
+    double g = s->tab.gam / h;
+    for (int r = 0; r < n; ++r)
+        for (int k = 0; k < n; ++k) s->M1[r * n + k] = (r == k ? g : 0.0) - s->J[r + n * k];
     s->st.nlu++;
-    if (lu_factor(s->M1, n, s->piv1) || clu_factor(s->M2, n, s->piv2)) {
+    int bad = lu_factor(s->M1, n, s->piv1);
+    for (int p = 0; p < np && !bad; ++p) {
+        double complex c = (s->tab.alp[p] - I * s->tab.bet[p]) / h;
+        for (int r = 0; r < n; ++r)
+            for (int k = 0; k < n; ++k) s->M2[p][r * n + k] = (r == k ? c : 0.0) - s->J[r + n * k];
+        bad = clu_factor(s->M2[p], n, s->piv2[p]);
+    }
+    if (bad) {
         s->lu_ok = 0;
         return 1;
     }
@@ -183,64 +366,88 @@ static int eval_f(r5_solver *s, double t, const double *y, double *out) {
 
 /* Coefficients b of the collocation polynomial from the stage increments z. */
 static void dense_coeffs(r5_solver *s, const double *z) {
+    const int n = s->n, ns = s->tab.s;
+    const double *vi = s->tab.vinv;
+    for (int j = 0; j < ns; ++j)
+        for (int i = 0; i < n; ++i) {
+            double acc = 0.0;
+            for (int k = 0; k < ns; ++k) acc += vi[j * ns + k] * z[k * n + i];
+            s->b[j * n + i] = acc;
+        }
+}
+
+/* sum_j b_j theta^(j+1) for component i of the last step's polynomial (Horner). */
+static inline double dense_poly(const r5_solver *s, double th, int i) {
     const int n = s->n;
-    for (int j = 0; j < 3; ++j)
-        for (int i = 0; i < n; ++i)
-            s->b[j * n + i] = s->vinv[j * 3 + 0] * z[i] + s->vinv[j * 3 + 1] * z[n + i] +
-                              s->vinv[j * 3 + 2] * z[2 * n + i];
+    double v = 0.0;
+    for (int j = s->tab.s - 1; j >= 0; --j) v = (v + s->b[j * n + i]) * th;
+    return v;
 }
 
 void r5_dense(const r5_solver *s, double t, double *y) {
-    const int n = s->n;
     double th = (t - s->t_prev) / s->h_dense;
-    for (int i = 0; i < n; ++i)
-        y[i] = s->y_prev[i] + th * (s->b[i] + th * (s->b[n + i] + th * s->b[2 * n + i]));
+    for (int i = 0; i < s->n; ++i) y[i] = s->y_prev[i] + dense_poly(s, th, i);
 }
 
-/* Simplified Newton iteration for the stage increments z (3n, in/out) of the step
+/* Simplified Newton iteration for the stage increments z (s n, in/out) of the step
  * (t0, y0, h), with the factors of factor(). Returns 0 when converged (nit = iterations used),
  * 1 when it diverges or converges too slowly (*hfac: suggested step factor), 2 when f
- * fails or gives non-finite values. */
-static int newton(r5_solver *s, double t0, const double *y0, double h, double *z, int *nit,
-                  double *hfac) {
-    const int n = s->n, m = 3 * n, itmax = s->opt.newton_max;
-    const double *T = s->T, *Ti = s->Ti;
-    double scal[R5_NMAX], F[3 * R5_NMAX], w[3 * R5_NMAX], dw[3 * R5_NMAX], dz[3 * R5_NMAX];
-    double yk[R5_NMAX], scal3[3 * R5_NMAX];
+ * fails or gives non-finite values. ns: the stage count, a constant in each caller
+ * (newton() below), so that the stage loops unroll. */
+static inline __attribute__((always_inline)) int newton_ns(r5_solver *s, double t0, const double *y0,
+                                                           double h, double *z, int *nit, double *hfac,
+                                                           const int ns) {
+    const int n = s->n, m = ns * n, itmax = s->opt.newton_max, np = (ns - 1) / 2;
+    const double *T = s->tab.T, *Ti = s->tab.Ti;
+    double scal[R5_NMAX], F[R5_SMAX * R5_NMAX], w[R5_SMAX * R5_NMAX], dw[R5_SMAX * R5_NMAX];
+    double dz[R5_SMAX * R5_NMAX], yk[R5_NMAX], scal3[R5_SMAX * R5_NMAX];
     double complex u[R5_NMAX];
-    const double gh = s->gam / h, ah = s->alp / h, bh = s->bet / h;
+    const double gh = s->tab.gam / h;
     for (int i = 0; i < n; ++i) scal[i] = s->atol_int[i] + s->rtol_int * fabs(y0[i]);
-    for (int k = 0; k < 3; ++k)
+    for (int k = 0; k < ns; ++k)
         for (int i = 0; i < n; ++i) scal3[k * n + i] = scal[i];
     /* W = (T^{-1} (x) I) Z */
-    for (int k = 0; k < 3; ++k)
-        for (int i = 0; i < n; ++i)
-            w[k * n + i] = Ti[k * 3 + 0] * z[i] + Ti[k * 3 + 1] * z[n + i] + Ti[k * 3 + 2] * z[2 * n + i];
+    for (int k = 0; k < ns; ++k)
+        for (int i = 0; i < n; ++i) {
+            double acc = 0.0;
+            for (int l = 0; l < ns; ++l) acc += Ti[k * ns + l] * z[l * n + i];
+            w[k * n + i] = acc;
+        }
     double faccon = pow(fmax(s->faccon, DBL_EPSILON), 0.8);
     double theta = s->opt.theta_jac, dyno_old = 1.0, thq_old = 1.0;
     for (int it = 0; it < itmax; ++it) {
-        for (int k = 0; k < 3; ++k) {
+        for (int k = 0; k < ns; ++k) {
             for (int i = 0; i < n; ++i) yk[i] = y0[i] + z[k * n + i];
-            if (eval_f(s, t0 + node(k) * h, yk, F + k * n)) return 2;
+            if (eval_f(s, t0 + s->tab.c[k] * h, yk, F + k * n)) return 2;
         }
-        /* residual in W coordinates: (T^{-1} (x) I) F - (Lambda/h (x) I) W */
-        for (int i = 0; i < n; ++i) {
-            double f1 = Ti[0] * F[i] + Ti[1] * F[n + i] + Ti[2] * F[2 * n + i];
-            double f2 = Ti[3] * F[i] + Ti[4] * F[n + i] + Ti[5] * F[2 * n + i];
-            double f3 = Ti[6] * F[i] + Ti[7] * F[n + i] + Ti[8] * F[2 * n + i];
-            dw[i] = f1 - gh * w[i];
-            u[i] = (f2 - ah * w[n + i] - bh * w[2 * n + i]) +
-                   I * (f3 + bh * w[n + i] - ah * w[2 * n + i]);
-        }
+        /* residual in W coordinates: (T^{-1} (x) I) F - (Lambda/h (x) I) W, then the
+         * real block and the complex blocks solved */
+        for (int k = 0; k < ns; ++k)
+            for (int i = 0; i < n; ++i) {
+                double acc = 0.0;
+                for (int l = 0; l < ns; ++l) acc += Ti[k * ns + l] * F[l * n + i];
+                dw[k * n + i] = acc;
+            }
+        for (int i = 0; i < n; ++i) dw[i] -= gh * w[i];
         lu_solve(s->M1, n, s->piv1, dw);
-        clu_solve(s->M2, n, s->piv2, u);
-        for (int i = 0; i < n; ++i) {
-            dw[n + i] = creal(u[i]);
-            dw[2 * n + i] = cimag(u[i]);
-        }
-        for (int k = 0; k < 3; ++k)
+        for (int p = 0; p < np; ++p) {
+            const double ah = s->tab.alp[p] / h, bh = s->tab.bet[p] / h;
+            double *d2 = dw + (1 + 2 * p) * n, *d3 = d2 + n;
+            const double *w2 = w + (1 + 2 * p) * n, *w3 = w2 + n;
             for (int i = 0; i < n; ++i)
-                dz[k * n + i] = T[k * 3 + 0] * dw[i] + T[k * 3 + 1] * dw[n + i] + T[k * 3 + 2] * dw[2 * n + i];
+                u[i] = (d2[i] - ah * w2[i] - bh * w3[i]) + I * (d3[i] + bh * w2[i] - ah * w3[i]);
+            clu_solve(s->M2[p], n, s->piv2[p], u);
+            for (int i = 0; i < n; ++i) {
+                d2[i] = creal(u[i]);
+                d3[i] = cimag(u[i]);
+            }
+        }
+        for (int k = 0; k < ns; ++k)
+            for (int i = 0; i < n; ++i) {
+                double acc = 0.0;
+                for (int l = 0; l < ns; ++l) acc += T[k * ns + l] * dw[l * n + i];
+                dz[k * n + i] = acc;
+            }
         double dyno = rms_scaled(dz, scal3, m);
         if (!isfinite(dyno)) return 2;
         if (it >= 1) {
@@ -255,7 +462,7 @@ static int newton(r5_solver *s, double t0, const double *y0, double h, double *z
                 double dyth = faccon * dyno * thp / s->fnewt;
                 if (dyth >= 1.0) {
                     double qnewt = fmax(1e-4, fmin(20.0, dyth));
-                    *hfac = 0.8 * pow(qnewt, -1.0 / (4.0 + itmax - 1 - it));
+                    *hfac = 0.8 * pow(qnewt, -1.0 / (ns + 1.0 + itmax - 1 - it));
                     return 1;
                 }
             } else {
@@ -276,40 +483,49 @@ static int newton(r5_solver *s, double t0, const double *y0, double h, double *z
     return 1;
 }
 
+static int newton(r5_solver *s, double t0, const double *y0, double h, double *z, int *nit,
+                  double *hfac) {
+    if (s->tab.s == 3) return newton_ns(s, t0, y0, h, z, nit, hfac, 3);
+    return newton_ns(s, t0, y0, h, z, nit, hfac, 5);
+}
+
 /* Full Newton on the coupled 3n x 3n stage system, for small n: each iteration takes
  * the Jacobian at every stage value, R5_FULL_NMAX bounds n. Used when simplified Newton
  * (one J at y0 for all stages) fails: near a point where the Jacobian varies by factors
  * over the stage values (e.g. a square-root law close to its branch point), simplified
  * Newton diverges at step sizes whose error would be acceptable, while Newton with the
  * stages' own Jacobians converges. Same collocation equations, same convergence
- * tolerance; z (3n) in/out. Returns 0 when converged (*nit iterations), 1 otherwise,
+ * tolerance; z (s n) in/out. Returns 0 when converged (*nit iterations), 1 otherwise,
  * 2 when f or J fails. */
 #define R5_FULL_NMAX 5
 #define R5_FULL_ITMAX 8
 static int newton_full(r5_solver *s, double t0, const double *y0, double h, double *z, int *nit) {
-    const int n = s->n, m = 3 * n;
+    const int n = s->n, ns = s->tab.s, m = ns * n;
+    const double *A = s->tab.A;
     if (n > R5_FULL_NMAX) return 1;
-    double scal[R5_NMAX], F[3 * R5_FULL_NMAX], Jk[3][R5_FULL_NMAX * R5_FULL_NMAX];
-    double M[9 * R5_FULL_NMAX * R5_FULL_NMAX], r[3 * R5_FULL_NMAX], yk[R5_FULL_NMAX];
-    int piv[3 * R5_FULL_NMAX];
+    double scal[R5_NMAX], F[R5_SMAX * R5_FULL_NMAX], Jk[R5_SMAX][R5_FULL_NMAX * R5_FULL_NMAX];
+    double M[R5_SMAX * R5_SMAX * R5_FULL_NMAX * R5_FULL_NMAX], r[R5_SMAX * R5_FULL_NMAX], yk[R5_FULL_NMAX];
+    int piv[R5_SMAX * R5_FULL_NMAX];
     for (int i = 0; i < n; ++i) scal[i] = s->atol_int[i] + s->rtol_int * fabs(y0[i]);
     double dyno_old = 0.0;
     int rises = 0;
     for (int it = 0; it < R5_FULL_ITMAX; ++it) {
-        for (int k = 0; k < 3; ++k) {
-            double tk = t0 + node(k) * h;
+        for (int k = 0; k < ns; ++k) {
+            double tk = t0 + s->tab.c[k] * h;
             for (int i = 0; i < n; ++i) yk[i] = y0[i] + z[k * n + i];
             if (eval_f(s, tk, yk, F + k * n)) return 2;
             s->st.njev++;
             if (s->jac(s->ctx, tk, yk, Jk[k]) != 0 || !all_finite(Jk[k], n * n)) return 2;
         }
         /* residual r = h (A (x) I) F - Z and matrix I - h (A (x) I) diag(J_k), row-major */
-        for (int k = 0; k < 3; ++k)
+        for (int k = 0; k < ns; ++k)
             for (int i = 0; i < n; ++i) {
                 const int row = k * n + i;
-                r[row] = h * (A[k][0] * F[i] + A[k][1] * F[n + i] + A[k][2] * F[2 * n + i]) - z[row];
-                for (int l = 0; l < 3; ++l) {
-                    const double ha = h * A[k][l];
+                double acc = 0.0;
+                for (int l = 0; l < ns; ++l) acc += A[k * ns + l] * F[l * n + i];
+                r[row] = h * acc - z[row];
+                for (int l = 0; l < ns; ++l) {
+                    const double ha = h * A[k * ns + l];
                     for (int j = 0; j < n; ++j)
                         M[row * m + l * n + j] = (row == l * n + j ? 1.0 : 0.0) - ha * Jk[l][i + n * j];
                 }
@@ -318,7 +534,7 @@ static int newton_full(r5_solver *s, double t0, const double *y0, double h, doub
         if (lu_factor(M, m, piv)) return 1;
         lu_solve(M, m, piv, r);
         double acc = 0.0;
-        for (int k = 0; k < 3; ++k)
+        for (int k = 0; k < ns; ++k)
             for (int i = 0; i < n; ++i) {
                 double q = r[k * n + i] / scal[i];
                 acc += q * q;
@@ -346,14 +562,18 @@ static double estimate_error(r5_solver *s, double t0, const double *y0, const do
                              const double *z, int refine) {
     const int n = s->n;
     double v[R5_NMAX], ez[R5_NMAX], scal[R5_NMAX], tmp[R5_NMAX], ft[R5_NMAX];
+    const int ns = s->tab.s;
+    const double g0 = s->tab.g0;
     for (int i = 0; i < n; ++i) {
-        ez[i] = G0 * (D1 * z[i] + D2 * z[n + i] + D3 * z[2 * n + i]);
-        v[i] = G0 * h * f0[i] + ez[i];
-        double y1 = y0[i] + z[2 * n + i];
+        double acc = 0.0;
+        for (int k = 0; k < ns; ++k) acc += s->tab.e[k] * z[k * n + i];
+        ez[i] = acc;
+        v[i] = g0 * h * f0[i] + ez[i];
+        double y1 = y0[i] + z[(ns - 1) * n + i];
         scal[i] = s->atol_int[i] + s->rtol_int * fmax(fabs(y0[i]), fabs(y1));
     }
     /* I - h g0 J = h g0 (gam/h I - J) with gam = 1/g0: reuse the real factor */
-    const double sc = 1.0 / (h * G0);
+    const double sc = 1.0 / (h * g0);
     for (int i = 0; i < n; ++i) v[i] *= sc;
     lu_solve(s->M1, n, s->piv1, v);
     double err = rms_scaled(v, scal, n);
@@ -362,7 +582,7 @@ static double estimate_error(r5_solver *s, double t0, const double *y0, const do
          * the estimate for very stiff components (Hairer & Wanner II, IV.8) */
         for (int i = 0; i < n; ++i) tmp[i] = y0[i] + v[i];
         if (eval_f(s, t0, tmp, ft) == 0) {
-            for (int i = 0; i < n; ++i) v[i] = (G0 * h * ft[i] + ez[i]) * sc;
+            for (int i = 0; i < n; ++i) v[i] = (g0 * h * ft[i] + ez[i]) * sc;
             lu_solve(s->M1, n, s->piv1, v);
             err = rms_scaled(v, scal, n);
         }
@@ -385,59 +605,9 @@ void r5_default_options(r5_options *opt, int n) {
     opt->keep_lo = 1.0;
     opt->keep_hi = 1.2;
     opt->newton_max = 7;
+    opt->stages = 3;
     opt->max_steps = 1000000;
     (void)n;
-}
-
-static void invert3(const double *a, double *inv) {
-    double det = a[0] * (a[4] * a[8] - a[5] * a[7]) - a[1] * (a[3] * a[8] - a[5] * a[6]) +
-                 a[2] * (a[3] * a[7] - a[4] * a[6]);
-    inv[0] = (a[4] * a[8] - a[5] * a[7]) / det;
-    inv[1] = (a[2] * a[7] - a[1] * a[8]) / det;
-    inv[2] = (a[1] * a[5] - a[2] * a[4]) / det;
-    inv[3] = (a[5] * a[6] - a[3] * a[8]) / det;
-    inv[4] = (a[0] * a[8] - a[2] * a[6]) / det;
-    inv[5] = (a[2] * a[3] - a[0] * a[5]) / det;
-    inv[6] = (a[3] * a[7] - a[4] * a[6]) / det;
-    inv[7] = (a[1] * a[6] - a[0] * a[7]) / det;
-    inv[8] = (a[0] * a[4] - a[1] * a[3]) / det;
-}
-
-/* Eigen-decomposition of A^{-1}: real eigenvalue gam = 1/g0, complex pair alp +- i bet
- * (from the trace and determinant), eigenvectors as null vectors (cross products of two
- * rows of A^{-1} - mu I); T = [v1, Re v2, Im v2] so that A^{-1} T = T Lambda with
- * Lambda = diag(gam, [[alp, bet], [-bet, alp]]). */
-static void eigenbasis(r5_solver *s) {
-    double Ar[9], Ai[9];
-    for (int r = 0; r < 3; ++r)
-        for (int c = 0; c < 3; ++c) Ar[r * 3 + c] = A[r][c];
-    invert3(Ar, Ai);
-    double tr = Ai[0] + Ai[4] + Ai[8];
-    double det = Ai[0] * (Ai[4] * Ai[8] - Ai[5] * Ai[7]) - Ai[1] * (Ai[3] * Ai[8] - Ai[5] * Ai[6]) +
-                 Ai[2] * (Ai[3] * Ai[7] - Ai[4] * Ai[6]);
-    double gam = 1.0 / G0;
-    double alp = 0.5 * (tr - gam);
-    double bet = sqrt(det / gam - alp * alp);
-    double complex mu = alp + I * bet;
-    double v1[3], B[9];
-    double complex C[9], v2[3];
-    for (int k = 0; k < 9; ++k) { B[k] = Ai[k]; C[k] = Ai[k]; }
-    for (int k = 0; k < 3; ++k) { B[k * 4] -= gam; C[k * 4] -= mu; }
-    v1[0] = B[1] * B[5] - B[2] * B[4];
-    v1[1] = B[2] * B[3] - B[0] * B[5];
-    v1[2] = B[0] * B[4] - B[1] * B[3];
-    v2[0] = C[1] * C[5] - C[2] * C[4];
-    v2[1] = C[2] * C[3] - C[0] * C[5];
-    v2[2] = C[0] * C[4] - C[1] * C[3];
-    for (int r = 0; r < 3; ++r) {
-        s->T[r * 3 + 0] = v1[r];
-        s->T[r * 3 + 1] = creal(v2[r]);
-        s->T[r * 3 + 2] = cimag(v2[r]);
-    }
-    invert3(s->T, s->Ti);
-    s->gam = gam;
-    s->alp = alp;
-    s->bet = bet;
 }
 
 int r5_init(r5_solver *s, int n, r5_fun f, r5_jac jac, void *ctx, const r5_options *opt,
@@ -447,6 +617,7 @@ int r5_init(r5_solver *s, int n, r5_fun f, r5_jac jac, void *ctx, const r5_optio
     if (n < 1 || n > R5_NMAX || !f || !jac || !opt) return R5_BAD_INPUT;
     if (!(opt->rtol > 0.0) || !isfinite(opt->rtol) || opt->newton_max < 1 || opt->max_steps < 1)
         return R5_BAD_INPUT;
+    if (r5_make_tableau(opt->stages, &s->tab)) return R5_BAD_INPUT;
     for (int i = 0; i < n; ++i)
         if (!(opt->atol[i] > 0.0) || !isfinite(opt->atol[i])) return R5_BAD_INPUT;
     if (!isfinite(t0) || !all_finite(y0, n)) return R5_BAD_INPUT;
@@ -456,16 +627,6 @@ int r5_init(r5_solver *s, int n, r5_fun f, r5_jac jac, void *ctx, const r5_optio
     s->t_prev = t0;
     memcpy(s->y_prev, y0, sizeof(double) * n);
     s->h_dense = 1.0;
-    /* V_kj = c_k^(j+1): z_k = sum_j b_j c_k^(j+1) */
-    double V[9];
-    for (int k = 0; k < 3; ++k) {
-        double c = node(k);
-        V[k * 3 + 0] = c; V[k * 3 + 1] = c * c; V[k * 3 + 2] = c * c * c;
-    }
-    double Vi[9];
-    invert3(V, Vi);
-    /* b = Vi z: row j of Vi gives coefficient j */
-    memcpy(s->vinv, Vi, sizeof Vi);
     /* The local error estimate is held to rtol/atol as given, as scipy's Radau does.
      * (Hairer's RADAU5 relaxes them to rtol' = 0.1 rtol^(2/3); on the closed loop that
      * made the error at a given rtol ~10x that of scipy at the same rtol, and the
@@ -473,7 +634,6 @@ int r5_init(r5_solver *s, int n, r5_fun f, r5_jac jac, void *ctx, const r5_optio
     s->rtol_int = opt->rtol;
     for (int i = 0; i < n; ++i) s->atol_int[i] = opt->atol[i];
     s->fnewt = fmax(10.0 * DBL_EPSILON / s->rtol_int, fmin(0.03, sqrt(s->rtol_int)));
-    eigenbasis(s);
     s->faccon = 1.0;
     s->theta = 1.0;
     s->first = 1;
@@ -500,8 +660,8 @@ double r5_initial_step(r5_solver *s, double t_span) {
         for (int i = 0; i < n; ++i) df[i] = f1[i] - s->f0[i];
         double d2 = rms_scaled(df, scal, n) / h0;
         double dm = fmax(d1, d2);
-        /* the error estimate is of order 3: local error ~ h^4 */
-        h1 = dm <= 1e-15 ? fmax(1e-6, h0 * 1e-3) : pow(0.01 / dm, 0.25);
+        /* the error estimate is of order s: local error ~ h^(s+1) */
+        h1 = dm <= 1e-15 ? fmax(1e-6, h0 * 1e-3) : pow(0.01 / dm, 1.0 / (s->tab.s + 1));
     }
     double h = fmin(100.0 * h0, h1);
     if (span > 0.0) h = fmin(h, span);
@@ -537,11 +697,8 @@ static int tiny_step(r5_solver *s, double t_stop, double h) {
     s->h_dense = h;
     memcpy(s->y_prev, s->y, sizeof(double) * n);
     memcpy(s->f_prev, s->f0, sizeof(double) * n);
-    for (int i = 0; i < n; ++i) {
-        s->b[i] = y1[i] - s->y[i];
-        s->b[n + i] = 0.0;
-        s->b[2 * n + i] = 0.0;
-    }
+    memset(s->b, 0, sizeof(double) * s->tab.s * n);
+    for (int i = 0; i < n; ++i) s->b[i] = y1[i] - s->y[i];
     s->t = t_stop;
     s->t_step_end = t_stop;
     s->redone = 0;
@@ -556,8 +713,9 @@ static int tiny_step(r5_solver *s, double t_stop, double h) {
 
 int r5_step(r5_solver *s, double t_stop) {
     if (s->status != R5_OK) return s->status;
-    const int n = s->n;
-    double z[3 * R5_NMAX];
+    const int n = s->n, ns = s->tab.s;
+    const double expo = 1.0 / (ns + 1); /* of the step-size control: err ~ h^(s+1) */
+    double z[R5_SMAX * R5_NMAX];
     int jac_fresh = 0; /* J was evaluated at the current point in this call */
     int at_floor = 0;  /* a step at the floor was attempted in this call */
     s->hit_stop = 0;
@@ -583,7 +741,7 @@ int r5_step(r5_solver *s, double t_stop) {
             at_floor = 1;
         }
         if (!(h > 0.0)) return s->status = R5_STEP_TOO_SMALL;
-        if (clip && !isfinite(s->gam / h)) return tiny_step(s, t_stop, h);
+        if (clip && !isfinite(s->tab.gam / h)) return tiny_step(s, t_stop, h);
         s->st.steps++;
         if (!s->jac_ok) {
             s->st.njev++;
@@ -604,22 +762,20 @@ int r5_step(r5_solver *s, double t_stop) {
         }
         /* starting values: the previous collocation polynomial extrapolated */
         if (s->dense_ok) {
-            for (int k = 0; k < 3; ++k) {
-                double th = (s->t + node(k) * h - s->t_prev) / s->h_dense;
-                for (int i = 0; i < n; ++i)
-                    z[k * n + i] = th * (s->b[i] + th * (s->b[n + i] + th * s->b[2 * n + i])) +
-                                   s->y_prev[i] - s->y[i];
+            for (int k = 0; k < ns; ++k) {
+                double th = (s->t + s->tab.c[k] * h - s->t_prev) / s->h_dense;
+                for (int i = 0; i < n; ++i) z[k * n + i] = dense_poly(s, th, i) + s->y_prev[i] - s->y[i];
             }
         } else {
-            memset(z, 0, sizeof(double) * 3 * n);
+            memset(z, 0, sizeof(double) * ns * n);
         }
         int nit = 0;
         double hfac = 0.5;
-        double z_start[3 * R5_NMAX];
-        memcpy(z_start, z, sizeof(double) * 3 * n);
+        double z_start[R5_SMAX * R5_NMAX];
+        memcpy(z_start, z, sizeof(double) * ns * n);
         int rc = newton(s, s->t, s->y, h, z, &nit, &hfac);
         if (rc == 1 && n <= R5_FULL_NMAX) {
-            memcpy(z, z_start, sizeof(double) * 3 * n);
+            memcpy(z, z_start, sizeof(double) * ns * n);
             if (newton_full(s, s->t, s->y, h, z, &nit) == 0) {
                 rc = 0;
                 s->st.full_newton++;
@@ -647,7 +803,7 @@ int r5_step(r5_solver *s, double t_stop) {
         }
         double fac = fmin(s->opt.safe, s->opt.safe * (nmax + 1.0) / (nit + nmax));
         double qmin = 1.0 / s->opt.fac_max, qmax = 1.0 / s->opt.fac_min;
-        double quot = fmax(qmin, fmin(qmax, sqrt(sqrt(err)) / fac));
+        double quot = fmax(qmin, fmin(qmax, pow(err, expo) / fac));
         double hnew = h / quot;
         /* at the floor, a step above the tolerance but within R5_FLOOR_ERR is taken, up
          * to R5_FLOOR_RUN in a row */
@@ -661,7 +817,7 @@ int r5_step(r5_solver *s, double t_stop) {
             }
             if (s->gus_ok) {
                 /* predictive controller (Gustafsson) */
-                double facgus = (s->h_acc / h) * sqrt(sqrt(err * err / s->err_acc)) / s->opt.safe;
+                double facgus = (s->h_acc / h) * pow(err * err / s->err_acc, expo) / s->opt.safe;
                 facgus = fmax(qmin, fmin(qmax, facgus));
                 quot = fmax(quot, facgus);
                 hnew = h / quot;
@@ -670,7 +826,7 @@ int r5_step(r5_solver *s, double t_stop) {
             s->err_acc = fmax(1e-2, err);
             s->gus_ok = 1;
             double y1[R5_NMAX], f1[R5_NMAX];
-            for (int i = 0; i < n; ++i) y1[i] = s->y[i] + z[2 * n + i];
+            for (int i = 0; i < n; ++i) y1[i] = s->y[i] + z[(ns - 1) * n + i];
             double t1 = clip ? t_stop : s->t + h;
             if (!all_finite(y1, n)) return s->status = R5_NONFINITE;
             if (eval_f(s, t1, y1, f1)) {
@@ -725,20 +881,20 @@ int r5_step(r5_solver *s, double t_stop) {
 }
 
 int r5_redo(r5_solver *s, double t_new) {
-    const int n = s->n;
+    const int n = s->n, ns = s->tab.s;
     if (t_new > s->t_step_end) t_new = s->t_step_end; /* before h: the step must end at s->t */
     double h = t_new - s->t_prev;
-    double z[3 * R5_NMAX], ynew[R5_NMAX], fnew[R5_NMAX];
+    double z[R5_SMAX * R5_NMAX], ynew[R5_NMAX], fnew[R5_NMAX];
     if (t_new == s->t) return 1; /* nothing to change */
     if (!s->redone) {
-        memcpy(s->b_step, s->b, sizeof(double) * 3 * n);
+        memcpy(s->b_step, s->b, sizeof(double) * ns * n);
         s->h_step = s->h_dense;
         s->redone = 1;
     }
     int recomputed = 0;
     if (h > 0.0 && factor(s, h) == 0) {
-        for (int k = 0; k < 3; ++k) {
-            double tk = s->t_prev + node(k) * h;
+        for (int k = 0; k < ns; ++k) {
+            double tk = s->t_prev + s->tab.c[k] * h;
             r5_dense(s, tk, ynew);
             for (int i = 0; i < n; ++i) z[k * n + i] = ynew[i] - s->y_prev[i];
         }
@@ -746,7 +902,7 @@ int r5_redo(r5_solver *s, double t_new) {
         double hfac = 0.5;
         double faccon = s->faccon, theta = s->theta;
         if (newton(s, s->t_prev, s->y_prev, h, z, &nit, &hfac) == 0) {
-            for (int i = 0; i < n; ++i) ynew[i] = s->y_prev[i] + z[2 * n + i];
+            for (int i = 0; i < n; ++i) ynew[i] = s->y_prev[i] + z[(ns - 1) * n + i];
             if (all_finite(ynew, n)) recomputed = 1;
         }
         s->faccon = faccon;
@@ -757,7 +913,7 @@ int r5_redo(r5_solver *s, double t_new) {
         s->h_dense = h;
     } else {
         /* interpolate the accepted step itself, not a polynomial of an earlier redo */
-        memcpy(s->b, s->b_step, sizeof(double) * 3 * n);
+        memcpy(s->b, s->b_step, sizeof(double) * ns * n);
         s->h_dense = s->h_step;
         r5_dense(s, t_new, ynew);
     }

@@ -1,26 +1,32 @@
-/* Radau IIA of order 5 (3-stage collocation at the Radau right points), an
- * implicit, L-stable Runge-Kutta method for stiff ODEs y' = f(t, y), following the
- * published description in Hairer & Wanner, "Solving Ordinary Differential Equations
- * II", Section IV.8:
+/* Radau IIA with s = 3 stages (order 5) or s = 5 stages (order 9): collocation at the
+ * Radau right points, an implicit, L-stable Runge-Kutta method for stiff ODEs
+ * y' = f(t, y), following the published description in Hairer & Wanner, "Solving
+ * Ordinary Differential Equations II", Section IV.8 (RADAU5 for s = 3; the s = 5 method
+ * of their variable-order RADAU, at a fixed order):
  *
+ *   - the tableau (nodes, A, the eigenbasis of A^{-1}, the error-estimate and dense-output
+ *     weights) is computed from s at initialisation (r5_tableau), in the same arithmetic
+ *     for both stage counts;
  *   - stage equations in the increments Z_i = Y_i - y0 solved by simplified Newton
  *     with one Jacobian J per step (or reused across steps while Newton converges
  *     fast); the linear systems (I - h A (x) J) dZ = r are transformed to the
- *     eigenbasis of A^{-1} (one real eigenvalue, one complex pair), which splits them
- *     into one real and one complex n x n system, each solved by LU with partial
- *     pivoting; the basis is computed from A at initialisation;
- *   - the embedded error estimate err = (I - h g0 J)^{-1} (g0 h f(t0, y0) + sum e_i Z_i)
- *     whose filtering by (I - h g0 J)^{-1} keeps it bounded for stiff components, with
- *     the second, refined estimate on the first step and after rejections;
+ *     eigenbasis of A^{-1} (one real eigenvalue, (s-1)/2 complex pairs), which splits
+ *     them into one real and (s-1)/2 complex n x n systems, each solved by LU with
+ *     partial pivoting;
+ *   - the embedded error estimate err = (I - h g0 J)^{-1} (g0 h f(t0, y0) + sum e_i Z_i):
+ *     the difference to an embedded formula of order s with the extra node 0 and weight
+ *     g0 = 1 / (the real eigenvalue of A^{-1}), so err ~ h^(s+1); the filtering by
+ *     (I - h g0 J)^{-1} keeps it bounded for stiff components, with the second, refined
+ *     estimate on the first step and after rejections;
  *   - mixed error norm sqrt(mean((err_i / (atol_i + rtol max(|y0_i|, |y1_i|)))^2)), with
  *     rtol and atol taken literally (as scipy's Radau does; Hairer's RADAU5 relaxes them
  *     to 0.1 rtol^(2/3), which on the closed loop gave ~10x the error of scipy at the
  *     same rtol);
- *   - step control h_new = h * fac * err^{-1/4} with the Newton-dependent safety factor,
+ *   - step control h_new = h * fac * err^{-1/(s+1)} with the Newton-dependent safety factor,
  *     limits, and the predictive (Gustafsson) controller;
  *   - Newton divergence or a non-finite right-hand side shrinks the step;
  *   - dense output: the collocation polynomial u(t0 + theta h), theta in [0, 1], of
- *     degree 3 through (0, y0) and (c_i, y0 + Z_i).
+ *     degree s through (0, y0) and (c_i, y0 + Z_i).
  *
  * The solver state is one struct with fixed-size arrays: no allocation anywhere.
  */
@@ -28,6 +34,7 @@
 #define VIB_RADAU5_H
 
 #define R5_NMAX 16
+#define R5_SMAX 5 /* most stages (the stage counts: 3 and 5) */
 
 /* A step at the floor 16 eps |t| (below it t + h would no longer advance) is accepted
  * with a scaled error estimate up to R5_FLOOR_ERR, up to R5_FLOOR_RUN times in a row: a
@@ -62,6 +69,7 @@ typedef struct {
     double theta_jac;         /* reuse J after an accepted step while theta <= this (0.001) */
     double keep_lo, keep_hi;  /* keep h (and LU) if h_new/h lies in [keep_lo, keep_hi] (1, 1.2) */
     int newton_max;           /* Newton iterations per step (7) */
+    int stages;               /* 3 (order 5) or 5 (order 9) */
     long max_steps;           /* step attempts, accepted + rejected */
 } r5_options;
 
@@ -73,6 +81,23 @@ typedef struct {
     long full_newton;         /* steps whose stages were solved by full Newton after simplified Newton failed */
     long floor_steps;         /* steps at the floor accepted with an error estimate in [1, R5_FLOOR_ERR] */
 } r5_stats;
+
+/* The method's coefficients for s stages (r5_tableau): nodes c, Butcher matrix A
+ * (row-major), A^{-1} = T Lambda T^{-1} with Lambda = diag(gam, [[alp_p, bet_p],
+ * [-bet_p, alp_p]] for each complex pair p), error-estimate weights e (with g0 = 1/gam),
+ * and vinv, the inverse of V_kj = c_k^(j+1) (row j of vinv gives the dense output's
+ * coefficient of theta^(j+1) from the stage increments). */
+typedef struct {
+    int s, npair;             /* stages, complex pairs (s - 1) / 2 */
+    double c[R5_SMAX], A[R5_SMAX * R5_SMAX];
+    double T[R5_SMAX * R5_SMAX], Ti[R5_SMAX * R5_SMAX];
+    double gam, alp[(R5_SMAX - 1) / 2], bet[(R5_SMAX - 1) / 2];
+    double g0, e[R5_SMAX];
+    double vinv[R5_SMAX * R5_SMAX];
+} r5_tableau;
+
+/* The tableau of Radau IIA with s stages (3 or 5). Returns 0, or 1 for another s. */
+int r5_make_tableau(int s, r5_tableau *tab);
 
 typedef struct {
     /* problem */
@@ -91,16 +116,16 @@ typedef struct {
      * valid for t in [t_prev, t] */
     double t_prev, h_dense, y_prev[R5_NMAX], f_prev[R5_NMAX];
     double t_step_end;        /* end of the last accepted step before any r5_redo */
-    double b[3 * R5_NMAX];    /* b[j*n + i], j = 0..2 for theta^1..theta^3 */
+    double b[R5_SMAX * R5_NMAX]; /* b[j*n + i], j = 0..s-1 for theta^1..theta^s */
     int dense_ok;             /* extrapolation of the last polynomial is usable for starting values */
     int hit_stop;             /* the last step ended exactly at its t_stop */
 
     /* linear algebra */
     double J[R5_NMAX * R5_NMAX];
-    /* LU of gam/h I - J and of (alp - i bet)/h I - J (stage system in A's eigenbasis) */
+    /* LU of gam/h I - J and of (alp_p - i bet_p)/h I - J (stage system in A's eigenbasis) */
     double M1[R5_NMAX * R5_NMAX]; int piv1[R5_NMAX];
-    double _Complex M2[R5_NMAX * R5_NMAX]; int piv2[R5_NMAX];
-    double T[9], Ti[9], gam, alp, bet;
+    double _Complex M2[(R5_SMAX - 1) / 2][R5_NMAX * R5_NMAX]; int piv2[(R5_SMAX - 1) / 2][R5_NMAX];
+    r5_tableau tab;
     int jac_ok, lu_ok;
     double h_lu;
 
@@ -115,18 +140,18 @@ typedef struct {
     int status;
     double h_nfail;           /* step of the last Newton failure (0: none), a soft cap on growth */
     double err_last;          /* scaled error of the last attempted step */
-    double vinv[9];           /* inverse of V_ij = c_i^(j+1), for the dense coefficients */
 
     /* r5_redo's memory of the last accepted step (after the hot fields above) */
     int redone;               /* r5_redo has changed the last accepted step */
-    double h_step, b_step[3 * R5_NMAX]; /* that step's own dense output (h_dense, b), kept
+    double h_step, b_step[R5_SMAX * R5_NMAX]; /* that step's own dense output (h_dense, b), kept
                                          * by the first r5_redo for the fallback */
 } r5_solver;
 
-/* Default options (rtol 1e-6, atol 1e-9 for all components). */
+/* Default options (rtol 1e-6, atol 1e-9 for all components, 3 stages). */
 void r5_default_options(r5_options *opt, int n);
 
-/* Start at (t0, y0). Returns R5_OK or R5_BAD_INPUT (n, tolerances, non-finite y0, f failing). */
+/* Start at (t0, y0). Returns R5_OK or R5_BAD_INPUT (n, stages, tolerances, non-finite y0,
+ * f failing). */
 int r5_init(r5_solver *s, int n, r5_fun f, r5_jac jac, void *ctx, const r5_options *opt,
             double t0, const double *y0);
 
