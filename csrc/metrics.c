@@ -7,10 +7,10 @@
 
 #define NQ (VIB_NX + VIB_NOUT)
 
-/* Radau IIA nodes and weights (the quadrature of the method, order 5). */
-static const double MET_C[3] = {0.15505102572168219018, 0.64494897427831780982, 1.0};
-static const double MET_B[3] = {0.37640306270046727606, 0.51248582618842161283,
-                                0.11111111111111111111};
+/* The quadrature of the run's method: its Radau IIA nodes c_i and weights b_i (the last
+ * row of A; order 2s - 1), from the solver's tableau. */
+#define MET_NODES(v) ((v)->solver->tab.c)
+#define MET_WEIGHT(v, i) ((v)->solver->tab.A[((v)->solver->tab.s - 1) * (v)->solver->tab.s + (i)])
 
 /* The gust windows of metric m: translates g0 + j W (j in [jlo, jhi]) of the gust window
  * inside [transient, t_end] (before the gust only: j <= 0). Returns 0, -1 out of memory. */
@@ -112,42 +112,43 @@ static double integrate_sq(const hyb_view *v, int signal, double lo, double hi) 
     double x[VIB_NX], q[NQ];
     double s = 0.0;
     if (!(hi > lo)) return 0.0;
-    for (int i = 0; i < 3; ++i) {
-        const double t = lo + MET_C[i] * (hi - lo);
+    for (int i = 0; i < v->solver->tab.s; ++i) {
+        const double t = lo + MET_NODES(v)[i] * (hi - lo);
         hyb_dense(v, t, x);
         signals(v->mode, t, x, v->p, q);
-        s += MET_B[i] * q[signal] * q[signal];
+        s += MET_WEIGHT(v, i) * q[signal] * q[signal];
     }
     return s * (hi - lo);
 }
 
 int met_observe(void *ctx, const hyb_view *v) {
     met_acc *a = ctx;
-    double q[3][NQ];
+    double q[R5_SMAX][NQ];
     if (v->kind == HYB_OBS_START) {
         signals(v->new_mode, 0.0, v->x1, v->p, q[0]);
         sample(a, 0.0, q[0]);
         return 0;
     }
     const double t0 = v->t0, t1 = v->t1, h = t1 - t0;
+    const int ns = v->solver->tab.s, last = ns - 1;
     double x[VIB_NX];
     /* samples at the Radau nodes (the last one is the end point), in the substep's mode;
      * they also serve the quadrature over the whole substep */
-    for (int i = 0; i < 2; ++i) {
-        const double t = t0 + MET_C[i] * h;
+    for (int i = 0; i < last; ++i) {
+        const double t = t0 + MET_NODES(v)[i] * h;
         hyb_dense(v, t, x);
         signals(v->mode, t, x, v->p, q[i]);
         sample(a, t, q[i]);
     }
-    signals(v->mode, t1, v->x1, v->p, q[2]);
-    sample(a, t1, q[2]);
+    signals(v->mode, t1, v->x1, v->p, q[last]);
+    sample(a, t1, q[last]);
     /* at an event, the state also counts with the new mode's outputs (k' jumps); a
      * final value stays the one of the substep's mode */
     if (v->event != 0 && v->new_mode != v->mode) {
         double q_new[NQ];
         signals(v->new_mode, t1, v->x1, v->p, q_new);
         for (int k = 0; k < VIB_NMET; ++k)
-            if (VIB_METRICS[k].kind == VIB_MK_FINAL) q_new[VIB_METRICS[k].signal] = q[2][VIB_METRICS[k].signal];
+            if (VIB_METRICS[k].kind == VIB_MK_FINAL) q_new[VIB_METRICS[k].signal] = q[last][VIB_METRICS[k].signal];
         sample(a, t1, q_new);
     }
     const int outside = !VIB_MODE_INSIDE[v->mode];
@@ -158,7 +159,7 @@ int met_observe(void *ctx, const hyb_view *v) {
         if (sp->kind == VIB_MK_INTEGRAL_SQ || sp->kind == VIB_MK_RMS) {
             if (t0 >= lo) {
                 double s = 0.0;
-                for (int i = 0; i < 3; ++i) s += MET_B[i] * q[i][sp->signal] * q[i][sp->signal];
+                for (int i = 0; i < ns; ++i) s += MET_WEIGHT(v, i) * q[i][sp->signal] * q[i][sp->signal];
                 m->value += s * h;
             } else if (t1 > lo) {
                 /* the substep straddles the window's start: integrate its later part */

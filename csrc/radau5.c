@@ -314,6 +314,11 @@ int r5_make_tableau(int s, r5_tableau *tab) {
         for (int i = 0; i < s; ++i) acc += (bh[i] - tab->A[(s - 1) * s + i]) * Ai[i * s + j];
         tab->e[j] = acc;
     }
+    /* the defect estimate: for the 5-stage method only (radau5.h); the 3-stage method's
+     * embedded estimate (of order 3, two orders below the method) holds non-smooth steps
+     * to the tolerance on its own */
+    tab->defect_weight = s == 5 ? 1.0 : 0.0;
+    tab->defect_theta = 0.5;
     /* dense output: V_kj = c_k^(j+1) */
     for (int k = 0; k < s; ++k)
         for (int j = 0; j < s; ++j) V[k * s + j] = pow(tab->c[k], j + 1);
@@ -557,7 +562,35 @@ static int newton_full(r5_solver *s, double t0, const double *y0, double h, doub
     return 1;
 }
 
-/* Scaled error estimate of a converged step (Hairer's filtered estimate). */
+/* Scaled defect estimate of a converged step: (I - h g0 J)^{-1} h (u'(t) - f(t, u(t))) at
+ * t = t0 + theta h, u the collocation polynomial through the stages z (zero at the nodes;
+ * its size between them is the step's error, of order h^(s+1) where the solution is
+ * smooth and detected where it is not). Returns -1 if f fails there. */
+static double estimate_defect(r5_solver *s, double t0, const double *y0, double h, const double *z,
+                              const double *scal) {
+    const int n = s->n, ns = s->tab.s;
+    const double th = s->tab.defect_theta, *vi = s->tab.vinv;
+    double u[R5_NMAX], du[R5_NMAX], fu[R5_NMAX], v[R5_NMAX];
+    for (int i = 0; i < n; ++i) {
+        double val = 0.0, der = 0.0;
+        for (int j = ns - 1; j >= 0; --j) {
+            double bj = 0.0; /* coefficient of theta^(j+1) */
+            for (int k = 0; k < ns; ++k) bj += vi[j * ns + k] * z[k * n + i];
+            val = (val + bj) * th;
+            der = der * th + (j + 1) * bj;
+        }
+        u[i] = y0[i] + val;
+        du[i] = der / h;
+    }
+    if (eval_f(s, t0 + th * h, u, fu)) return -1.0;
+    const double sc = 1.0 / s->tab.g0; /* h (u' - f) scaled as in estimate_error */
+    for (int i = 0; i < n; ++i) v[i] = (du[i] - fu[i]) * sc;
+    lu_solve(s->M1, n, s->piv1, v);
+    return rms_scaled(v, scal, n);
+}
+
+/* Scaled error estimate of a converged step (Hairer's filtered estimate, and for the
+ * 5-stage method the larger of it and the defect estimate). */
 static double estimate_error(r5_solver *s, double t0, const double *y0, const double *f0, double h,
                              const double *z, int refine) {
     const int n = s->n;
@@ -586,6 +619,10 @@ static double estimate_error(r5_solver *s, double t0, const double *y0, const do
             lu_solve(s->M1, n, s->piv1, v);
             err = rms_scaled(v, scal, n);
         }
+    }
+    if (s->tab.defect_weight > 0.0 && isfinite(err)) {
+        const double ed = estimate_defect(s, t0, y0, h, z, scal);
+        err = ed < 0.0 ? INFINITY : fmax(err, s->tab.defect_weight * ed);
     }
     return fmax(err, 1e-10);
 }

@@ -17,7 +17,12 @@
  *     the difference to an embedded formula of order s with the extra node 0 and weight
  *     g0 = 1 / (the real eigenvalue of A^{-1}), so err ~ h^(s+1); the filtering by
  *     (I - h g0 J)^{-1} keeps it bounded for stiff components, with the second, refined
- *     estimate on the first step and after rejections;
+ *     estimate on the first step and after rejections; for s = 5 also the defect of the
+ *     collocation polynomial u between its nodes, (I - h g0 J)^{-1} h (u' - f(t, u)) at
+ *     theta = 1/2, an estimate of the same order h^(s+1) that does not rely on the
+ *     solution's smoothness: where the field is not smooth (the square-root law where s
+ *     reaches 0) the embedded estimate of the 5-stage method alone let errors of 13x rtol
+ *     through, the larger of the two keeps them below rtol (tests/test_radau_stages.py);
  *   - mixed error norm sqrt(mean((err_i / (atol_i + rtol max(|y0_i|, |y1_i|)))^2)), with
  *     rtol and atol taken literally (as scipy's Radau does; Hairer's RADAU5 relaxes them
  *     to 0.1 rtol^(2/3), which on the closed loop gave ~10x the error of scipy at the
@@ -94,6 +99,8 @@ typedef struct {
     double gam, alp[(R5_SMAX - 1) / 2], bet[(R5_SMAX - 1) / 2];
     double g0, e[R5_SMAX];
     double vinv[R5_SMAX * R5_SMAX];
+    double defect_weight;     /* weight of the defect estimate (0: none; see estimate_error) */
+    double defect_theta;      /* where in the step the defect is taken, theta in (0, 1) */
 } r5_tableau;
 
 /* The tableau of Radau IIA with s stages (3 or 5). Returns 0, or 1 for another s. */

@@ -143,20 +143,22 @@ def _paper(mode, adaptor, t_end=30.0):
     return Scenario.paper(mode, adaptor, t_end=t_end)
 
 
-@pytest.mark.parametrize("mode, adaptor", [("passive", "monotone"), ("exploratory", "decay"),
-                                           ("foveal", "dual")])
-def test_c_metrics_agree_with_the_sampled_reference(mode, adaptor):
-    """The observer's metrics (Radau quadrature, node samples) equal the reference's
-    (trapezoid on a dense grid, event times) to the grid's resolution."""
+@pytest.mark.parametrize("mode, adaptor, method", [("passive", "monotone", "radau5"),
+                                                   ("exploratory", "decay", "radau5"),
+                                                   ("foveal", "dual", "radau5"),
+                                                   ("exploratory", "decay", "radau9")])
+def test_c_metrics_agree_with_the_sampled_reference(mode, adaptor, method):
+    """The observer's metrics (Radau quadrature of the run's method, node samples) equal
+    the reference's (trapezoid on a dense grid, event times) to the grid's resolution."""
     from vibrissa import simulate
 
     sc = _paper(mode, adaptor)
-    got = simulate(sc, metrics=True).metrics
+    got = simulate(sc, metrics=True, method=method).metrics
     # the reference samples the accepted step points (dense where the solution moves
     # fast) and a 4 kHz grid
-    steps = simulate(sc).t
+    steps = simulate(sc, method=method).t
     tr = simulate(sc, t_eval=np.unique(np.concatenate([steps, np.linspace(0.0, sc.t_end, 120001)])),
-                  metrics=True)
+                  metrics=True, method=method)
     assert tr.metrics == got  # sampling the output does not change the run
     ref = M.run_metrics(tr, sc)
     assert set(got) == set(MET.NAMES)

@@ -24,7 +24,8 @@ from vibrissa.sweeps import backend, sweep, sweep_points
 from vibrissa.sweeps.grid import SPECIAL_AXES
 
 FIELDS = {f.name: f for f in dataclasses.fields(SolverOptions)}
-NAMES = ("rtol", "atol", "hysteresis", "max_steps", "k_max", "max_events", "coordinates", "sliding")
+NAMES = ("rtol", "atol", "hysteresis", "max_steps", "k_max", "max_events", "coordinates", "method",
+         "sliding")
 SHORT = Scenario.paper("exploratory", adaptor="dual", t_end=1.0)
 
 
@@ -33,7 +34,8 @@ def test_fields_and_defaults():
     assert tuple(FIELDS) == NAMES
     assert SolverOptions().to_dict() == {"rtol": 1e-6, "atol": 1e-9, "hysteresis": 1e-15,
                                          "max_steps": 10_000_000, "k_max": 1e12,
-                                         "max_events": 1_000_000, "coordinates": "auto", "sliding": "on"}
+                                         "max_events": 1_000_000, "coordinates": "auto", "method": "radau5",
+                                         "sliding": "on"}
     # the C core has no defaults of its own (they would be a second declaration)
     assert not hasattr(_core, "DEFAULT_HYSTERESIS")
     for f in FIELDS.values():
@@ -127,8 +129,9 @@ def test_numpy_scalars_and_0d_arrays_are_accepted_as_python_numbers():
                       max_steps=np.int64(1000), k_max=np.array(np.inf), max_events=np.array(7, dtype=np.uint16))
     assert o == SolverOptions(rtol=1e-7, atol=1e-10, hysteresis=0.0, max_steps=1000, k_max=math.inf,
                               max_events=7)
-    for name in NAMES[:-2]:
-        assert type(getattr(o, name)) is (int if name.startswith("max_") else float)
+    for name in NAMES:
+        if FIELDS[name].metadata["kind"] != "choice":
+            assert type(getattr(o, name)) is (int if name.startswith("max_") else float)
     assert type(SolverOptions(coordinates=np.str_("tube")).coordinates) is str
     assert type(SolverOptions(k_max=5).k_max) is float
 

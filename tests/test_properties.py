@@ -17,6 +17,8 @@ CI sees the same examples every time); the ``slow`` tests draw >= 5000 (profile
 """
 from __future__ import annotations
 
+import dataclasses
+
 import collections
 import contextlib
 import io
@@ -327,9 +329,9 @@ def _options_property(kwargs):
     def call():
         o = SolverOptions(**kwargs)
         assert SolverOptions.from_dict(json.loads(json.dumps(o.to_dict()))) == o
+        kinds = {f.name: f.metadata["kind"] for f in dataclasses.fields(SolverOptions)}
         for name, v in o.to_dict().items():
-            assert type(v) is (int if name in ("max_steps", "max_events")
-                               else str if name in ("coordinates", "sliding") else float)
+            assert type(v) is {"count": int, "choice": str, "real": float}[kinds[name]]
         return o
     outcome("options", call)
 

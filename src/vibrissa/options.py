@@ -43,7 +43,7 @@ __all__ = ["SolverOptions", "option_names", "resolve_options", "split_option_ove
            "takes_solver_options", "add_solver_arguments", "solver_options_from_args", "option_help",
            "default_workers", "check_workers", "check_count", "check_transient", "T_TRANSIENT",
            "MAX_COUNT", "MAX_WORKERS", "as_real", "as_flag", "as_choice", "show", "check_real",
-           "cli_type", "check_cli_args", "CLI_CHECKS"]
+           "cli_type", "check_cli_args", "CLI_CHECKS", "METHODS"]
 
 #: Largest value of an integer limit (``max_steps``, ``max_events``): the C core holds
 #: them in a 64-bit ``long long``; 2**62 leaves room for its counters to pass the limit.
@@ -187,6 +187,12 @@ def check_transient(value: Any, name: str = "transient") -> float:
 
 
 # ----------------------------------------------------------------------------- the options
+#: The integration methods: Radau IIA by its order, and its stage count (csrc/radau5.h).
+#: 'radau9' takes a fraction of 'radau5''s steps where the solution is smooth, most at
+#: tight tolerances (docs/numerics.md, "Two orders").
+METHODS = {"radau5": 3, "radau9": 5}
+
+
 def _real(default: float, unit: str, text: str, rule: str, ok: Callable[[float], bool]) -> Any:
     return field(default=default, metadata={"kind": "real", "unit": unit, "help": text,
                                             "rule": rule, "ok": ok})
@@ -243,6 +249,10 @@ class SolverOptions:
     coordinates: str = _choice(
         "auto", ("auto",) + tuple(c.name for c in _charts.CHARTS if c.selectable),
         "state coordinates the integrator uses: auto (each adaptor's own chart) or one chart for every adaptor")
+    method: str = _choice(
+        "radau5", tuple(METHODS),
+        "integration method: Radau IIA of order 5 (3 stages) or of order 9 (5 stages, fewer and "
+        "costlier steps, the faster one at tight tolerances and on oscillations)")
     # docs/hybrid.md, "The slide mode": 'off' resolves the two-exponent law's oscillation
     # about its sliding offset throughout (the unreduced integration, for comparisons).
     sliding: str = _choice(

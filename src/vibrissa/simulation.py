@@ -83,13 +83,15 @@ def core_options(options: SolverOptions) -> tuple[float, float, float, int, floa
 
 def core_keywords(options: SolverOptions) -> dict[str, int]:
     """The options ``_core.simulate_batch`` takes as keywords: ``chart``, the chart code
-    of ``coordinates`` (-1: each automaton's own), and ``events_off``, the bits of the
-    event codes whose run option (:attr:`vibrissa.model.automaton.Event.option`) is off."""
+    of ``coordinates`` (-1: each automaton's own), ``events_off``, the bits of the
+    event codes whose run option (:attr:`vibrissa.model.automaton.Event.option`) is off,
+    and ``stages``, the Radau IIA stage count of ``method``."""
     from .model.charts import CHART_INDEX
+    from .options import METHODS
 
     off = sum(1 << _A.EVENT_INDEX[ev.name] for ev in _A.EVENTS if ev.option and getattr(options, ev.option) == "off")
     return {"chart": -1 if options.coordinates == "auto" else CHART_INDEX[options.coordinates],
-            "events_off": off}
+            "events_off": off, "stages": METHODS[options.method]}
 
 
 def _check_t_eval(t_eval, t_end: float) -> np.ndarray | None:
