@@ -14,9 +14,10 @@ workers. A sampled subset of the same points is integrated
   which is smooth (C^1) and needs no events; for a like-for-like number the sweep backend is
   timed on the same monotone points too.
 
-``--earlier`` also times the earlier method (physical coordinates, hysteresis 1e-10 rad)
-and ``--sliding-off`` the default with the two-exponent adaptor's slide mode off, each on
-the same grid in the same run, with the ratios of points/s.
+``--earlier`` also times the earlier method (physical coordinates, hysteresis 1e-10 rad),
+``--sliding-off`` the default with the two-exponent adaptor's slide mode off and
+``--radau9`` the default with ``method="radau9"`` (Radau IIA with 5 stages), each on the
+same grid in the same run, with the ratios of points/s.
 
 With ``--distributed`` it measures the dask path instead (vibrissa[distributed]), in one
 run on one grid (default 6 x 6 x 6 = 216 points of the 10-s foveal dual case), the three
@@ -34,7 +35,8 @@ paths taking turns ``--repeat`` times:
 
 Medians of ``--repeat`` runs (the machine is shared).
 
-Run:  python benchmarks/bench_sweep.py [--n 10] [--sample 5] [--earlier] [--sliding-off] [--json FILE]
+Run:  python benchmarks/bench_sweep.py [--n 10] [--sample 5] [--earlier] [--sliding-off] [--radau9]
+                                      [--json FILE]
       python benchmarks/bench_sweep.py --distributed [--dist-n 6] [--dist-t-end 10] [--repeat 3]
 """
 from __future__ import annotations
@@ -339,6 +341,8 @@ def main(argv=None) -> int:
                     help="also time the earlier method (coordinates=physical, hysteresis 1e-10) on the grid")
     ap.add_argument("--sliding-off", action="store_true",
                     help="also time the default with the dual adaptor's slide mode off (sliding='off')")
+    ap.add_argument("--radau9", action="store_true",
+                    help="also time the default with method='radau9' on the same grid")
     ap.add_argument("--no-casadi", action="store_true", help="skip CasADi CVODES")
     ap.add_argument("--json", metavar="FILE", help="also write the results as JSON")
     ap.add_argument("--distributed", action="store_true",
@@ -397,6 +401,17 @@ def main(argv=None) -> int:
             if w in rates:
                 results.setdefault("sliding_on_over_off", {})[w] = rates[w] / r
                 print(f"  sliding on / off points/s, {w} worker(s): {rates[w] / r:.2f}", file=sys.stderr)
+    rates9 = {}
+    if args.radau9:
+        # the same runs with the 5-stage method
+        for w in [int(x) for x in args.workers.split(",")]:
+            seconds, cpu, ds = time_sweep(base, axes, w, args.repeat, dict(sweep_options, method="radau9"))
+            failed = int((ds.status.values != 0).sum())
+            rates9[w] = add(f"vibrissa.sweep, radau9, {w} worker{'s' if w > 1 else ''}", "dual", n_points,
+                            seconds, cpu, failed, f"method radau9; hysteresis {hyst_text}")
+            if w in rates:
+                results.setdefault("radau9_over_default", {})[w] = rates9[w] / rates[w]
+                print(f"  radau9 / default points/s, {w} worker(s): {rates9[w] / rates[w]:.2f}", file=sys.stderr)
     if args.earlier:
         # the earlier method for the same grid, in the same run: the two-exponent law in
         # physical coordinates with the hysteresis that kept it cheap (docs/hybrid.md)
@@ -409,6 +424,9 @@ def main(argv=None) -> int:
             if w in rates:
                 results.setdefault("tube_over_earlier", {})[w] = rates[w] / r
                 print(f"  tube / earlier points/s, {w} worker(s): {rates[w] / r:.2f}", file=sys.stderr)
+            if w in rates9:
+                results.setdefault("radau9_over_earlier", {})[w] = rates9[w] / r
+                print(f"  radau9 / earlier points/s, {w} worker(s): {rates9[w] / r:.2f}", file=sys.stderr)
 
     rng = np.random.default_rng(0)
     flat = grid_scenarios(base, **axes)

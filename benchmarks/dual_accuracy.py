@@ -1,6 +1,7 @@
 """Accuracy of every paper case against a tight integration of the unreduced law.
 
     python benchmarks/dual_accuracy.py [--horizon 5] [--points 2001] [--unreduced] [--hysteresis H]
+                                       [--method radau9]
 
 For the nine paper cases (mode x adaptor) over the horizon: the extension at rtol 1e-6,
 1e-8, 1e-10 (atol 1e-3 rtol, default hysteresis and sliding) against the extension at
@@ -14,7 +15,7 @@ that stops early is reported by its status; where the reference stops, the case 
 compared on the horizon it reaches and the row says so.
 
 --hysteresis H runs the compared integrations at the exit hysteresis H (rad) instead of
-the default. --unreduced adds the unreduced law's own spread at the default hysteresis: the largest k
+the default, --method M with the integration method M (the reference keeps the default). --unreduced adds the unreduced law's own spread at the default hysteresis: the largest k
 deviation from the reference of `sliding="off"` runs at (rtol, atol) in UNREDUCED. It
 bounds what any run at the default hysteresis can be expected to reach: touches at the
 ends of sliding phases (s rising by less than the hysteresis between two zeros) are
@@ -46,11 +47,14 @@ def main() -> None:
     ap.add_argument("--adaptors", nargs="+", default=["monotone", "decay", "dual"])
     ap.add_argument("--hysteresis", type=float, default=None,
                     help="exit hysteresis of the compared runs, rad (default: the solver's)")
+    ap.add_argument("--method", default=None, help="method of the compared runs (default: the solver's)")
     ap.add_argument("--unreduced", action="store_true",
                     help="add the spread of sliding-off runs at the default hysteresis (UNREDUCED)")
     a = ap.parse_args()
     t = np.linspace(0.0, a.horizon, a.points)
     hyst = {} if a.hysteresis is None else {"hysteresis": a.hysteresis}
+    if a.method is not None:
+        hyst["method"] = a.method
     cols = " | ".join(f"rtol {r:g}: k rel / phi (rad) / entries" for r in RTOLS)
     extra = " | unreduced at the default hysteresis: k rel" if a.unreduced else ""
     print(f"| mode | adaptor | {cols} | ref entries{extra} |")

@@ -16,7 +16,8 @@ exact for this linear problem): s = 3 stages (order 5, this integrator's method)
 s = 5 (order 9). The steps are nearly constant on this problem, so the first column
 checks the model against the runtime (the same where the runtime's error is the
 method's); the second is what a higher-order method would need for the same error, each
-of its steps solving a system 5/3 the size.
+of its steps solving a system 5/3 the size. The last two columns are the runtime's
+5-stage method (``method="radau9"``) on the same problem: its steps per period and error.
 """
 from __future__ import annotations
 
@@ -28,11 +29,12 @@ import numpy as np
 from vibrissa import _core
 
 
-def run(rtol: float, periods: int) -> tuple[int, float]:
-    """(accepted steps, |y(T) - y(0)| / amplitude) over `periods` periods."""
+def run(rtol: float, periods: int, stages: int = 3) -> tuple[int, float]:
+    """(accepted steps, |y(T) - y(0)| / amplitude) over `periods` periods, Radau IIA with
+    `stages` stages."""
     y0 = np.array([2.0, 0.0])
     t_end = periods * 2.0 * np.pi
-    r = _core.test_problem("vdp", y0, t_end, np.array([t_end]), rtol, 1e-3 * rtol, 0.0, 10**8)
+    r = _core.test_problem("vdp", y0, t_end, np.array([t_end]), rtol, 1e-3 * rtol, 0.0, 10**8, stages=stages)
     if r["status"] != 0:
         raise RuntimeError(f"rtol {rtol:g}: status {r['status']}")
     y = np.frombuffer(r["y"], dtype=float)[-2:]
@@ -62,13 +64,15 @@ def main() -> None:
     ap.add_argument("--rtol", default="1e-4,1e-6,1e-8,1e-10")
     a = ap.parse_args()
     print("| rtol | steps per period | error at the end | constant steps, 3 stages | "
-          "constant steps, 5 stages | steps / 5-stage steps |")
-    print("|---:|---:|---:|---:|---:|---:|")
+          "constant steps, 5 stages | steps / 5-stage steps | radau9 steps per period | radau9 error |")
+    print("|---:|---:|---:|---:|---:|---:|---:|---:|")
     for rtol in (float(x) for x in a.rtol.split(",")):
         steps, err = run(rtol, a.periods)
         n3, n5 = constant_steps(3, err, a.periods), constant_steps(5, err, a.periods)
         per = steps / a.periods
-        print(f"| {rtol:g} | {per:.1f} | {err:.2g} | {n3:g} | {n5:g} | {per / n5:.1f} |")
+        steps9, err9 = run(rtol, a.periods, stages=5)
+        print(f"| {rtol:g} | {per:.1f} | {err:.2g} | {n3:g} | {n5:g} | {per / n5:.1f} | "
+              f"{steps9 / a.periods:.2f} | {err9:.2g} |")
 
 
 if __name__ == "__main__":
