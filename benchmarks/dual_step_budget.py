@@ -1,6 +1,7 @@
 """Where the two-exponent adaptor's steps go: a budget by regime, against the decay adaptor.
 
     python benchmarks/dual_step_budget.py [--modes exploratory foveal passive] [--t-end 40] [--rtol 1e-6]
+                                          [--method radau9]
 
 For each paper mode, the accepted steps of the 40-s dual run are classified twice.
 
@@ -75,10 +76,11 @@ def by_interval(tr, t_end: float) -> dict:
     }
 
 
-def budget(mode: str, t_end: float, rtol: float) -> dict:
+def budget(mode: str, t_end: float, rtol: float, method: str | None = None) -> dict:
     sc = Scenario.paper(mode, "dual", t_end=t_end)
-    tr = simulate(sc, rtol=rtol)
-    decay_steps = simulate(Scenario.paper(mode, "decay", t_end=t_end), rtol=rtol).stats["accepted"]
+    opt = {"rtol": rtol} if method is None else {"rtol": rtol, "method": method}
+    tr = simulate(sc, **opt)
+    decay_steps = simulate(Scenario.paper(mode, "decay", t_end=t_end), **opt).stats["accepted"]
     t, s = tr.t, np.abs(tr.e) - sc.lam
     h, s1 = np.diff(t), s[1:]
     keq = equivalent_gain_rate(sc, t[1:], tr.k[1:], np.sign(tr.e[1:]))
@@ -103,9 +105,10 @@ def main() -> None:
     ap.add_argument("--modes", nargs="+", default=["passive", "exploratory", "foveal"])
     ap.add_argument("--t-end", type=float, default=40.0)
     ap.add_argument("--rtol", type=float, default=1e-6)
+    ap.add_argument("--method", default=None, help="integration method of both runs (default: the solver's)")
     args = ap.parse_args()
-    runs = [budget(mode, args.t_end, args.rtol) for mode in args.modes]
-    print(f"rtol {args.rtol:g}, {args.t_end:g} s")
+    runs = [budget(mode, args.t_end, args.rtol, args.method) for mode in args.modes]
+    print(f"rtol {args.rtol:g}, {args.t_end:g} s" + (f", method {args.method}" if args.method else ""))
     print(f"| mode | interval | intervals | steps | steps per interval | ramp steps (h < {RAMP:g} h_max) |")
     print("|---|---|---:|---:|---:|---:|")
     for b in runs:

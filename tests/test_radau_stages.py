@@ -201,3 +201,17 @@ def test_dual_event_counts_with_five_stages(mode, entries):
     for rtol in (1e-6, 1e-8):
         tr = simulate(sc, rtol=rtol, atol=1e-3 * rtol, method="radau9")
         assert tr.ok and len(tr.entries) == entries, (rtol, len(tr.entries))
+
+
+def test_five_stages_same_bits_on_any_thread_count():
+    from vibrissa import simulate_many
+
+    scs = [Scenario.paper("exploratory", a).replace(t_end=1.0) for a in ("monotone", "decay", "dual")]
+    t = np.linspace(0.0, 1.0, 101)
+    one = simulate_many(scs, t_eval=t, method="radau9", workers=1, metrics=True)
+    two = simulate_many(scs, t_eval=t, method="radau9", workers=2, metrics=True)
+    for a, b in zip(one, two):
+        assert np.array_equal(a.state, b.state) and np.array_equal(a.entries, b.entries)
+        assert a.metrics.keys() == b.metrics.keys()
+        for name, v in a.metrics.items():  # NaN where a window does not fit into 1 s
+            assert (v == b.metrics[name]) or (math.isnan(v) and math.isnan(b.metrics[name])), name
