@@ -85,7 +85,7 @@ SAN_TESTS ?= tests/test_integrator.py tests/test_simulate.py tests/test_step_con
              tests/test_validation.py tests/test_properties.py tests/test_metrics.py \
              tests/test_automaton.py tests/test_options.py tests/test_sweep.py tests/test_agreement.py \
              tests/test_hysteresis.py tests/test_noise.py tests/test_agreement_elastic.py \
-             tests/test_interrupt.py tests/test_slide.py tests/test_tube_chart.py
+             tests/test_interrupt.py tests/test_slide.py tests/test_tube_chart.py tests/test_radau_stages.py
 SAN_ENV   := ASAN_OPTIONS=detect_leaks=0:abort_on_error=0:halt_on_error=1:strict_string_checks=1:detect_stack_use_after_return=1 \
              UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1 \
              LD_PRELOAD="$$(gcc -print-file-name=libasan.so) $$(gcc -print-file-name=libstdc++.so)" \
