@@ -323,6 +323,15 @@ int r5_make_tableau(int s, r5_tableau *tab) {
     for (int k = 0; k < s; ++k)
         for (int j = 0; j < s; ++j) V[k * s + j] = pow(tab->c[k], j + 1);
     if (invert_small(V, s, tab->vinv)) return 1;
+    for (int k = 0; k < s; ++k) {
+        double u = 0.0, du = 0.0;
+        for (int j = 0; j < s; ++j) {
+            u += pow(tab->defect_theta, j + 1) * tab->vinv[j * s + k];
+            du += (j + 1) * pow(tab->defect_theta, j) * tab->vinv[j * s + k];
+        }
+        tab->defect_u[k] = u;
+        tab->defect_du[k] = du;
+    }
     return 0;
 }
 
@@ -569,22 +578,19 @@ static int newton_full(r5_solver *s, double t0, const double *y0, double h, doub
 static double estimate_defect(r5_solver *s, double t0, const double *y0, double h, const double *z,
                               const double *scal) {
     const int n = s->n, ns = s->tab.s;
-    const double th = s->tab.defect_theta, *vi = s->tab.vinv;
     double u[R5_NMAX], du[R5_NMAX], fu[R5_NMAX], v[R5_NMAX];
     for (int i = 0; i < n; ++i) {
         double val = 0.0, der = 0.0;
-        for (int j = ns - 1; j >= 0; --j) {
-            double bj = 0.0; /* coefficient of theta^(j+1) */
-            for (int k = 0; k < ns; ++k) bj += vi[j * ns + k] * z[k * n + i];
-            val = (val + bj) * th;
-            der = der * th + (j + 1) * bj;
+        for (int k = 0; k < ns; ++k) {
+            val += s->tab.defect_u[k] * z[k * n + i];
+            der += s->tab.defect_du[k] * z[k * n + i];
         }
         u[i] = y0[i] + val;
-        du[i] = der / h;
+        du[i] = der; /* h u' */
     }
-    if (eval_f(s, t0 + th * h, u, fu)) return -1.0;
-    const double sc = 1.0 / s->tab.g0; /* h (u' - f) scaled as in estimate_error */
-    for (int i = 0; i < n; ++i) v[i] = (du[i] - fu[i]) * sc;
+    if (eval_f(s, t0 + s->tab.defect_theta * h, u, fu)) return -1.0;
+    const double sc = 1.0 / (h * s->tab.g0); /* h (u' - f) scaled as in estimate_error */
+    for (int i = 0; i < n; ++i) v[i] = (du[i] - h * fu[i]) * sc;
     lu_solve(s->M1, n, s->piv1, v);
     return rms_scaled(v, scal, n);
 }

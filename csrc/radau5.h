@@ -101,6 +101,10 @@ typedef struct {
     double vinv[R5_SMAX * R5_SMAX];
     double defect_weight;     /* weight of the defect estimate (0: none; see estimate_error) */
     double defect_theta;      /* where in the step the defect is taken, theta in (0, 1) */
+    double defect_u[R5_SMAX]; /* u(t0 + theta h) = y0 + sum_k defect_u[k] Z_k */
+    double defect_du[R5_SMAX];/* h u'(t0 + theta h) = sum_k defect_du[k] Z_k (weights of
+                               * modest size: through the polynomial's coefficients the
+                               * rounding of Z would be amplified ~1000x for s = 5) */
 } r5_tableau;
 
 /* The tableau of Radau IIA with s stages (3 or 5). Returns 0, or 1 for another s. */

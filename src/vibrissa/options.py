@@ -188,8 +188,8 @@ def check_transient(value: Any, name: str = "transient") -> float:
 
 # ----------------------------------------------------------------------------- the options
 #: The integration methods: Radau IIA by its order, and its stage count (csrc/radau5.h).
-#: 'radau9' takes a fraction of 'radau5''s steps where the solution is smooth, most at
-#: tight tolerances (docs/numerics.md, "Two orders").
+#: 'radau9' takes a fraction of 'radau5''s steps from rtol 1e-6 to 1e-10; at rtol 1e-11
+#: and below its steps grow faster than 'radau5''s (README, Numerics, "Two orders").
 METHODS = {"radau5": 3, "radau9": 5}
 
 
@@ -251,8 +251,8 @@ class SolverOptions:
         "state coordinates the integrator uses: auto (each adaptor's own chart) or one chart for every adaptor")
     method: str = _choice(
         "radau5", tuple(METHODS),
-        "integration method: Radau IIA of order 5 (3 stages) or of order 9 (5 stages, fewer and "
-        "costlier steps, the faster one at tight tolerances and on oscillations)")
+        "integration method: Radau IIA of order 5 (3 stages) or of order 9 (5 stages: fewer, "
+        "costlier steps; the faster one from rtol 1e-6 to 1e-10, not below 1e-11)")
     # docs/hybrid.md, "The slide mode": 'off' resolves the two-exponent law's oscillation
     # about its sliding offset throughout (the unreduced integration, for comparisons).
     sliding: str = _choice(
