@@ -384,8 +384,8 @@ PyDoc_STRVAR(simulate_batch_doc,
 "every run stops after its current step with status 'interrupted'. sigint (default False,\n"
 "main thread only): during the call a SIGINT sets cancel[0] = 1 instead of reaching\n"
 "Python's handler (restored afterwards). events_off (default 0): bit e set switches event\n"
-"code e off (never watched). stages (default 3): Radau IIA with 3 stages (order 5) or 5\n"
-"(order 9).\n"
+"code e off (never watched). stages (required, a keyword): Radau IIA with 3 stages\n"
+"(order 5) or 5 (order 9); vibrissa.options.METHODS maps the method names to them.\n"
 "Results do not depend on nthreads.");
 
 static PyObject *simulate_batch(PyObject *self, PyObject *args, PyObject *kw) {
@@ -397,13 +397,18 @@ static PyObject *simulate_batch(PyObject *self, PyObject *args, PyObject *kw) {
     long long max_steps, max_events;
     int nthreads;
     PyObject *o_transient = Py_None, *o_cancel = Py_None;
-    int chart = -1, sigint = 0, stages = 3;
+    int chart = -1, sigint = 0, stages = 0; /* 0: not given */
     unsigned int events_off = 0;
     if (!PyArg_ParseTupleAndKeywords(args, kw, "OOOOOdddLdLi|OiOpIi", kwlist, &o_params, &o_adapt, &o_x0,
                                      &o_tend, &o_teval, &rtol, &atol, &hyst, &max_steps, &k_max,
                                      &max_events, &nthreads, &o_transient, &chart, &o_cancel, &sigint,
                                      &events_off, &stages))
         return NULL;
+    if (stages == 0) {
+        PyErr_SetString(PyExc_TypeError, "simulate_batch() needs stages=3 or stages=5 (the method's "
+                                         "Radau IIA stage count, vibrissa.options.METHODS)");
+        return NULL;
+    }
     if (stages != 3 && stages != 5) {
         raise_fmt(PyExc_ValueError, "stages must be 3 or 5, got %d", stages);
         return NULL;

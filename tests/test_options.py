@@ -67,12 +67,12 @@ def test_what_reaches_the_core_is_todays_numbers():
     t_end = np.array([SHORT.t_end])
     t = np.linspace(0.0, 1.0, 51)
     rec = _core.simulate_batch(p, code, x0, t_end, t, 1e-6, 1e-9, 1e-15, 10_000_000, 1e12,
-                               1_000_000, 1)[0]
+                               1_000_000, 1, stages=3)[0]
     tr = simulate(SHORT, t)
     assert np.frombuffer(rec["x"], dtype=float).reshape(-1, 3)[:, 2].tobytes() == tr.k.tobytes()
     assert rec["stats"] == tr.stats
     met = _core.simulate_batch(p, code, x0, t_end, np.empty(0), 1e-8, 1e-9, 1e-15, 10_000_000,
-                               1e12, 1_000_000, 1, transient=0.5)[0]
+                               1e12, 1_000_000, 1, transient=0.5, stages=3)[0]
     res = backend.evaluate([SHORT], rtol=1e-8, transient=0.5, workers=1)
     from vibrissa.model import metrics as MET
     observed = [i for i, m in enumerate(MET.METRICS) if m.kind != "counter"]

@@ -258,7 +258,7 @@ def core_args(n=1, **changes):
     p = np.tile(Scenario.paper("passive", t_end=1.0).to_vector(), (n, 1))
     args = dict(params=p, adaptors=np.zeros(n, dtype=np.int32), x0=np.zeros((n, 3)),
                 t_end=np.ones(n), t_eval=None, rtol=1e-6, atol=1e-9, hysteresis=1e-10,
-                max_steps=10000, k_max=1e12, max_events=1000, nthreads=1)
+                max_steps=10000, k_max=1e12, max_events=1000, nthreads=1, stages=3)
     args.update(changes)
     return args
 
@@ -283,6 +283,8 @@ def core_args(n=1, **changes):
     (dict(hysteresis=-1.0), ValueError, "hysteresis"),
     (dict(max_steps=0), ValueError, "max_steps"),
     (dict(nthreads=0), ValueError, "nthreads"),
+    (dict(stages=4), ValueError, "stages must be 3 or 5, got 4"),
+    (dict(stages=0), TypeError, r"needs stages=3 or stages=5"),
 ])
 def test_core_argument_validation(changes, exc, match):
     with pytest.raises(exc, match=match):
