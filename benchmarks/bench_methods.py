@@ -7,7 +7,8 @@ method and rtol (atol = 1e-3 rtol) the accepted steps, right-hand-side evaluatio
 entries, the median wall time of --repeat runs, and the deviation from a tight run
 (``"radau5"`` at rtol 1e-11, atol 1e-14) on a 401-point grid: max |phi - phi_ref| (rad)
 and max |k - k_ref| / max |k_ref|. The last column is the time of radau5 over that
-of radau9 at the same rtol: above 1, the 5-stage method is faster.
+of radau9 at the same rtol: above 1, the 5-stage method is faster. A run that stops (the
+step floor, below rtol 1e-11) is reported as such.
 """
 from __future__ import annotations
 
@@ -17,7 +18,7 @@ from pathlib import Path
 
 import numpy as np
 
-from vibrissa import Scenario, simulate
+from vibrissa import Scenario, SimulationError, simulate
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from _timing import timed  # noqa: E402  (benchmarks/_timing.py)
@@ -48,8 +49,13 @@ def main() -> None:
             for rtol in rtols:
                 wall = {}
                 for m in METHODS:
-                    sec, tr = timed(lambda: simulate(sc, t, rtol=rtol, atol=1e-3 * rtol, method=m,
-                                                     max_steps=10**9), a.repeat)
+                    try:
+                        sec, tr = timed(lambda: simulate(sc, t, rtol=rtol, atol=1e-3 * rtol, method=m,
+                                                         max_steps=10**9), a.repeat)
+                    except SimulationError as exc:  # e.g. the step floor below rtol 1e-11
+                        print(f"| {mode} {adaptor} | {rtol:g} | {m} | stopped: {exc} | | | | | | |", flush=True)
+                        wall[m] = float("nan")
+                        continue
                     wall[m] = sec
                     dphi = np.abs(tr.phi - ref.phi).max()
                     dk = np.abs(tr.k - ref.k).max() / np.abs(ref.k).max()

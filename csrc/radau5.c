@@ -2,6 +2,7 @@
 #include "radau5.h"
 
 #include <complex.h>
+#include <pthread.h>
 #include <float.h>
 #include <math.h>
 #include <string.h>
@@ -653,6 +654,23 @@ void r5_default_options(r5_options *opt, int n) {
     (void)n;
 }
 
+/* The tableaux, computed once per process (the same numbers for every run; 16-51 us each,
+ * against ~1 ms for the shortest paper run). */
+static r5_tableau TABLEAU[2];
+static int TABLEAU_OK[2];
+static pthread_once_t TABLEAU_ONCE = PTHREAD_ONCE_INIT;
+
+static void tableaux_init(void) {
+    TABLEAU_OK[0] = r5_make_tableau(3, &TABLEAU[0]) == 0;
+    TABLEAU_OK[1] = r5_make_tableau(5, &TABLEAU[1]) == 0;
+}
+
+static const r5_tableau *tableau_of(int stages) {
+    pthread_once(&TABLEAU_ONCE, tableaux_init);
+    const int k = stages == 3 ? 0 : stages == 5 ? 1 : -1;
+    return k >= 0 && TABLEAU_OK[k] ? &TABLEAU[k] : NULL;
+}
+
 int r5_init(r5_solver *s, int n, r5_fun f, r5_jac jac, void *ctx, const r5_options *opt,
             double t0, const double *y0) {
     memset(s, 0, sizeof *s);
@@ -660,7 +678,9 @@ int r5_init(r5_solver *s, int n, r5_fun f, r5_jac jac, void *ctx, const r5_optio
     if (n < 1 || n > R5_NMAX || !f || !jac || !opt) return R5_BAD_INPUT;
     if (!(opt->rtol > 0.0) || !isfinite(opt->rtol) || opt->newton_max < 1 || opt->max_steps < 1)
         return R5_BAD_INPUT;
-    if (r5_make_tableau(opt->stages, &s->tab)) return R5_BAD_INPUT;
+    const r5_tableau *tab = tableau_of(opt->stages);
+    if (!tab) return R5_BAD_INPUT;
+    s->tab = *tab;
     for (int i = 0; i < n; ++i)
         if (!(opt->atol[i] > 0.0) || !isfinite(opt->atol[i])) return R5_BAD_INPUT;
     if (!isfinite(t0) || !all_finite(y0, n)) return R5_BAD_INPUT;
