@@ -436,8 +436,15 @@ static int run_start(run *R, const double *x0, const r5_options *opt) {
     R->fc.mode = R->mode;
     R->s = malloc(sizeof *R->s);
     if (!R->s) goto nomem;
+    if (!all_finite_x(xc)) {
+        set_msg(res, "the start state is not finite in the integrator's coordinates (initial values "
+                     "or parameters beyond double range)", 0, 0);
+        return HYB_BAD_INPUT;
+    }
     if (r5_init(R->s, VIB_NX, field_rhs, field_jac, &R->fc, opt, 0.0, xc) != R5_OK) {
-        set_msg(res, "invalid tolerances, or the vector field is not finite at t = 0", 0, 0);
+        /* the callers validate the options: what is left is the field at the start */
+        set_msg(res, "the vector field is not finite at t = 0 (initial values or parameters beyond "
+                     "double range)", 0, 0);
         return HYB_BAD_INPUT;
     }
     if (R->obs) {

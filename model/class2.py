@@ -250,9 +250,15 @@ def check_class2(plant: "Plant", values: Mapping[str, float] | None = None,
     minimum_phase = None
     if dim:
         A2 = nf.evaluate(nf.A2, model, vals).reshape(dim, dim)
-        eig = np.linalg.eigvals(A2)
-        minimum_phase = is_hurwitz(A2)
-        if not minimum_phase:
+        if not np.all(np.isfinite(A2)):
+            # parameters whose products leave double range (m = 1e-300, L = 1e200, ...)
+            failed.append("zero dynamics: A2 is not finite at these parameter values "
+                          "(they are beyond double range for this plant)")
+            minimum_phase = False
+        else:
+            eig = np.linalg.eigvals(A2)
+            minimum_phase = is_hurwitz(A2)
+        if eig is not None and not minimum_phase:
             bad = ", ".join(f"{complex(e):.6g}" for e in eig if e.real >= 0)
             failed.append("zero dynamics not Hurwitz (not minimum phase): eigenvalues of "
                           f"A2 with non-negative real part: {bad}")

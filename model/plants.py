@@ -41,8 +41,9 @@ from __future__ import annotations
 import dataclasses
 from functools import lru_cache
 import math
+import numbers
 import re
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Iterable, Mapping
 from dataclasses import dataclass, field
 
 import casadi as ca
@@ -53,6 +54,21 @@ from .mechanics import EquationsOfMotion, MultibodySystem, Scalar, link_chain
 from .normal_form import IOModel
 from .plant import PLANT_PARAMETERS, vibrissa_system
 from .rational import NotRational, is_identically_zero
+
+def _real(v) -> float | None:
+    """v as a float if it is a real number (numpy scalars and 0-d arrays too, not bools
+    or strings), else None."""
+    if isinstance(v, (bool, np.bool_, str, bytes)):
+        return None
+    if isinstance(v, np.ndarray) and v.ndim == 0:
+        v = v[()]
+    if not isinstance(v, numbers.Real):
+        return None
+    try:
+        return float(v)
+    except OverflowError:  # an int beyond double range
+        return math.inf
+
 
 #: ``build(par, F, M_u) -> MultibodySystem``: par maps parameter names to SX or floats,
 #: F is the horizontal tip force (N), M_u the torque at the base joint (N m).
@@ -155,22 +171,29 @@ class Plant:
     def __post_init__(self) -> None:
         if not isinstance(self.name, str) or not self.name.strip():
             raise ValueError(f"a plant's name must be a non-empty string, got {self.name!r}")
-        if isinstance(self.parameters, (str, bytes)) or not all(
-                isinstance(p, Parameter) for p in self.parameters):
+        if isinstance(self.parameters, (str, bytes)) or not isinstance(self.parameters, Iterable):
+            raise ValueError(f"plant {self.name!r}: parameters must be a list of Parameter objects")
+        object.__setattr__(self, "parameters", tuple(self.parameters))  # a generator read once
+        if not all(isinstance(p, Parameter) for p in self.parameters):
             raise ValueError(f"plant {self.name!r}: parameters must be Parameter objects")
         if not callable(self.build):
             raise ValueError(f"plant {self.name!r}: build must be a function build(par, F, M_u)")
         names = [p.name for p in self.parameters]
         if len(set(names)) != len(names):
             raise ValueError(f"plant {self.name!r}: duplicate parameter names in {names}")
+        if isinstance(self.coordinates, (str, bytes)) or not isinstance(self.coordinates, Iterable):
+            raise ValueError(f"plant {self.name!r}: coordinates must be a list of names, e.g. "
+                             f"('phi',), got {self.coordinates!r}")
+        object.__setattr__(self, "coordinates", tuple(self.coordinates))
+        if not all(isinstance(c, str) and c.strip() for c in self.coordinates):
+            raise ValueError(f"plant {self.name!r}: coordinate names must be non-empty strings, "
+                             f"got {self.coordinates}")
         if not self.coordinates or len(set(self.coordinates)) != len(self.coordinates):
             raise ValueError(f"plant {self.name!r}: coordinate names must be non-empty and "
                              f"unique, got {self.coordinates}")
         if self.coordinate_names and len(self.coordinate_names) != len(self.coordinates):
             raise ValueError(f"plant {self.name!r}: coordinate_names needs one (name, rate name) pair "
                              f"per coordinate ({len(self.coordinates)})")
-        object.__setattr__(self, "parameters", tuple(self.parameters))
-        object.__setattr__(self, "coordinates", tuple(self.coordinates))
         object.__setattr__(self, "coordinate_names", tuple(tuple(p) for p in self.coordinate_names))
 
     # -- parameters ------------------------------------------------------------------
@@ -198,13 +221,19 @@ class Plant:
         """The defaults updated by ``values`` (SI), checked: unknown names and
         non-finite values raise ``ValueError``, as does :attr:`validate`."""
         out = self.defaults
+        if values is not None and not isinstance(values, Mapping):
+            raise ValueError(f"plant {self.name!r}: parameter values must be a mapping of names "
+                             f"to numbers (a dict), got {type(values).__name__}")
         for k, v in (values or {}).items():
             if k not in out:
                 raise ValueError(f"plant {self.name!r} has no parameter {k!r}; "
                                  f"its parameters are {list(out)}")
-            if not math.isfinite(float(v)):
+            x = _real(v)
+            if x is None:
+                raise ValueError(f"plant {self.name!r}: parameter {k} must be a real number (SI), got {v!r}")
+            if not math.isfinite(x):
                 raise ValueError(f"plant {self.name!r}: parameter {k} = {v} is not finite")
-            out[k] = float(v)
+            out[k] = x
         if self.validate is not None:
             self.validate(out)
         return out
@@ -584,6 +613,8 @@ def elastic(links: int = 2, output: str = "base") -> Plant:
     The defaults are numbers for the default m and L; changing m or L leaves them as
     they are.
     """
+    if isinstance(links, numbers.Integral) and not isinstance(links, bool):
+        links = int(links)  # numpy integers too
     if not isinstance(links, int) or isinstance(links, bool) or not 1 <= links <= MAX_LINKS:
         raise ValueError(f"links must be an integer in 1..{MAX_LINKS}, got {links!r}")
     if output not in ("base", "tip"):

@@ -102,3 +102,28 @@ def test_a_non_utf8_argument_is_recorded_escaped(tmp_path, capsys):
     capsys.readouterr()
     back = vibrissa.Trajectory.load(out)
     assert back.t.size > 1 and [p.name for p in tmp_path.iterdir()] == [os.path.basename(out)]
+
+
+def test_reproduce_out_that_is_a_file_is_refused(tmp_path, capsys):
+    path = tmp_path / "taken"
+    path.write_text("x")
+    assert main(["reproduce", "--quick", "--out", str(path)]) == 2
+    assert f"--out {str(path)!r} is an existing file, not a folder" in capsys.readouterr().err
+    assert path.read_text() == "x"
+
+
+def test_analyze_refuses_a_plant_beyond_the_state_size_at_once(capsys):
+    import time
+
+    start = time.perf_counter()
+    assert main(["analyze", "--plant", "elastic:10"]) == 2
+    assert "more than the integrator's limit" in capsys.readouterr().err
+    assert time.perf_counter() - start < 30  # the symbolic check alone took > 60 s
+
+
+def test_a_missing_compiler_is_a_one_line_error(tmp_path, monkeypatch, capsys):
+    monkeypatch.setenv("VIBRISSA_CACHE", str(tmp_path / "cache"))
+    monkeypatch.setenv("CC", "/bin/false")
+    assert main(["simulate", "--plant", "elastic:1", "--mode", "passive"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.startswith("vibrissa simulate: error: ") and "\n" not in err

@@ -375,6 +375,21 @@ def test_plant_api_checks():
         Plant("bad", rod().parameters, rod().build, ("phi", "extra")).system()
     with pytest.raises(ValueError, match="duplicate"):
         Plant("bad", rod().parameters * 2, rod().build, ("phi",))
+    # mistakes in a user's plant: clear errors naming the field, not CasADi's or numpy's
+    for coords, match in (("phi", "coordinates must be a list of names"),
+                          ((1,), "coordinate names must be non-empty strings")):
+        with pytest.raises(ValueError, match=match):
+            Plant("bad", rod().parameters, rod().build, coords)
+    gen = Plant("gen", (p for p in rod().parameters), rod().build, ("phi",))  # read once, kept
+    assert gen.parameter_names == rod().parameter_names
+    for values, match in (({"m": "x"}, r"parameter m must be a real number \(SI\), got 'x'"),
+                          ({"m": None}, r"parameter m must be a real number"),
+                          ({"m": True}, r"parameter m must be a real number"),
+                          ([("m", 1.0)], r"parameter values must be a mapping")):
+        with pytest.raises(ValueError, match=match):
+            p2.resolve(values)
+    assert p2.resolve({"m": np.float32(0.5), "L": np.array(0.1)})["m"] == 0.5
+    assert elastic(np.int64(2)) == p2
     # the segments split m and L equally
     sys = elastic(links=3).system()
     assert [lk.mass for lk in sys.links] == [0.001] * 3
@@ -425,3 +440,11 @@ def test_gain_proof_needs_positive_inertias():
     ok = Plant("ok", params[:3], lambda par, F, Mu: build({**par, "e": 0.0}, F, Mu),
                ("phi", "theta")).check()
     assert ok.G_positive_proven and ok.failed == ()
+
+
+@pytest.mark.parametrize("values", [dict(m=1e-300), dict(m=1e308), dict(L=1e200)])
+def test_class2_check_beyond_double_range_fails_a_condition(values):
+    """The zero dynamics' A2 overflows: a failed condition, not numpy's LinAlgError."""
+    report = elastic(links=2).check(values)
+    assert any("A2 is not finite" in f for f in report.failed)
+    assert report.minimum_phase is False

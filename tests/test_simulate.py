@@ -348,3 +348,61 @@ def test_save_refuses_a_folder_or_an_empty_name(tmp_path):
         with pytest.raises(ValueError, match=r"a trajectory is saved to a file FILE.npz or FILE.nc"):
             tr.save(bad)
     assert list(tmp_path.iterdir()) == []
+
+
+def test_simulation_errors_survive_pickling():
+    """They cross process boundaries (multiprocessing, concurrent.futures, dask): with
+    keyword-only fields the default unpickling failed, and a Pool hung on it."""
+    import pickle
+
+    from vibrissa.trajectory import SimulationInterrupted
+
+    with pytest.raises(SimulationError) as info:
+        simulate(Scenario.paper("foveal", "dual", t_end=0.3), max_steps=10)
+    err = info.value
+    back = pickle.loads(pickle.dumps(err))
+    assert type(back) is SimulationError and str(back) == str(err)
+    assert (back.t, back.reason, back.message) == (err.t, err.reason, err.message)
+    np.testing.assert_array_equal(back.state, err.state)
+    np.testing.assert_array_equal(back.trajectory.k, err.trajectory.k)
+    intr = pickle.loads(pickle.dumps(SimulationInterrupted("stop", results=[err])))
+    assert str(intr) == "stop" and intr.results[0].reason == err.reason
+
+
+def test_a_failed_run_in_a_process_pool_reaches_the_caller():
+    from concurrent.futures import ProcessPoolExecutor
+
+    with ProcessPoolExecutor(1) as pool:
+        fut = pool.submit(simulate, Scenario.paper("foveal", "dual", t_end=0.3), max_steps=10)
+        with pytest.raises(SimulationError, match="max_steps|step attempts") as info:
+            fut.result(timeout=120)
+    assert info.value.reason == "max_steps"
+
+
+def test_intervals_stay_within_t_end_and_the_run():
+    tr = simulate(Scenario.paper("passive", t_end=2.0))
+    full = tr.intervals(inside=False)
+    assert len(full) >= 2
+    total = sum(b - a for a, b in tr.intervals(inside=True, t_end=5.0) + tr.intervals(inside=False, t_end=5.0))
+    assert total == pytest.approx(2.0, rel=1e-12)  # the run's [0, 2 s], not [0, 5 s]
+    cut = full[0][0] + 0.5 * (full[0][1] - full[0][0])   # inside the first excursion
+    assert tr.intervals(inside=False, t_end=cut) == [(full[0][0], cut)]
+    assert tr.intervals(inside=False, t_end=0.0) == []
+    assert tr.intervals(inside=False, t_end=5.0) == full  # not past the run's end
+    both = tr.intervals(inside=True, t_end=cut) + tr.intervals(inside=False, t_end=cut)
+    assert sum(b - a for a, b in both) == pytest.approx(cut, rel=1e-12)
+    with pytest.raises(TypeError, match="modes must be a mode name or a list"):
+        tr.intervals(modes=3)
+
+
+@pytest.mark.parametrize("change", [dict(phi0=1e300), dict(dphi0=1e300)])
+def test_a_start_beyond_double_range_names_the_start(change):
+    with pytest.raises(SimulationError, match="not finite") as info:
+        simulate(Scenario.paper("foveal", "dual", t_end=0.5, **change))
+    assert info.value.reason == "bad_input" and "tolerances" not in str(info.value)
+
+
+def test_loading_a_file_that_is_not_netcdf_is_a_value_error(tmp_path):
+    (tmp_path / "junk.nc").write_bytes(b"not a netCDF file at all")
+    with pytest.raises(ValueError, match="not a trajectory written by Trajectory.save"):
+        Trajectory.load(tmp_path / "junk.nc")

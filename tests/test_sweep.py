@@ -141,6 +141,9 @@ def test_sweep_points_dimension_and_varying_fields(spy):
 # ----------------------------------------------------------------------------- validation
 @pytest.mark.parametrize("axes,match", [
     (dict(gama=[1.0]), r"'gama' is not a Scenario field"),
+    # it computed every point, then failed building the Dataset (a 2-D coordinate)
+    (dict(plant_params=[{"k_bend": 0.01}, {"k_bend": 0.02}]),
+     r"'plant_params': a sweep axis holds plain values; sweep each plant parameter by its name"),
     (dict(gamma=[]), r"'gamma' is empty"),
     (dict(gamma=5.0), r"'gamma' must be a list of values, got 5.0"),
     (dict(gamma="10,20"), r"'gamma' must be a list"),

@@ -64,3 +64,19 @@ def write_bytes(target: Path, data: bytes, *, durable: bool = False) -> None:
                 os.fsync(fh.fileno())
     if durable:
         fsync_dir(target.parent)
+
+
+def output_folder(out: str | os.PathLike[str], what: str) -> Path:
+    """The folder ``out`` for outputs, created if missing (ValueError naming ``what`` for an
+    empty name, which would mean the current folder, or for an existing file)."""
+    try:
+        text = os.fsdecode(os.fspath(out))
+    except TypeError:
+        raise ValueError(f"{what} must be a folder path, got {out!r}") from None
+    if not text.strip():
+        raise ValueError(f"{what} must name a folder, got {text!r} (use '.' for the current folder)")
+    path = Path(text)
+    if path.exists() and not path.is_dir():
+        raise ValueError(f"{what} {text!r} is an existing file, not a folder")
+    path.mkdir(parents=True, exist_ok=True)
+    return path

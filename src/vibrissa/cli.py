@@ -23,12 +23,13 @@ EPILOG = ("Progress goes to stderr (-q: warnings only, -v: debug); results to st
 class _Parser(argparse.ArgumentParser):
     """argparse with every command-line error as one line on stderr (exit 2), naming the
     flag, instead of the usage followed by the error. A value that starts like a negative
-    number (``--gamma -1,2``, ``--k0 -1e-3``) is a value, not an unknown flag: no flag of
-    the command starts with a digit."""
+    number (``--gamma -1,2``, ``--k0 -1e-3``, ``--k-max -inf``) is a value, not an unknown
+    flag: no flag of the command starts with a digit, ``inf`` or ``nan``."""
 
     def __init__(self, *args, **kwargs) -> None:
         super().__init__(*args, **kwargs)
-        self._negative_number_matcher = re.compile(r"^-\.?\d")  # argparse's own test, widened
+        # argparse's own test, widened to -.5 and -inf / -nan (refused then by the value check)
+        self._negative_number_matcher = re.compile(r"^-(\.?\d|inf|nan)", re.IGNORECASE)
 
     def error(self, message: str) -> NoReturn:
         m = re.match(r"argument (\S+): (.*)", message, re.S)
@@ -64,6 +65,11 @@ def cmd_analyze(args: argparse.Namespace) -> int:
         report = analysis_report(scenario)
         print(json.dumps(report, indent=2) if args.json else format_report(report))
         return 0
+    from vibrissa.runtime_build import check_state_size
+
+    # as simulate does: past the integrator's state size the symbolic check takes minutes
+    # (elastic:10: > 1 min) for a plant nothing here can integrate
+    check_state_size(scenario.plant, scenario.layout)
     check = scenario.plant_model.check(scenario.plant_values)
     report = plant_report(check, scenario)
     print(json.dumps(report, indent=2) if args.json
@@ -122,11 +128,14 @@ def _offscreen_figures() -> None:
 def cmd_reproduce(args: argparse.Namespace) -> int:
     from vibrissa.reproduce import reproduce
 
+    from vibrissa._files import output_folder
+
+    out = output_folder(args.out, "--out")  # the flag named in the error, before anything runs
     _offscreen_figures()
     if args.extended:
-        reproduce(Path(args.out), quick=args.quick, extended=True)
+        reproduce(out, quick=args.quick, extended=True)
     else:
-        reproduce(Path(args.out), quick=args.quick)
+        reproduce(out, quick=args.quick)
     return 0
 
 
@@ -190,6 +199,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     invalid argument or input, reported in one line on stderr (argparse's own errors exit
     2 through SystemExit)."""
     from vibrissa import _logging, provenance
+    from vibrissa.runtime_build import CompilerError
     from vibrissa.trajectory import SimulationError
 
     argv = list(sys.argv[1:] if argv is None else argv)
@@ -203,7 +213,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         return code
     except BrokenPipeError:
         return _broken_pipe()
-    except (ValueError, TypeError, OSError) as exc:
+    except (ValueError, TypeError, OSError, CompilerError) as exc:  # CompilerError: no usable C compiler
         text = " ".join(str(exc).split()) or type(exc).__name__
         print(f"vibrissa {args.command}: error: {text}", file=sys.stderr)
         return 2

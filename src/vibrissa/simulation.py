@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import math
 import numbers
-from typing import TYPE_CHECKING, Any, Iterable, Mapping, Sequence
+from typing import TYPE_CHECKING, Any, Iterable, Iterator, Mapping, Sequence
 
 import numpy as np
 
@@ -107,8 +107,10 @@ def _check_t_eval(t_eval, t_end: float) -> np.ndarray | None:
     rule = "t_eval must be None or a 1-D sequence of real times (s)"
     if isinstance(t_eval, np.ma.MaskedArray):
         raise ValueError(f"{rule}, got a masked array (pass t_eval.compressed() for the unmasked times)")
-    if isinstance(t_eval, (str, bytes, bytearray, Mapping, set, frozenset)):
-        raise ValueError(f"{rule}, got {show(t_eval)}")
+    if isinstance(t_eval, (str, bytes, bytearray, Mapping, set, frozenset, Iterator)):
+        # an iterator (a generator) would be read once and numpy makes a 0-d object of it
+        raise ValueError(f"{rule}, got {show(t_eval)}"
+                         + (" (pass list(...) or an array)" if isinstance(t_eval, Iterator) else ""))
     try:
         raw = np.asarray(t_eval)
     except (TypeError, ValueError, OverflowError) as exc:  # ragged nesting

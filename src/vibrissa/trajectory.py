@@ -14,14 +14,18 @@ if TYPE_CHECKING:  # pragma: no cover
 
 def check_save_path(path: str | os.PathLike[str]) -> str:
     """``path`` as a str if :meth:`Trajectory.save` can write a file there: not empty,
-    not a folder (nor ending in a separator), not a bare ``.npz`` / ``.nc``; else a
-    ValueError."""
+    not a folder (nor ending in a separator), not a bare ``.npz`` / ``.nc``, in a folder
+    that exists; else a ValueError."""
     from pathlib import Path
 
     text = os.fsdecode(os.fspath(path))
     if not text or text.endswith(os.sep) or Path(text).is_dir() or Path(text).name in (".npz", ".nc"):
         raise ValueError(f"a trajectory is saved to a file FILE.npz or FILE.nc (.npz is appended "
                          f"to other names), got {text!r}")
+    folder = Path(text).parent
+    if not folder.is_dir():
+        raise ValueError(f"the folder {str(folder)!r} of {text!r} does not exist (a trajectory is "
+                         f"saved into an existing folder)")
     return text
 
 
@@ -54,9 +58,11 @@ class SimulationError(RuntimeError):
         The closed-loop state x = (q, q', k) there: the plant's coordinates (rad), their
         rates (rad/s) and the gain (N m/rad); for the rod (phi, dphi, k).
     reason : str
-        Short status name: ``step_too_small``, ``max_steps``, ``nonfinite``, ``k_max``,
-        ``max_events``, ``model_error``, ``no_memory``; ``interrupted`` for a run that a
-        Ctrl-C stopped (in :attr:`SimulationInterrupted.results`).
+        Short status name, one of the extension's ``STATUS_NAMES`` other than ``ok``:
+        ``step_too_small``, ``max_steps``, ``nonfinite``, ``bad_input`` (the state or
+        the vector field not finite at the start), ``k_max``, ``max_events``,
+        ``model_error``, ``no_memory``; ``interrupted`` for a run that a Ctrl-C stopped
+        (in :attr:`SimulationInterrupted.results`).
     message : str
         The integrator's explanation.
     trajectory : Trajectory or None
@@ -71,6 +77,12 @@ class SimulationError(RuntimeError):
         self.state = np.asarray(state, dtype=float).copy()
         self.reason = reason
         self.trajectory = trajectory
+
+    def __reduce__(self):
+        # keyword-only fields: the default (args only) would not rebuild it in another
+        # process (multiprocessing, concurrent.futures, dask send exceptions pickled)
+        return (_rebuild, (type(self), self.message,
+                           dict(t=self.t, state=self.state, reason=self.reason, trajectory=self.trajectory)))
 
 
 class SimulationInterrupted(KeyboardInterrupt):
@@ -93,6 +105,14 @@ class SimulationInterrupted(KeyboardInterrupt):
         super().__init__(message)
         self.trajectory = trajectory
         self.results = list(results) if results is not None else []
+
+    def __reduce__(self):
+        return (_rebuild, (type(self), str(self), dict(trajectory=self.trajectory, results=self.results)))
+
+
+def _rebuild(cls, message, fields):
+    """An exception from its message and keyword fields (the unpickling of the two above)."""
+    return cls(message, **fields)
 
 
 @dataclass(frozen=True)
@@ -186,37 +206,50 @@ class Trajectory:
 
         Select by ``inside`` (True: modes that count as inside the tube, False: outside,
         as :data:`vibrissa.model.automaton.MODES` declares) or by ``modes`` (names).
-        ``t_end`` defaults to the end of the run. Adjacent intervals are merged.
+        ``t_end`` defaults to the end of the run, and the intervals never reach past it (a
+        failed run's modes are known up to where it stopped). Adjacent intervals are
+        merged.
 
         >>> tr = Trajectory.__new__(Trajectory)
         >>> object.__setattr__(tr, "mode_times", np.array([0.0, 0.5, 2.0, 3.0]))
         >>> object.__setattr__(tr, "modes", ("grow_sq", "hold", "grow_sq", "hold"))
         >>> tr.intervals(inside=False, t_end=4.0)
         [(0.0, 0.5), (2.0, 3.0)]
+        >>> tr.intervals(inside=False, t_end=2.5)
+        [(0.0, 0.5), (2.0, 2.5)]
         """
         from vibrissa.model import automaton as A
 
         if (inside is None) == (modes is None):
             raise ValueError("select the modes by exactly one of inside= or modes=")
         if modes is not None:
-            wanted = {modes} if isinstance(modes, str) else set(modes)
+            if isinstance(modes, str):
+                wanted = {modes}
+            else:
+                try:
+                    wanted = set(modes)
+                except TypeError:
+                    raise TypeError(f"modes must be a mode name or a list of them, got {modes!r}") from None
             for m in wanted:
                 A.mode(m)  # ValueError for an unknown name
         else:
             from vibrissa.options import as_flag
 
             wanted = {m.name for m in A.MODES if m.inside == as_flag("inside", inside)}
+        run_end = self._run_end()
         if t_end is None:
-            end = float(self.t[-1])
+            end = run_end
         else:
             from vibrissa.options import as_real
 
             end = as_real("t_end", t_end, "finite and >= 0 (s)")
             if not (math.isfinite(end) and end >= 0.0):
                 raise ValueError(f"t_end must be finite and >= 0 (s), got {end!r}")
+            end = min(end, run_end)
         starts = [float(x) for x in self.mode_times] + [end]
         out: list[tuple[float, float]] = []
         for name, a, b in zip(self.modes, starts[:-1], starts[1:]):
+            b = min(b, end)
             if name not in wanted or not b > a:
                 continue
             if out and out[-1][1] == a:
@@ -224,6 +257,18 @@ class Trajectory:
             else:
                 out.append((a, b))
         return out
+
+    def _run_end(self) -> float:
+        """Where the mode sequence is known up to (s): t_end for a finished run, else the
+        last time with a computed state; inf when the trajectory holds neither."""
+        t_end = getattr(getattr(self, "scenario", None), "t_end", None)
+        if getattr(self, "status", None) == "ok" and t_end is not None:
+            return float(t_end)
+        t = getattr(self, "t", None)
+        if t is None or len(t) == 0:
+            return math.inf
+        done = np.isfinite(np.asarray(self.phi, dtype=float))
+        return float(np.asarray(t)[done][-1]) if done.any() else 0.0
 
     ARRAYS = ("t", "phi", "dphi", "k", "e", "u", "entries", "exits", "decay_starts",
               "exponent_switches", "mode_times", "q", "dq", "slide_starts", "slide_ends")
@@ -268,13 +313,14 @@ class Trajectory:
         """Read a file written by :meth:`save` (``.npz`` or ``.nc``). A file that is not
         such a trajectory (missing or malformed entries, arrays of inconsistent lengths)
         is a ValueError naming what is wrong; a missing file an OSError."""
-        import json
         import zipfile
 
         try:
             tr = cls._read(path)
+        except (FileNotFoundError, PermissionError, IsADirectoryError):
+            raise
         except (KeyError, TypeError, AttributeError, IndexError, EOFError, zipfile.BadZipFile,
-                json.JSONDecodeError) as exc:
+                ValueError, OSError) as exc:  # OSError: h5py's for a file that is not HDF5
             raise ValueError(f"{os.fspath(path)!r} is not a trajectory written by Trajectory.save "
                              f"({type(exc).__name__}: {exc})") from None
         tr._check_consistent(os.fspath(path))

@@ -35,6 +35,7 @@ from pathlib import Path
 from typing import Callable
 
 from vibrissa import figures
+from vibrissa._files import output_folder
 from vibrissa.reproduce.cases import (HORIZON, MIN_RATE, QUICK_HORIZON, SAMPLES_PER_PERIOD, Case, cases,
                                       in_bound_noise, over_bound_noise, sample_rate, sample_times)
 from vibrissa.reproduce.claims import CLAIMS, NOISE_COST, WORKS_INSIDE, Claim, ClaimCheck, Verdict, paper_claims
@@ -88,8 +89,7 @@ def reproduce(out: Path, *, quick: bool = False, simulator: Callable | None = No
     check_not_bootstrapping("vibrissa.reproduce()")
     progress = progress or _log.info
     t_start = time.perf_counter()
-    out = Path(out)
-    out.mkdir(parents=True, exist_ok=True)
+    out = output_folder(out, "reproduce output folder")
     for stale in ("summary.md", "summary.csv"):  # an earlier run's, until this run's is written
         (out / stale).unlink(missing_ok=True)
     selected = cases(quick)

@@ -34,6 +34,7 @@ from typing import Any, Callable, NamedTuple, Sequence
 import numpy as np
 
 from vibrissa import figures
+from vibrissa._files import output_folder
 from vibrissa import metrics as M
 from vibrissa.reproduce.cases import ADAPTOR_LABEL, HORIZON, sample_times
 from vibrissa.reproduce.formatting import fmt
@@ -357,8 +358,7 @@ def reproduce_extended(out: Path, *, t_end: float = HORIZON,
     check_not_bootstrapping("vibrissa.reproduce_extended()")
     progress = progress or _log.info
     t_start = time.perf_counter()
-    out = Path(out)
-    out.mkdir(parents=True, exist_ok=True)
+    out = output_folder(out, "reproduce_extended output folder")
     selected = extended_cases(t_end)
     progress(f"extended: {len(selected)} cases ({', '.join(PLANTS)} x {', '.join(MODES)} x "
              f"{', '.join(ADAPTORS)}), t_end = {t_end:g} s")

@@ -21,6 +21,12 @@ __all__ = ["SPECIAL_AXES", "grid_scenarios", "check_axes", "build_grid", "as_sce
 #: Axes that are not Scenario fields: the paper mode (sets ref_amp and ref_freq from
 #: ``PAPER_MODES``) and the seed of ``Noise.smooth`` (with the ``noise=`` keyword).
 SPECIAL_AXES = ("mode", "noise_seed")
+#: Scenario fields whose values are structures, not sweep axes, and what to sweep instead.
+STRUCTURED = {
+    "noise": "sweep noise_seed=[...] with noise=dict(bound=..., band=(lo, hi), count=...), "
+             "or fix the base scenario's noise",
+    "plant_params": "sweep each plant parameter by its name (e.g. k_bend=[...])",
+}
 #: Largest noise seed: the seeds are an int64 coordinate of the sweep's Dataset.
 MAX_SEED = 2**63 - 1
 
@@ -131,12 +137,14 @@ def _axis_changes(base: Scenario, name: str, values: list[Any],
 def check_axes(base: Scenario, axes: Mapping[str, Any], noise: Mapping[str, Any] | None
                 ) -> tuple[list[tuple[str, list[Any]]], list[list[dict[str, Any]]], dict | None]:
     own = set(base.plant_values) - set(scenario_fields())
-    known = set(scenario_fields()) | own
+    known = (set(scenario_fields()) | own) - set(STRUCTURED)
     for name in axes:
+        if name in STRUCTURED:
+            raise ValueError(f"sweep axis {name!r}: a sweep axis holds plain values; {STRUCTURED[name]}")
         if name not in known and name not in SPECIAL_AXES:
             plant_note = f"; plant parameters of {base.plant}: {', '.join(sorted(own))}" if own else ""
             raise ValueError(f"sweep axis {name!r} is not a Scenario field "
-                             f"(fields: {', '.join(sorted(set(scenario_fields()) - {'noise'}))}; "
+                             f"(fields: {', '.join(sorted(set(scenario_fields()) - set(STRUCTURED)))}; "
                              f"also mode, noise_seed{plant_note})")
     if "mode" in axes:
         for clash in ("ref_amp", "ref_freq"):
