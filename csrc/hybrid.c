@@ -443,8 +443,8 @@ static int run_start(run *R, const double *x0, const r5_options *opt) {
     }
     if (r5_init(R->s, VIB_NX, field_rhs, field_jac, &R->fc, opt, 0.0, xc) != R5_OK) {
         /* the callers validate the options: what is left is the field at the start */
-        set_msg(res, "the vector field is not finite at t = 0 (initial values or parameters beyond "
-                     "double range)", 0, 0);
+        set_msg(res, "the vector field is not finite at t = 0 (the initial values or the parameters "
+                     "give NaN or inf in the plant's equations or the controller)", 0, 0);
         return HYB_BAD_INPUT;
     }
     if (R->obs) {

@@ -206,6 +206,16 @@ def check_class2(plant: "Plant", values: Mapping[str, float] | None = None,
     sym = plant.symbolic(seed)
     model = sym.io_model()
     n = model.x.numel()
+    if ca.depends_on(ca.jacobian(model.f, model.u), model.u):
+        why = "the input M_u does not enter affinely (class (2) needs x' = f(x) + g(x) M_u)"
+        return Class2Report(plant.name, vals, n, None, None, None, False, why, None,
+                            None, (), None, None, None, (why,), model=model)
+    rest = sym.evaluator(vals)(np.zeros(sym.q.numel()), np.zeros(sym.q.numel()), 0.0, 0.0)
+    if not all(np.all(np.isfinite(np.asarray(v, dtype=float))) for v in rest):
+        why = ("the plant's equations are not finite at the rest point at these parameter values "
+               "(NaN or inf: check the builder and the values)")
+        return Class2Report(plant.name, vals, n, None, None, None, False, why, None,
+                            None, (), None, None, None, (why,), model=model)
     try:
         nf = analyze(model, seed=seed)
     except ValueError as exc:

@@ -309,7 +309,22 @@ class Plant:
 
     def output_expr(self, q: ca.SX, par: Mapping[str, Scalar]) -> ca.SX:
         """The output y (``output_unit``) as an SX expression of q and ``par``."""
-        return ca.SX(q[0] if self.output is None else self.output(q, par))
+        if self.output is None:
+            return ca.SX(q[0])
+        try:
+            y = self.output(q, par)
+        except Exception as exc:  # noqa: BLE001 - a user's output map: report it as the plant's
+            raise ValueError(f"plant {self.name!r}: its output map failed ({type(exc).__name__}: "
+                             f"{exc})") from None
+        try:
+            y = ca.SX(y)
+        except (NotImplementedError, TypeError, RuntimeError):
+            raise ValueError(f"plant {self.name!r}: its output map must return an expression of q, "
+                             f"got {type(y).__name__}") from None
+        if y.numel() != 1:
+            raise ValueError(f"plant {self.name!r}: its output map must return one scalar (a single "
+                             f"output), got shape {y.shape}")
+        return y
 
     def output_coordinate(self) -> int | None:
         """The index j if the output is the coordinate q[j] itself (for every parameter
@@ -401,7 +416,7 @@ class SymbolicPlant:
         pv = ca.DM([vals[k] for k in self.plant.parameter_names])
         outs = [self.acceleration(), self.M, self.rhs, self.y, self.eom.T, self.eom.V]
         outs = [ca.substitute(e, self.p, pv) for e in outs]
-        return ca.Function(self.plant.name.replace(":", "_"), [self.q, self.dq, self.F, self.Mu],
+        return ca.Function("plant_equations", [self.q, self.dq, self.F, self.Mu],  # any plant name
                            outs, ["q", "dq", "F", "Mu"], ["qdd", "M", "rhs", "y", "T", "V"])
 
 
@@ -675,10 +690,23 @@ def register(p: Plant) -> Plant:
         raise ValueError(f"plant name {p.name!r} is taken by a shipped plant; choose another name")
     old = _REGISTERED.get(p.name)
     if old is not None and old != p:
-        raise ValueError(f"another plant is registered as {p.name!r}")
+        raise ValueError(f"another plant is registered as {p.name!r} (a name holds one plant per "
+                         f"process: a changed or re-run definition, whose functions are new objects, "
+                         f"needs a new name)")
     _REGISTERED[p.name] = p
     return p
 
 
-__all__ = ["plant", "register", "Parameter", "Plant", "SymbolicPlant", "Builder", "OutputMap", "rod", "elastic",
+def registered_names() -> tuple[str, ...]:
+    """Names of the plants registered in this process (:func:`register`)."""
+    return tuple(_REGISTERED)
+
+
+def unregister(p: Plant) -> None:
+    """Forget the registration of ``p`` (if ``p`` is what its name is registered as)."""
+    if _REGISTERED.get(p.name) == p:
+        del _REGISTERED[p.name]
+
+
+__all__ = ["plant", "register", "unregister", "registered_names", "Parameter", "Plant", "SymbolicPlant", "Builder", "OutputMap", "rod", "elastic",
            "bending_defaults", "clamped_mass_matrix", "base_angle", "tip_angle", "check_class2", "Class2Report"]

@@ -5,9 +5,11 @@ user plant, the rigid rod as the stiff limit of the elastic chain (with its rate
 the class-(2) verdicts of tests/test_plants.py."""
 from __future__ import annotations
 
+import dataclasses
 import json
 import math
 
+import casadi as ca
 import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
@@ -277,10 +279,18 @@ def test_user_plant_cache_and_errors(cache, monkeypatch):
     assert not [p for p in cache.rglob("*") if p.name.startswith((".build-", "tmp"))]
     assert (built[0].parent / "generated" / "vib_model.c").is_file()
     # a damaged cache entry (a new file: the loaded one stays mapped) is built again, once
+    whole = built[0].read_bytes()
     built[0].unlink()
     built[0].write_bytes(b"not an ELF file")
     runtime_build._LOADED.clear()
     assert compile_plant(plant).NX == 3 and built[0].stat().st_size > 0
+    # ... also one copied in part, which the loader would map past its end (SIGBUS)
+    for cut in (20_000, len(whole) // 2):
+        built[0].unlink()
+        built[0].write_bytes(whole[:cut])
+        assert not runtime_build._whole_elf(built[0])
+        runtime_build._LOADED.clear()
+        assert compile_plant(plant).NX == 3 and runtime_build._whole_elf(built[0])
     # a registered name cannot be taken by another plant, nor a shipped name
     with pytest.raises(ValueError, match="another plant is registered"):
         plants.register(plant.with_output(lambda q, par: 2 * q[0], plant.name))
@@ -374,3 +384,64 @@ def test_bad_user_plants_are_value_errors_naming_the_plant(cache):
     with pytest.raises(ValueError, match=r"plant 'sprung_rod_broken': its builder failed \(KeyError: 'nope'\)"):
         simulate(Scenario.paper("exploratory", plant="sprung_rod_broken", t_end=0.05))
     assert list(cache.rglob("*.so")) == []  # refused before anything was compiled
+
+
+def test_plant_parameters_named_like_scenario_fields_are_refused(cache):
+    """A parameter k0 took the initial gain's value (0) silently, t_end the horizon."""
+    base = _sprung_rod("clash_rod")
+    for name in ("k0", "t_end", "phi0"):
+        params = tuple(dataclasses.replace(p, name=name) if p.name == "k_base" else p for p in base.parameters)
+        with pytest.raises(ValueError, match=rf"parameter names \['{name}'\] are Scenario fields"):
+            compile_plant(dataclasses.replace(base, name=f"clash_{name}", parameters=params))
+    assert "clash_k0" not in plants.registered_names()
+
+
+def test_a_plant_that_does_not_build_is_not_left_registered(cache, monkeypatch):
+    from vibrissa import runtime_build
+
+    plant = _sprung_rod("fails_to_build")
+    monkeypatch.setattr(runtime_build, "_compiler", lambda: ["/bin/false"])
+    with pytest.raises(CompilerError):
+        compile_plant(plant)
+    assert plant.name not in plants.registered_names()
+    fixed = _sprung_rod("fails_to_build")  # a new definition under the same name: free to register
+    plants.register(fixed)
+    plants.unregister(fixed)
+
+
+def _rod_build(par, F, M_u):
+    s = MultibodySystem(gravity=par["g"])
+    s.add_link("rod", par["m"], par["L"])
+    s.add_joint_spring("base_spring", "rod", par["k_base"])
+    s.add_point_force("tip_force", "rod", par["L"], F)
+    s.add_joint_torque("control_torque", "rod", M_u)
+    return s
+
+
+_PARAMS = (plants.Parameter("m", "kg", 0.003), plants.Parameter("L", "m", 0.04),
+           plants.Parameter("k_base", "N*m/rad", 1e-3), plants.Parameter("g", "m/s^2", 9.81))
+
+
+@pytest.mark.parametrize("output, match", [
+    (lambda q, par: 1 / 0, r"its output map failed \(ZeroDivisionError"),
+    (lambda q, par: "phi", r"must return an expression of q, got str"),
+    (lambda q, par: ca.vertcat(q[0], q[0]), r"must return one scalar"),
+])
+def test_a_bad_output_map_is_named(output, match):
+    with pytest.raises(ValueError, match=match):
+        plants.Plant("bad_output", _PARAMS, _rod_build, ("phi",), output=output).check()
+
+
+def test_an_input_that_enters_nonlinearly_fails_the_check():
+    def build(par, F, M_u):
+        return _rod_build(par, F, M_u * M_u + M_u)
+    report = plants.Plant("nonaffine", _PARAMS, build, ("phi",)).check()
+    assert report.failed == ("the input M_u does not enter affinely (class (2) needs x' = f(x) + g(x) M_u)",)
+
+
+def test_equations_that_are_nan_at_the_parameters_fail_the_check():
+    def build(par, F, M_u):
+        return _rod_build({**par, "k_base": ca.sqrt(par["k_base"] - 1.0)}, F, M_u)  # NaN at k_base < 1
+    report = plants.Plant("nan_rod", _PARAMS, build, ("phi",)).check()
+    assert any("not finite at the rest point" in f for f in report.failed), report.failed
+    assert plants.Plant("nan_rod", _PARAMS, build, ("phi",)).check({"k_base": 2.0}).failed == ()

@@ -446,5 +446,5 @@ def test_gain_proof_needs_positive_inertias():
 def test_class2_check_beyond_double_range_fails_a_condition(values):
     """The zero dynamics' A2 overflows: a failed condition, not numpy's LinAlgError."""
     report = elastic(links=2).check(values)
-    assert any("A2 is not finite" in f for f in report.failed)
-    assert report.minimum_phase is False
+    assert any("not finite" in f for f in report.failed), report.failed
+    assert not report.is_class2

@@ -157,3 +157,24 @@ def test_cli_extended_flag_reaches_reproduce(monkeypatch, tmp_path):
     assert main(["reproduce", "--out", str(tmp_path)]) == 0
     # the default call is exactly as before --extended existed
     assert calls == [(tmp_path, {"quick": True, "extended": True}), (tmp_path, {"quick": False})]
+
+
+def test_figures_refuse_what_they_cannot_draw():
+    """Empty inputs and a failed run's missing states: a clear error, not numpy's (or a
+    snapshot drawn from the state held past where the run stopped)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    from vibrissa import SimulationError, simulate
+
+    s = Scenario.paper("passive", t_end=0.5)
+    with pytest.raises(ValueError, match="nothing to plot: the trajectory has no computed samples of phi"):
+        figures.fig_case(simulate(s, t_eval=[]), s, "phi", {}, "x")
+    for fn in (lambda: figures.fig_plants({}, {}, "phi", {}, "x"), lambda: figures.fig_shapes({}, {}, "x")):
+        with pytest.raises(ValueError, match="needs the trajectory of at least one plant"):
+            fn()
+    with pytest.raises(SimulationError) as info:
+        simulate(s.replace(plant="elastic:2"), t_eval=np.linspace(0, 0.5, 51), max_steps=20)
+    failed = info.value.trajectory
+    with pytest.raises(ValueError, match=r"no computed state at t = 0.4 s: the trajectory \(status 'max_steps'\)"):
+        figures.coordinates_at(failed, 0.4)

@@ -406,3 +406,15 @@ def test_loading_a_file_that_is_not_netcdf_is_a_value_error(tmp_path):
     (tmp_path / "junk.nc").write_bytes(b"not a netCDF file at all")
     with pytest.raises(ValueError, match="not a trajectory written by Trajectory.save"):
         Trajectory.load(tmp_path / "junk.nc")
+
+
+def test_simulate_many_checks_every_plant_before_any_run(monkeypatch):
+    """A plant refused after another group had been integrated threw that work away."""
+    calls = []
+    monkeypatch.setattr(_core, "simulate_batch", lambda *a, **k: calls.append(1) or [])
+    rod = Scenario.paper("foveal", "dual", t_end=0.3)
+    tip = Scenario.paper("exploratory", plant="elastic:2:tip", t_end=0.3)   # not of class (2)
+    for order in ([rod, tip], [tip, rod]):
+        with pytest.raises(ValueError, match="is not of class"):
+            simulate_many(order, workers=1)
+    assert calls == []

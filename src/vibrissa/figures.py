@@ -183,6 +183,9 @@ def panel_signal(ax, traj, scenario: Scenario, name: str, D: float | None = None
     """One panel: observable ``name`` ('phi', 'e', 'k', 'u') vs t, with the gust window
     (and its D) and, for outputs and errors, the lambda-strip; the curve in ``color``."""
     q = np.asarray(getattr(traj, name), dtype=float)
+    if not np.isfinite(q).any():
+        raise ValueError(f"nothing to plot: the trajectory has no computed samples of {name} "
+                         f"({len(q)} samples, status {getattr(traj, 'status', '?')!r})")
     if strip:
         lambda_strip(ax, scenario.lam)
     _plot_signal(ax, traj.t, q, color=color, label=SYMBOLS[name])
@@ -307,6 +310,13 @@ def coordinates_at(traj, when: float) -> np.ndarray:
     linearly interpolated between the output samples."""
     t = np.asarray(traj.t, dtype=float)
     q = np.asarray(traj.q, dtype=float)
+    done = np.isfinite(q).all(axis=1)  # a failed run's samples after its stop are NaN
+    stopped = getattr(traj, "status", "ok") != "ok"
+    if not done.any() or (stopped and when > t[done][-1]):
+        span = f"[{t[done][0]:g}, {t[done][-1]:g}] s" if done.any() else "no time"
+        raise ValueError(f"no computed state at t = {when:g} s: the trajectory (status "
+                         f"{getattr(traj, 'status', '?')!r}) covers {span}")
+    t, q = t[done], q[done]
     return np.array([np.interp(when, t, q[:, j]) for j in range(q.shape[1])])
 
 
@@ -343,6 +353,8 @@ def fig_plants(trajs, scenarios, left: str, D, title: str) -> "plt.Figure":
     title : str
     """
     plants = list(trajs)
+    if not plants:
+        raise ValueError("fig_plants needs the trajectory of at least one plant")
     names = (left, "k", "u")
     fig, axes = plt.subplots(len(plants) + 1, 3, figsize=(13.0, 2.6 * (len(plants) + 1)),
                              constrained_layout=True, squeeze=False)
@@ -426,6 +438,8 @@ def fig_shapes(trajs, scenarios, title: str) -> "plt.Figure":
     import matplotlib as mpl
 
     plants = list(trajs)
+    if not plants:
+        raise ValueError("fig_shapes needs the trajectory of at least one plant")
     groups = snapshot_times(scenarios[plants[0]])
     shapes = {(r, plant): [(when, *(1e3 * v for v in chain_points(coordinates_at(trajs[plant], when),
                                                                    scenarios[plant].L)))

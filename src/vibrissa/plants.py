@@ -39,7 +39,8 @@ from __future__ import annotations
 from types import ModuleType
 
 from .model.class2 import Class2Report, check_class2
-from .model.plants import Parameter, Plant, SymbolicPlant, bending_defaults, elastic, plant, register, rod
+from .model.plants import (Parameter, Plant, SymbolicPlant, bending_defaults, elastic, plant, register,
+                           registered_names, rod, unregister)
 
 
 def compile(plant: Plant) -> ModuleType:  # noqa: A001 - the name users look for
@@ -52,5 +53,6 @@ def compile(plant: Plant) -> ModuleType:  # noqa: A001 - the name users look for
     return compile_plant(plant)
 
 
-__all__ = ["Parameter", "Plant", "SymbolicPlant", "rod", "elastic", "bending_defaults", "plant", "register", "compile",
+__all__ = ["Parameter", "Plant", "SymbolicPlant", "rod", "elastic", "bending_defaults", "plant", "register",
+           "unregister", "registered_names", "compile",
            "check_class2", "Class2Report"]

@@ -162,15 +162,24 @@ def compile_plant(plant: "Plant") -> ModuleType:
     from vibrissa.model.plants import Plant, register
     from vibrissa.model.plants import plant as resolve
 
+    from vibrissa.model.plants import unregister
+    from vibrissa.scenario import check_parameter_names
+
     if not isinstance(plant, Plant):
         raise ValueError(f"compile needs a vibrissa.plants.Plant, got {type(plant).__name__}")
+    check_parameter_names(plant)
     try:
         known = resolve(plant.name) == plant      # e.g. elastic(4): known by its name
     except ValueError:
         known = False
     if not known:
         register(plant)
-    return core_for(plant)
+    try:
+        return core_for(plant)
+    except BaseException:
+        if not known:  # a plant that does not build is not left registered under its name
+            unregister(plant)
+        raise
 
 
 def _build(plant: "Plant") -> ModuleType:
@@ -206,6 +215,8 @@ def _build(plant: "Plant") -> ModuleType:
                                     f"({exc}); set $VIBRISSA_CACHE to a writable folder") from None
             _compile(cc, texts, src, folder, module, target)
         try:
+            if not _whole_elf(target):  # the loader maps it: a cut file would crash the process
+                raise ImportError(f"{target} is cut short")
             spec = importlib.util.spec_from_file_location(f"vibrissa.{module}", target)
             mod = importlib.util.module_from_spec(spec)
             spec.loader.exec_module(mod)
@@ -220,6 +231,40 @@ def _build(plant: "Plant") -> ModuleType:
         mod._vib_plant = plant
         return mod
     raise AssertionError("unreachable")  # pragma: no cover
+
+
+def _whole_elf(path: Path) -> bool:
+    """False if ``path`` is an ELF file cut short: its program headers, the segments they
+    map or its section headers reach past the end of the file (a partial copy; loading
+    one ends the process with SIGBUS rather than an ImportError). Other files (not ELF:
+    the loader judges them) and whole ELF files: True."""
+    import struct
+
+    try:
+        with open(path, "rb") as fh:
+            data = fh.read()
+    except OSError:
+        return True  # the import reports it
+    if data[:4] != b"\x7fELF" or len(data) < 6 or data[4] not in (1, 2) or data[5] not in (1, 2):
+        return True
+    end = "<" if data[5] == 1 else ">"
+    wide = data[4] == 2
+    head = end + ("HHIQQQIHHHHHH" if wide else "HHIIIIIHHHHHH")
+    if len(data) < 16 + struct.calcsize(head):
+        return False
+    (_, _, _, _, phoff, shoff, _, _, phentsize, phnum, shentsize, shnum, _) = struct.unpack_from(head, data, 16)
+    size = len(data)
+    if phoff + phnum * phentsize > size or shoff + shnum * shentsize > size:
+        return False
+    word = end + ("Q" if wide else "I")
+    offset_at, filesz_at = (8, 32) if wide else (4, 16)  # p_offset, p_filesz in a program header
+    for i in range(phnum):
+        base = phoff + i * phentsize
+        (offset,) = struct.unpack_from(word, data, base + offset_at)
+        (filesz,) = struct.unpack_from(word, data, base + filesz_at)
+        if offset + filesz > size:
+            return False
+    return True
 
 
 def _compile(cc: list[str], texts: dict[str, str], src: Path, folder: Path, module: str,

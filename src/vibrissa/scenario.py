@@ -332,6 +332,19 @@ def _plant_parameter_names(spec: Any) -> tuple[str, ...]:
         return ()
 
 
+def check_parameter_names(pl: Any) -> None:
+    """Refuse (ValueError) a plant whose parameters are named like Scenario fields other
+    than the rod's physical ones (m, c, d, L, a, g, which take those fields' values): the
+    field's value would replace the parameter's silently (a parameter ``k0`` would be the
+    initial gain, ``t_end`` the horizon)."""
+    from vibrissa.model.plant import PLANT_PARAMETERS
+
+    clash = sorted(set(pl.parameter_names) & (_FIELD_NAMES - set(PLANT_PARAMETERS)))
+    if clash:
+        raise ValueError(f"plant {pl.name!r}: parameter names {clash} are Scenario fields; rename "
+                         f"them (only {', '.join(PLANT_PARAMETERS)} are shared with the Scenario)")
+
+
 def _check_plant(sc: "Scenario") -> PlantParams:
     """Scenario.plant and Scenario.plant_params checked; plant_params normalised."""
     from vibrissa.model.plants import SPEC_FORMS, plant
@@ -342,6 +355,7 @@ def _check_plant(sc: "Scenario") -> PlantParams:
         pl = plant(sc.plant)
     except ValueError as exc:
         raise ValueError(f"Scenario.plant: {exc}") from None
+    check_parameter_names(pl)
     raw = sc.plant_params
     if isinstance(raw, Mapping):
         items = list(raw.items())

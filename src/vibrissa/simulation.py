@@ -248,10 +248,13 @@ def simulate_many(scenarios: Sequence[Any], t_eval: ArrayLike | None = None,
     n = len(scenarios)
     tev = _check_t_eval(t_eval, min((sc.t_end for sc in scenarios), default=math.inf))
     out: list[Trajectory | SimulationError | None] = [None] * n
+    # every group's inputs checked (class (2), size) and its extension loaded (compiled)
+    # before any run: a refusal must not come after other groups were integrated
+    batches = []
     for plant, idx in _by_plant(scenarios).items():
         group = [scenarios[i] for i in idx]
-        params, codes, x0, t_end = batch_arrays(group)
-        core = _need_core(plant)
+        batches.append((idx, group, batch_arrays(group), _need_core(plant)))
+    for idx, group, (params, codes, x0, t_end), core in batches:
         records, interrupted = cancellable(lambda cancel, sigint: core.simulate_batch(
             params, codes, x0, t_end, tev, *core_options(options), workers,
             transient=transient if metrics else None, cancel=cancel, sigint=sigint, **core_keywords(options)))

@@ -117,6 +117,11 @@ def connect(client: Any, timeout: float | None = None) -> tuple[Any, bool]:
                     f"'tcp://host:8786', got {type(client).__name__}")
 
 
+def _where() -> tuple[str, int]:
+    """(host, pid) of the process that runs it (a worker's, through Client.run)."""
+    return socket.gethostname(), os.getpid()
+
+
 def evaluate_chunk(start: int, stop: int, params: np.ndarray, codes: np.ndarray, x0: np.ndarray,
                    t_end: np.ndarray, options: dict[str, Any], transient: float, threads: int,
                    metrics: tuple[str, ...], plant: str = "rod") -> dict[str, Any]:
@@ -193,9 +198,26 @@ class ClusterChunks:
         return int(max(1, min(want, spread, MAX_CHUNK)))
 
     # ------------------------------------------------------------------ running
+    def check_plants(self, scenarios: list[Any]) -> None:
+        """Refuse (ValueError) plants registered in this process only (``plants.compile``
+        of a Plant of one's own) when some worker runs in another process: a worker knows
+        the shipped plants and ``elastic:N`` by name, not a registration it never saw."""
+        from vibrissa.model.plants import registered_names
+
+        own = sorted({sc.plant for sc in scenarios} & set(registered_names()))
+        if not own:
+            return
+        here = (socket.gethostname(), os.getpid())
+        away = [addr for addr, where in self.client.run(_where).items() if tuple(where) != here]
+        if away:
+            raise ValueError(f"plant {own[0]!r} is registered in this process only, and the cluster's "
+                             f"workers run in other processes ({away[0]}, ...): sweep it without "
+                             f"client= (workers=N threads), or on a LocalCluster(processes=False)")
+
     def run(self, scenarios: list[Any], ranges: list[tuple[int, int]], options: SolverOptions,
             transient: float, stop: Callable[[], bool]) -> Iterator[tuple[int, int, backend.BatchResult]]:
         distributed = _distributed()
+        self.check_plants(scenarios)
         opts = options.to_dict()
         todo = [list(r) for r in ranges if r[1] > r[0]]
         pending: dict[Any, tuple[int, int]] = {}
