@@ -57,6 +57,15 @@ def snapshot(folder: Path) -> dict[str, bytes]:
     return {p.name: p.read_bytes() for p in sorted(folder.iterdir()) if p.is_file()}
 
 
+def unchanged(folder: Path, kept: dict[str, bytes]) -> bool:
+    """The folder holds what ``kept`` did, the lock aside: every run, a refused one too,
+    takes the lock and writes its pid and time into it (the time moved at a second's
+    boundary between two runs of this process)."""
+    now = snapshot(folder)
+    return {k: v for k, v in now.items() if k != "lock"} == {k: v for k, v in kept.items() if k != "lock"} \
+        and ("lock" in now) == ("lock" in kept)
+
+
 def one_line(text: str) -> str:
     # BASE ends (3 s) before the default transient (5 s): a run that computed logs that
     # once; the refusal that follows it must still be one line
@@ -260,7 +269,7 @@ def test_resume_with_the_manifest_deleted_adopts_only_this_sweeps_parts(backend,
     with pytest.raises(SweepExistsError) as info:  # a plain run: refused, nothing deleted
         sweep(BASE, out=out, **AXES)
     assert "holds 2 finished part(s) of a sweep but no manifest.json; pass resume=True" in str(info.value)
-    assert snapshot(pdir) == kept
+    assert unchanged(pdir, kept)
     assert main(CLI_SWEEP + ["--out", str(out)]) == 2
     assert "no manifest.json; pass --resume to check" in one_line(capsys.readouterr().err)
 
@@ -269,7 +278,7 @@ def test_resume_with_the_manifest_deleted_adopts_only_this_sweeps_parts(backend,
         sweep(BASE, out=out, resume=True, **other)
     msg = one_line(str(info.value))
     assert "2 sweep parts" in msg and "cannot be shown to belong to this sweep" in msg
-    assert snapshot(pdir) == kept
+    assert unchanged(pdir, kept)
 
     backend.points = 0
     resumed = sweep(BASE, out=out, resume=True, chunk=4, **AXES)
@@ -291,7 +300,7 @@ def test_parts_without_an_id_and_without_a_manifest_are_refused_not_deleted(back
     kept = snapshot(pdir)
     with pytest.raises(SweepStoreError, match="records no sweep id") as info:
         sweep(BASE, out=out, resume=True, **AXES)
-    assert "--overwrite" in info.value.cli and snapshot(pdir) == kept
+    assert "--overwrite" in info.value.cli and unchanged(pdir, kept)
 
 
 def test_cli_resume_with_the_manifest_deleted_completes(backend, tmp_path, capsys):
