@@ -325,3 +325,10 @@ def test_points_shorter_than_the_transient_are_warned_about(spy, caplog):
     with caplog.at_level(logging.WARNING, logger="vibrissa.sweeps"):
         sweep(BASE.replace(t_end=2.0), gamma=[1.0, 2.0], transient=1.0)
     assert "transient" not in caplog.text
+
+
+def test_a_noise_seed_axis_does_not_replace_the_base_noise_silently(spy):
+    noisy = BASE.replace(noise=((0.001, 30.0, 0.0),))
+    with pytest.raises(ValueError, match="would replace the base scenario's own noise"):
+        sweep(noisy, noise_seed=[1, 2], noise=dict(bound=0.01, band=(10, 100), count=3))
+    assert spy.calls == []

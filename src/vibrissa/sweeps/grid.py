@@ -153,6 +153,9 @@ def check_axes(base: Scenario, axes: Mapping[str, Any], noise: Mapping[str, Any]
     opts = check_noise_options(noise)
     if "noise_seed" in axes and opts is None:
         raise ValueError("sweep axis 'noise_seed' needs noise=dict(bound=..., band=(lo, hi), count=...)")
+    if "noise_seed" in axes and base.noise:
+        raise ValueError("sweep axis 'noise_seed' makes each point's noise (Noise.smooth), which would "
+                         "replace the base scenario's own noise: give a base without noise (noise=())")
     if opts is not None and "noise_seed" not in axes:
         raise ValueError("noise= gives the noise of a 'noise_seed' axis; add noise_seed=[...] "
                          "(or set the base scenario's noise for a fixed noise)")
