@@ -12,6 +12,12 @@
 #define MET_NODES(v) ((v)->solver->tab.c)
 #define MET_WEIGHT(v, i) ((v)->solver->tab.A[((v)->solver->tab.s - 1) * (v)->solver->tab.s + (i)])
 
+/* A window that ends at t_end or starts at the transient to within this fraction of its
+ * width W counts: (t_end - g0) / W rounds to either side of a whole number (2.9999999999999996
+ * for t_end = 2.5, a gust window [0.7, 1.3]), and without the slack such a window was
+ * dropped, which made D the ratio to the remaining windows only. */
+#define MET_WINDOW_SLACK 1e-9
+
 /* The gust windows of metric m: translates g0 + j W (j in [jlo, jhi]) of the gust window
  * inside [transient, t_end] (before the gust only: j <= 0). Returns 0, -1 out of memory. */
 static int windows_init(met_one *m, const met_spec *sp, const double *p, double t_end,
@@ -19,8 +25,8 @@ static int windows_init(met_one *m, const met_spec *sp, const double *p, double 
     const double tg = p[VIB_MET_GUST_CENTRE], wg = p[VIB_MET_GUST_WIDTH];
     m->W = VIB_MET_GUST_SPAN * wg;
     const double g0 = tg - 0.5 * VIB_MET_GUST_SPAN * wg; /* start of the gust window */
-    const double jlo = ceil((transient - g0) / m->W);
-    double jhi = floor((t_end - g0) / m->W) - 1.0;
+    const double jlo = ceil((transient - g0) / m->W - MET_WINDOW_SLACK);
+    double jhi = floor((t_end - g0) / m->W + MET_WINDOW_SLACK) - 1.0;
     if (sp->before && jhi > 0.0) jhi = 0.0;
     if (!(jhi >= jlo) || jlo > 0.0 || jhi < 0.0 || jhi - jlo + 1.0 > 1e6) {
         m->nwin = 0; /* the gust window itself does not fit, or too many: D is NaN */

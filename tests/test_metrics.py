@@ -216,3 +216,24 @@ def test_metric_table_is_consistent():
         MET.check(MET.Metric("bad", "max", "1", "x", "x", signal="nonexistent"))
     with pytest.raises(ValueError, match="kind must be one of"):
         MET.check(MET.Metric("bad", "median", "1", "x", "x", signal="e"))
+
+
+@pytest.mark.parametrize("t_end, transient", [(2.5, 0.2), (2.0, 0.1)])
+def test_windows_ending_at_t_end_or_starting_at_the_transient_count(t_end, transient):
+    """Gust window [0.7, 1.3], W = 0.6: the window [1.9, 2.5] ends at t_end = 2.5 and
+    [0.1, 0.7] starts at the transient 0.1, where (t - g0) / W rounds below a whole number;
+    the C metrics dropped them (gust_k 5e5 instead of 22, the ratio to a window where k is
+    held), the sampled reference counts them."""
+    from vibrissa import simulate
+
+    sc = Scenario.paper("foveal", "decay", t_end=t_end, gust_time=1.0, gust_width=0.1)
+    got = simulate(sc, metrics=True, transient=transient, rtol=1e-8, atol=1e-11).metrics
+    steps = simulate(sc, rtol=1e-8, atol=1e-11).t
+    tr = simulate(sc, t_eval=np.unique(np.concatenate([steps, np.linspace(0.0, t_end, 100001)])),
+                  rtol=1e-8, atol=1e-11)
+    for q in ("phi", "u", "k"):
+        ref = M.gust_detectability(tr.t, getattr(tr, q), gust_time=1.0, gust_width=0.1,
+                                   t_transient=transient)
+        assert got[f"gust_{q}"] == pytest.approx(ref, rel=1e-2), q
+    before = M.gust_detectability(tr.t, tr.k, gust_time=1.0, gust_width=0.1, t_transient=transient, t_end=1.3)
+    assert got["gust_k_before"] == pytest.approx(before, rel=2e-2, nan_ok=True)
