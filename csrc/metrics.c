@@ -113,6 +113,101 @@ static void sample(met_acc *a, double t, const double *q) {
     }
 }
 
+/* Extrema between the samples: where a substep's largest value of a max metric sets the
+ * run's record and a peak of the signal is bracketed between samples, the maximum of the
+ * dense output there is found by golden-section search (MET_PEAK_ITERS iterations, the
+ * bracket shrinking to 0.618^40 = 4e-9 of its width), so that the metric converges with
+ * the tolerance instead of with the step size (radau9 at rtol 1e-8 had u_max 1.8e-5
+ * relative off, its samples being far apart). A peak is bracketed at an interior sample
+ * larger than both neighbours, or at an end sample where the parabola through it and its
+ * two neighbours peaks between it and the next sample. */
+#define MET_PEAK_ITERS 40
+
+/* What a max metric maximises from the signals q: q[signal], or |q[signal]| for max_abs. */
+static double value_of(const met_spec *sp, const double *q) {
+    return sp->kind == VIB_MK_MAX_ABS ? fabs(q[sp->signal]) : q[sp->signal];
+}
+
+/* The value of metric sp's signal at t in the substep. */
+static double signal_at(const hyb_view *v, const met_spec *sp, double t) {
+    double x[VIB_NX], q[NQ];
+    hyb_dense(v, t, x);
+    signals(v->mode, t, x, v->p, q);
+    return value_of(sp, q);
+}
+
+/* The largest value of sp's signal on [a, b] (a maximum bracketed there), by golden-section
+ * search; `best` is the record so far, kept if larger (or if the outputs fail: NaN). */
+static double peak(const hyb_view *v, const met_spec *sp, double a, double b, double best) {
+    const double r = 0.5 * (sqrt(5.0) - 1.0);
+    double c = b - r * (b - a), d = a + r * (b - a);
+    double fc = signal_at(v, sp, c), fd = signal_at(v, sp, d);
+    for (int it = 0; it < MET_PEAK_ITERS; ++it) {
+        if (fc >= fd) { b = d; d = c; fd = fc; c = b - r * (b - a); fc = signal_at(v, sp, c); }
+        else { a = c; c = d; fc = fd; d = a + r * (b - a); fd = signal_at(v, sp, d); }
+    }
+    const double f = fmax(fc, fd);
+    return f > best ? f : best;
+}
+
+/* Whether the parabola through (t[0], f[0]), (t[1], f[1]), (t[2], f[2]) has a maximum
+ * strictly between t[0] and t[1] (t monotone, either direction). */
+static int parabola_peaks_between(const double *t, const double *f) {
+    const double d1 = (f[1] - f[0]) / (t[1] - t[0]), d2 = (f[2] - f[1]) / (t[2] - t[1]);
+    const double c2 = (d2 - d1) / (t[2] - t[0]); /* f = ... + c2 t^2 */
+    if (!(c2 < 0.0)) return 0;
+    const double tv = 0.5 * (t[0] + t[1]) - d1 / (2.0 * c2); /* the vertex */
+    return (tv - t[0]) * (tv - t[1]) < 0.0;
+}
+
+/* The peak refinement of the max metrics for one substep: ts[0..n-1] the sample times
+ * (t0, the nodes, t1), q[i] the signals at ts[i + 1]; the signals at t0 from the last
+ * substep's end when it was in the same mode, else computed. */
+static void refine_peaks(met_acc *a, const hyb_view *v, const double *ts, int n, double q[][NQ]) {
+    double q0[NQ];
+    const double *start = NULL;
+    for (int k = 0; k < VIB_NMET; ++k) {
+        const met_spec *sp = &VIB_METRICS[k];
+        met_one *m = &a->m[k];
+        if (sp->kind != VIB_MK_MAX && sp->kind != VIB_MK_MAX_ABS) continue;
+        if (sp->late && ts[0] < a->transient) continue; /* the window's start: samples only */
+        double f[R5_SMAX + 1];
+        int imax = 1;
+        for (int i = 1; i < n; ++i) {
+            f[i] = value_of(sp, q[i - 1]);
+            if (f[i] > f[imax]) imax = i;
+        }
+        if (!start) {
+            if (a->mode_last == v->mode && a->t_last == ts[0]) {
+                start = a->q_end; /* free: the last substep's end */
+            } else if (f[imax] >= m->value) {
+                signals(v->mode, ts[0], v->x0, v->p, q0); /* after a mode change */
+                start = q0;
+            } else {
+                continue; /* no record among the nodes, and the start was sampled below it */
+            }
+        }
+        f[0] = value_of(sp, start);
+        if (f[0] > f[imax]) imax = 0;
+        if (!(f[imax] >= m->value)) continue; /* no new record in this substep */
+        double lo, hi;
+        if (imax > 0 && imax < n - 1) {
+            if (!(f[imax - 1] < f[imax] && f[imax + 1] < f[imax])) continue; /* a plateau */
+            lo = ts[imax - 1], hi = ts[imax + 1];
+        } else {
+            /* at an end: bracketed if the parabola through the end and its two neighbours
+             * peaks before the next sample; else the end's value stands, or the peak lies
+             * in the neighbouring substep, which refines it */
+            const int d = imax == 0 ? 1 : -1;
+            const double tt[3] = {ts[imax], ts[imax + d], ts[imax + 2 * d]};
+            const double ff[3] = {f[imax], f[imax + d], f[imax + 2 * d]};
+            if (n < 3 || !parabola_peaks_between(tt, ff)) continue;
+            lo = fmin(tt[0], tt[1]), hi = fmax(tt[0], tt[1]);
+        }
+        m->value = peak(v, sp, lo, hi, m->value);
+    }
+}
+
 /* Radau quadrature of q_signal^2 over [lo, hi] within the substep. */
 static double integrate_sq(const hyb_view *v, int signal, double lo, double hi) {
     double x[VIB_NX], q[NQ];
@@ -133,6 +228,9 @@ int met_observe(void *ctx, const hyb_view *v) {
     if (v->kind == HYB_OBS_START) {
         signals(v->new_mode, 0.0, v->x1, v->p, q[0]);
         sample(a, 0.0, q[0]);
+        memcpy(a->q_end, q[0], sizeof a->q_end);
+        a->t_last = 0.0;
+        a->mode_last = v->new_mode;
         return 0;
     }
     const double t0 = v->t0, t1 = v->t1, h = t1 - t0;
@@ -148,6 +246,16 @@ int met_observe(void *ctx, const hyb_view *v) {
     }
     signals(v->mode, t1, v->x1, v->p, q[last]);
     sample(a, t1, q[last]);
+    {
+        double ts[R5_SMAX + 1];
+        ts[0] = t0;
+        for (int i = 0; i < last; ++i) ts[i + 1] = t0 + MET_NODES(v)[i] * h;
+        ts[ns] = t1;
+        refine_peaks(a, v, ts, ns + 1, q);
+        memcpy(a->q_end, q[last], sizeof a->q_end);
+        a->t_last = t1;
+        a->mode_last = v->mode;
+    }
     /* at an event, the state also counts with the new mode's outputs (k' jumps); a
      * final value stays the one of the substep's mode */
     if (v->event != 0 && v->new_mode != v->mode) {

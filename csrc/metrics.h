@@ -39,6 +39,10 @@ typedef struct {
     double t_end;
     met_one m[VIB_NMET];
     int failed_alloc;
+    /* the signals at the end of the last substep (its mode, its end time): the next
+     * substep's start sample for the peak refinement, unless the mode changed there */
+    double q_end[VIB_NX + VIB_NOUT], t_last;
+    int mode_last;
 } met_acc;
 
 /* Prepare for one run of parameters p on [0, t_end]. Returns 0, or -1 if out of memory. */

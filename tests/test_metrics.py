@@ -237,3 +237,18 @@ def test_windows_ending_at_t_end_or_starting_at_the_transient_count(t_end, trans
         assert got[f"gust_{q}"] == pytest.approx(ref, rel=1e-2), q
     before = M.gust_detectability(tr.t, tr.k, gust_time=1.0, gust_width=0.1, t_transient=transient, t_end=1.3)
     assert got["gust_k_before"] == pytest.approx(before, rel=2e-2, nan_ok=True)
+
+
+@pytest.mark.parametrize("method, rtol, tol", [("radau5", 1e-8, 1e-8), ("radau9", 1e-8, 1e-9),
+                                               ("radau9", 1e-10, 1e-10)])
+def test_extrema_converge_with_the_tolerance(method, rtol, tol):
+    """Maxima between the samples are refined on the dense output: u_max was 1.8e-5
+    relative off with radau9 at rtol 1e-8 (and 2.6e-5 at 1e-10: its samples are far apart),
+    against a tight radau5 run."""
+    from vibrissa import simulate
+
+    sc = Scenario.paper("foveal", "decay", t_d=0.3, t_end=2.6, gust_time=1.0, gust_width=0.1)
+    ref = simulate(sc, metrics=True, transient=1.0, rtol=1e-11, atol=1e-14).metrics
+    got = simulate(sc, metrics=True, transient=1.0, rtol=rtol, atol=1e-3 * rtol, method=method).metrics
+    for name in ("u_max", "e_max", "k_max"):
+        assert got[name] == pytest.approx(ref[name], rel=tol), name

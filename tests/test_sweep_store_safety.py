@@ -549,6 +549,23 @@ def test_an_interrupted_sweep_is_not_completed_by_another_vibrissa_version(backe
     same(sweep(BASE, out=out, resume=True, **AXES), sweep(BASE, **AXES))
 
 
+def test_an_interrupted_sweep_is_not_completed_by_another_build(backend, tmp_path, monkeypatch):
+    """The version does not change with every change of the integrator or the model: the
+    engine's fingerprint (their sources as installed) does."""
+    from vibrissa import runtime_build
+
+    fp = runtime_build.engine_fingerprint()
+    assert len(fp) == 16 and fp == runtime_build.engine_fingerprint()
+    out = tmp_path / "s.zarr"
+    interrupted(out, backend)
+    monkeypatch.setattr(runtime_build, "engine_fingerprint", lambda: "0123456789abcdef")
+    with pytest.raises(SweepStoreError, match=r"differs .*engine"):
+        sweep(BASE, out=out, resume=True, **AXES)
+    monkeypatch.undo()
+    monkeypatch.setattr(sweeps_backend, "evaluate", backend)
+    same(sweep(BASE, out=out, resume=True, **AXES), sweep(BASE, **AXES))
+
+
 def test_a_failed_start_releases_the_lock(backend, tmp_path, monkeypatch):
     out = tmp_path / "s.zarr"
 

@@ -85,6 +85,27 @@ def state_limit() -> int:
     return int(m.group(1))
 
 
+_ENGINE: list[str] = []
+
+
+def engine_fingerprint() -> str:
+    """SHA-256 (16 hex digits) of what turns a point's inputs into its results besides the
+    options: the integrator's C sources and the generator's inputs (model/, codegen/, the
+    CasADi version), as installed. A stored sweep resumes only under the same fingerprint,
+    so that its parts and the new ones come from the same computation (the package version
+    alone does not change with every change of the integrator)."""
+    if not _ENGINE:
+        from vibrissa.codegen import emit
+
+        h = hashlib.sha256()
+        for path in sorted(csrc_dir().glob("*.[ch]")):
+            h.update(f"csrc/{path.name}\n".encode())
+            h.update(path.read_bytes())
+        h.update(emit.input_hash().encode())
+        _ENGINE.append(h.hexdigest()[:16])
+    return _ENGINE[0]
+
+
 def check_state_size(name: str, lay: "Layout") -> None:
     """Refuse (ValueError) plant ``name`` if its closed-loop state (layout ``lay``)
     exceeds :func:`state_limit`."""

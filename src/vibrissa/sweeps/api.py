@@ -286,11 +286,14 @@ def _open_store(out: Path, manifest: dict[str, Any], n: int, *, resume: bool,
 
 def _manifest_common(options: SolverOptions, transient: float, n_points: int) -> dict[str, Any]:
     """The manifest entries of every sweep besides what it sweeps: the store format, the
-    solver options, the transient, the metric columns, the size, and the vibrissa version
-    (a sweep interrupted under one version is not completed under another)."""
+    solver options, the transient, the metric columns, the size, the vibrissa version and
+    the engine's fingerprint (a sweep interrupted under one version or build is not
+    completed under another)."""
+    from vibrissa.runtime_build import engine_fingerprint
+
     return {"format": store.FORMAT, "options": options.to_dict(), "transient": transient,
             "metrics": list(backend.METRICS), "n_points": n_points,
-            "vibrissa_version": provenance.version()}
+            "vibrissa_version": provenance.version(), "engine": engine_fingerprint()}
 
 
 def _warn_short_runs(scenarios: list[Scenario], transient: float) -> None:
