@@ -15,21 +15,17 @@ import time
 
 os.environ["VIBRISSA_CACHE"] = tempfile.mkdtemp(prefix="vibrissa-bench-")
 
+import sys  # noqa: E402
+from pathlib import Path  # noqa: E402
+
 from vibrissa import Scenario, plants, runtime_build, simulate  # noqa: E402
-from vibrissa.model.mechanics import MultibodySystem  # noqa: E402
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
+from user_plants import spring_rod  # noqa: E402  (tests/user_plants.py: the example's plant)
 
 
 def sprung_rod() -> plants.Plant:
-    def build(par, F, M_u):
-        s = MultibodySystem(gravity=par["g"])
-        s.add_link("rod", par["m"], par["L"])
-        s.add_joint_spring("base_spring", "rod", par["k_base"])
-        s.add_point_force("tip_force", "rod", par["L"], F)
-        s.add_joint_torque("control_torque", "rod", M_u)
-        return s
-    return plants.Plant("sprung_rod_bench", (plants.Parameter("m", "kg", 0.003), plants.Parameter("L", "m", 0.04),
-                                             plants.Parameter("k_base", "N*m/rad", 2e-3),
-                                             plants.Parameter("g", "m/s^2", 9.81)), build, coordinates=("phi",))
+    return spring_rod("sprung_rod_bench").with_defaults(k_base=2e-3)
 
 
 def main() -> None:

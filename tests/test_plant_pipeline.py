@@ -20,6 +20,7 @@ from vibrissa import plants
 from vibrissa.model import parameters as P
 from vibrissa.model.mechanics import MultibodySystem
 from vibrissa.runtime_build import CompilerError, compile_plant
+from user_plants import SPRING_ROD_PARAMETERS, spring_rod, spring_rod_build
 
 
 # -- the shipped chains ----------------------------------------------------------------
@@ -409,19 +410,6 @@ def test_a_plant_that_does_not_build_is_not_left_registered(cache, monkeypatch):
     plants.unregister(fixed)
 
 
-def _rod_build(par, F, M_u):
-    s = MultibodySystem(gravity=par["g"])
-    s.add_link("rod", par["m"], par["L"])
-    s.add_joint_spring("base_spring", "rod", par["k_base"])
-    s.add_point_force("tip_force", "rod", par["L"], F)
-    s.add_joint_torque("control_torque", "rod", M_u)
-    return s
-
-
-_PARAMS = (plants.Parameter("m", "kg", 0.003), plants.Parameter("L", "m", 0.04),
-           plants.Parameter("k_base", "N*m/rad", 1e-3), plants.Parameter("g", "m/s^2", 9.81))
-
-
 @pytest.mark.parametrize("output, match", [
     (lambda q, par: 1 / 0, r"its output map failed \(ZeroDivisionError"),
     (lambda q, par: "phi", r"must return an expression of q, got str"),
@@ -429,19 +417,19 @@ _PARAMS = (plants.Parameter("m", "kg", 0.003), plants.Parameter("L", "m", 0.04),
 ])
 def test_a_bad_output_map_is_named(output, match):
     with pytest.raises(ValueError, match=match):
-        plants.Plant("bad_output", _PARAMS, _rod_build, ("phi",), output=output).check()
+        spring_rod("bad_output", output=output).check()
 
 
 def test_an_input_that_enters_nonlinearly_fails_the_check():
     def build(par, F, M_u):
-        return _rod_build(par, F, M_u * M_u + M_u)
-    report = plants.Plant("nonaffine", _PARAMS, build, ("phi",)).check()
+        return spring_rod_build(par, F, M_u * M_u + M_u)
+    report = plants.Plant("nonaffine", SPRING_ROD_PARAMETERS, build, ("phi",)).check()
     assert report.failed == ("the input M_u does not enter affinely (class (2) needs x' = f(x) + g(x) M_u)",)
 
 
 def test_equations_that_are_nan_at_the_parameters_fail_the_check():
     def build(par, F, M_u):
-        return _rod_build({**par, "k_base": ca.sqrt(par["k_base"] - 1.0)}, F, M_u)  # NaN at k_base < 1
-    report = plants.Plant("nan_rod", _PARAMS, build, ("phi",)).check()
+        return spring_rod_build({**par, "k_base": ca.sqrt(par["k_base"] - 1.0)}, F, M_u)  # NaN at k_base < 1
+    report = plants.Plant("nan_rod", SPRING_ROD_PARAMETERS, build, ("phi",)).check()
     assert any("not finite at the rest point" in f for f in report.failed), report.failed
-    assert plants.Plant("nan_rod", _PARAMS, build, ("phi",)).check({"k_base": 2.0}).failed == ()
+    assert plants.Plant("nan_rod", SPRING_ROD_PARAMETERS, build, ("phi",)).check({"k_base": 2.0}).failed == ()

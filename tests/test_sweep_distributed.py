@@ -359,21 +359,10 @@ def test_ctrl_c_at_the_terminal_with_a_local_cluster_is_one_message(tmp_path):
 def test_a_plant_registered_on_the_client_only_is_refused_for_worker_processes(client):
     """The workers (other processes) never saw the registration: they refused every task
     with 'unknown plant', after the sweep had started."""
+    from user_plants import spring_rod
     from vibrissa import plants
-    from vibrissa.model.mechanics import MultibodySystem
 
-    def build(par, F, M_u):
-        s = MultibodySystem(gravity=par["g"])
-        s.add_link("rod", par["m"], par["L"])
-        s.add_joint_spring("base_spring", "rod", par["k_base"])
-        s.add_point_force("tip_force", "rod", par["L"], F)
-        s.add_joint_torque("control_torque", "rod", M_u)
-        return s
-
-    mine = plants.register(plants.Plant("client_only_rod", (
-        plants.Parameter("m", "kg", 0.003), plants.Parameter("L", "m", 0.04),
-        plants.Parameter("k_base", "N*m/rad", 1e-3), plants.Parameter("g", "m/s^2", 9.81)),
-        build, coordinates=("phi",)))
+    mine = plants.register(spring_rod("client_only_rod"))
     try:
         base = Scenario.paper("exploratory", plant=mine.name, t_end=0.2)
         with pytest.raises(ValueError, match="registered in this process only.*LocalCluster\\(processes=False\\)"):

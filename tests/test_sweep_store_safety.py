@@ -536,30 +536,22 @@ def test_ctrl_c_during_the_last_chunk_still_writes_the_finished_sweep(backend, t
     same(ds, sweep(BASE, **AXES))
 
 
-def test_an_interrupted_sweep_is_not_completed_by_another_vibrissa_version(backend, tmp_path, monkeypatch):
-    from vibrissa import provenance
+@pytest.mark.parametrize("module, name, other, entry", [
+    ("provenance", "version", "0.0.0+other", "vibrissa_version"),
+    # the version does not change with every change of the integrator or the model: the
+    # engine's fingerprint (their sources as installed) does
+    ("runtime_build", "engine_fingerprint", "0123456789abcdef", "engine"),
+])
+def test_an_interrupted_sweep_is_not_completed_by_another_version_or_build(backend, tmp_path, monkeypatch,
+                                                                           module, name, other, entry):
+    import importlib
 
+    mod = importlib.import_module(f"vibrissa.{module}")
+    assert getattr(mod, name)() == getattr(mod, name)() != other
     out = tmp_path / "s.zarr"
     interrupted(out, backend)
-    monkeypatch.setattr(provenance, "version", lambda: "0.0.0+other")
-    with pytest.raises(SweepStoreError, match=r"differs .*vibrissa_version"):
-        sweep(BASE, out=out, resume=True, **AXES)
-    monkeypatch.undo()
-    monkeypatch.setattr(sweeps_backend, "evaluate", backend)
-    same(sweep(BASE, out=out, resume=True, **AXES), sweep(BASE, **AXES))
-
-
-def test_an_interrupted_sweep_is_not_completed_by_another_build(backend, tmp_path, monkeypatch):
-    """The version does not change with every change of the integrator or the model: the
-    engine's fingerprint (their sources as installed) does."""
-    from vibrissa import runtime_build
-
-    fp = runtime_build.engine_fingerprint()
-    assert len(fp) == 16 and fp == runtime_build.engine_fingerprint()
-    out = tmp_path / "s.zarr"
-    interrupted(out, backend)
-    monkeypatch.setattr(runtime_build, "engine_fingerprint", lambda: "0123456789abcdef")
-    with pytest.raises(SweepStoreError, match=r"differs .*engine"):
+    monkeypatch.setattr(mod, name, lambda: other)
+    with pytest.raises(SweepStoreError, match=rf"differs .*{entry}"):
         sweep(BASE, out=out, resume=True, **AXES)
     monkeypatch.undo()
     monkeypatch.setattr(sweeps_backend, "evaluate", backend)
