@@ -7,7 +7,10 @@
    metric's deviation relative to a tight run (radau5, rtol 1e-11, atol 1e-14). The
    metrics refine a maximum between the samples on the dense output (csrc/metrics.c,
    MET_PEAK_ITERS), so the deviation falls with rtol rather than with the step size.
-2. Cost: for the nine paper cases over 40 s, the median wall time of ``simulate(...,
+2. Detectability: the paper's cases over 40 s (gust at 20 s), the largest deviation over
+   the gust_* metrics relative to a tight run, with both methods at rtol 1e-6 and 1e-8.
+   The windows' ranges are refined the same way and their ends sampled.
+3. Cost: for the nine paper cases over 40 s, the median wall time of ``simulate(...,
    metrics=True)`` over that of ``simulate(...)`` (the same integration, no metrics
    observer), both in this run.
 """
@@ -38,6 +41,22 @@ def convergence() -> None:
             print(f"| {method} | {rtol:g} | {cells} |", flush=True)
 
 
+def detectability() -> None:
+    print("\nlargest deviation of the gust detectabilities (gust_*) from radau5 at rtol 1e-11, relative")
+    print("| case | radau5 1e-6 | radau5 1e-8 | radau9 1e-6 | radau9 1e-8 |")
+    print("|---|---:|---:|---:|---:|")
+    for mode, adaptor in (("exploratory", "decay"), ("foveal", "monotone"), ("passive", "dual"), ("foveal", "dual")):
+        sc = Scenario.paper(mode, adaptor)
+        ref = simulate(sc, metrics=True, rtol=1e-11, atol=1e-14).metrics
+        names = [m for m in ref if m.startswith("gust_")]
+        cells = []
+        for method in ("radau5", "radau9"):
+            for rtol in (1e-6, 1e-8):
+                got = simulate(sc, metrics=True, rtol=rtol, atol=1e-3 * rtol, method=method).metrics
+                cells.append(max(abs(got[m] - ref[m]) / abs(ref[m]) for m in names))
+        print(f"| {mode} {adaptor} | " + " | ".join(f"{c:.1e}" for c in cells) + " |", flush=True)
+
+
 def cost(repeat: int) -> None:
     print(f"\n40 s, medians of {repeat}: time with the metrics observer / without")
     print("| case | without (ms) | with (ms) | ratio |")
@@ -56,6 +75,7 @@ def main() -> None:
     ap.add_argument("--repeat", type=int, default=3)
     a = ap.parse_args()
     convergence()
+    detectability()
     cost(a.repeat)
 
 

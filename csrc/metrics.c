@@ -113,41 +113,33 @@ static void sample(met_acc *a, double t, const double *q) {
     }
 }
 
-/* Extrema between the samples: where a substep's largest value of a max metric sets the
- * run's record and a peak of the signal is bracketed between samples, the maximum of the
- * dense output there is found by golden-section search (MET_PEAK_ITERS iterations, the
- * bracket shrinking to 0.618^40 = 4e-9 of its width), so that the metric converges with
- * the tolerance instead of with the step size (radau9 at rtol 1e-8 had u_max 1.8e-5
- * relative off, its samples being far apart). A peak is bracketed at an interior sample
- * larger than both neighbours, or at an end sample where the parabola through it and its
- * two neighbours peaks between it and the next sample. */
-#define MET_PEAK_ITERS 40
+/* Extrema between the samples. The max metrics and the gust windows' ranges are extrema
+ * of a signal; taken over the samples only (step points, event points, nodes) their error
+ * follows the step size, not the tolerance (radau9 at rtol 1e-8: u_max 1.8e-5 relative
+ * off, gust detectabilities 1e-4 ... 1e-2 at every rtol). So: where a substep's samples
+ * set a record and bracket a peak (an interior sample above both neighbours, or an end
+ * sample whose parabola with its two neighbours peaks before the next one), the peak of
+ * the dense output is found by successive parabolic interpolation (search_peak); and a
+ * gust window's ends are sampled where a substep crosses them. */
+#define MET_PEAK_ITERS 8
+#define MET_PEAK_TOL 1e-9
 
-/* What a max metric maximises from the signals q: q[signal], or |q[signal]| for max_abs. */
-static double value_of(const met_spec *sp, const double *q) {
-    return sp->kind == VIB_MK_MAX_ABS ? fabs(q[sp->signal]) : q[sp->signal];
+/* What is maximised: sign * q[signal], or |q[signal]| (absval). */
+typedef struct {
+    int signal, absval;
+    double sign;
+} met_objective;
+
+static double objective(const met_objective *o, const double *q) {
+    return o->absval ? fabs(q[o->signal]) : o->sign * q[o->signal];
 }
 
-/* The value of metric sp's signal at t in the substep. */
-static double signal_at(const hyb_view *v, const met_spec *sp, double t) {
+/* The objective at t in the substep, from its dense output. */
+static double objective_at(const hyb_view *v, const met_objective *o, double t) {
     double x[VIB_NX], q[NQ];
     hyb_dense(v, t, x);
     signals(v->mode, t, x, v->p, q);
-    return value_of(sp, q);
-}
-
-/* The largest value of sp's signal on [a, b] (a maximum bracketed there), by golden-section
- * search; `best` is the record so far, kept if larger (or if the outputs fail: NaN). */
-static double peak(const hyb_view *v, const met_spec *sp, double a, double b, double best) {
-    const double r = 0.5 * (sqrt(5.0) - 1.0);
-    double c = b - r * (b - a), d = a + r * (b - a);
-    double fc = signal_at(v, sp, c), fd = signal_at(v, sp, d);
-    for (int it = 0; it < MET_PEAK_ITERS; ++it) {
-        if (fc >= fd) { b = d; d = c; fd = fc; c = b - r * (b - a); fc = signal_at(v, sp, c); }
-        else { a = c; c = d; fc = fd; d = a + r * (b - a); fd = signal_at(v, sp, d); }
-    }
-    const double f = fmax(fc, fd);
-    return f > best ? f : best;
+    return objective(o, q);
 }
 
 /* Whether the parabola through (t[0], f[0]), (t[1], f[1]), (t[2], f[2]) has a maximum
@@ -160,51 +152,156 @@ static int parabola_peaks_between(const double *t, const double *f) {
     return (tv - t[0]) * (tv - t[1]) < 0.0;
 }
 
-/* The peak refinement of the max metrics for one substep: ts[0..n-1] the sample times
- * (t0, the nodes, t1), q[i] the signals at ts[i + 1]; the signals at t0 from the last
- * substep's end when it was in the same mode, else computed. */
-static void refine_peaks(met_acc *a, const hyb_view *v, const double *ts, int n, double q[][NQ]) {
-    double q0[NQ];
-    const double *start = NULL;
+/* The largest value of the parabola through (t[i], f[i]), i = 0, 1, 2 (-inf if it is not
+ * concave). */
+static double parabola_top(const double *t, const double *f) {
+    const double d1 = (f[1] - f[0]) / (t[1] - t[0]), d2 = (f[2] - f[1]) / (t[2] - t[1]);
+    const double c2 = (d2 - d1) / (t[2] - t[0]);
+    if (!(c2 < 0.0)) return -INFINITY;
+    const double tv = 0.5 * (t[0] + t[1]) - d1 / (2.0 * c2);
+    return f[0] + d1 * (tv - t[0]) + c2 * (tv - t[0]) * (tv - t[1]);
+}
+
+/* The largest value of the objective near three samples (t[i], f[i]) that bracket a peak,
+ * on [lo, hi]: successive parabolic interpolation on the dense output, each step keeping
+ * the best point and its neighbours in time, at most MET_PEAK_ITERS evaluations, until
+ * the vertex moves by less than MET_PEAK_TOL of the points' span. */
+static double search_peak(const hyb_view *v, const met_objective *o, const double *t3, const double *f3,
+                          double lo, double hi) {
+    double t[4], f[4];
+    for (int i = 0; i < 3; ++i) t[i] = t3[i], f[i] = f3[i];
+    /* sorted in time */
+    for (int i = 1; i < 3; ++i)
+        for (int j = i; j > 0 && t[j] < t[j - 1]; --j) {
+            double x = t[j]; t[j] = t[j - 1]; t[j - 1] = x;
+            x = f[j]; f[j] = f[j - 1]; f[j - 1] = x;
+        }
+    double best = fmax(f[0], fmax(f[1], f[2]));
+    for (int it = 0; it < MET_PEAK_ITERS; ++it) {
+        const double d1 = (f[1] - f[0]) / (t[1] - t[0]), d2 = (f[2] - f[1]) / (t[2] - t[1]);
+        const double c2 = (d2 - d1) / (t[2] - t[0]);
+        if (!(c2 < 0.0)) break;
+        double tv = 0.5 * (t[0] + t[1]) - d1 / (2.0 * c2);
+        tv = fmin(fmax(tv, fmax(t[0], lo)), fmin(t[2], hi));
+        const int ib = f[0] >= f[1] && f[0] >= f[2] ? 0 : (f[1] >= f[2] ? 1 : 2);
+        if (fabs(tv - t[ib]) <= MET_PEAK_TOL * (t[2] - t[0])) break;
+        const double fv = objective_at(v, o, tv);
+        if (!(fv == fv)) break; /* the outputs failed */
+        if (fv > best) best = fv;
+        /* insert, then keep the best of the four and its neighbours */
+        int j = 3;
+        t[3] = tv, f[3] = fv;
+        while (j > 0 && t[j] < t[j - 1]) {
+            double x = t[j]; t[j] = t[j - 1]; t[j - 1] = x;
+            x = f[j]; f[j] = f[j - 1]; f[j - 1] = x;
+            --j;
+        }
+        int im = 0;
+        for (int i = 1; i < 4; ++i)
+            if (f[i] > f[im]) im = i;
+        const int first = im == 0 ? 0 : (im == 3 ? 1 : im - 1);
+        for (int i = 0; i < 3; ++i) t[i] = t[first + i], f[i] = f[first + i];
+    }
+    return best;
+}
+
+/* The record `best` of the objective over [lo, hi] updated by the samples f[0..n-1] at the
+ * increasing times t[0..n-1] (within one substep; those outside [lo, hi] only bracket)
+ * and, where they bracket a peak, by the peak's value on [lo, hi] (search_peak): searched
+ * where a sample sets the record, or where the parabola through the three samples peaks
+ * above it by more than rtol (a peak higher than an earlier one, sampled lower). NaN
+ * samples leave it. */
+static double refine_max(const hyb_view *v, const met_objective *o, const double *t, const double *f,
+                         int n, double lo, double hi, double best) {
+    int imax = -1;
+    double fmin_s = INFINITY;
+    for (int i = 0; i < n; ++i) {
+        if (f[i] < fmin_s) fmin_s = f[i];
+        if (t[i] >= lo && t[i] <= hi && (imax < 0 || f[i] > f[imax])) imax = i;
+    }
+    if (imax < 0) return best;
+    const double sampled = f[imax] > best ? f[imax] : best;
+    /* a smooth signal overshoots its samples within a substep by less than their spread:
+     * far below the record, there is nothing to search (most substeps) */
+    if (n < 3 || f[imax] + (f[imax] - fmin_s) < best) return sampled;
+    double tt[3], ff[3];
+    if (imax > 0 && imax < n - 1) {
+        if (!(f[imax - 1] < f[imax] && f[imax + 1] < f[imax])) return sampled; /* a plateau */
+        for (int i = 0; i < 3; ++i) tt[i] = t[imax - 1 + i], ff[i] = f[imax - 1 + i];
+    } else {
+        /* at an end: else the end's value stands, or the peak lies beyond it (the
+         * neighbouring substep's, or outside the window) */
+        const int d = imax == 0 ? 1 : -1;
+        for (int i = 0; i < 3; ++i) tt[i] = t[imax + i * d], ff[i] = f[imax + i * d];
+        if (!parabola_peaks_between(tt, ff)) return sampled;
+    }
+    /* a peak sampled below the record is searched only if its parabola tops the record by
+     * more than the run's rtol (equal peaks of an oscillation would be searched every time) */
+    if (!(f[imax] >= best) && !(parabola_top(tt, ff) > best + v->solver->opt.rtol * fabs(best))) return sampled;
+    const double peak = search_peak(v, o, tt, ff, lo, hi);
+    return peak > sampled ? peak : sampled;
+}
+
+/* The signals at the substep's start: the last substep's end when it was in the same
+ * mode, else computed (after a mode change the outputs differ). */
+static const double *start_signals(met_acc *a, const hyb_view *v, double *q0) {
+    if (a->mode_last == v->mode && a->t_last == v->t0) return a->q_end;
+    signals(v->mode, v->t0, v->x0, v->p, q0);
+    return q0;
+}
+
+/* The refinement of the max metrics for one substep: ts[0..n-1] the sample times (t0, the
+ * nodes, t1), q[i] the signals at ts[i + 1], start those at t0. */
+static void refine_peaks(met_acc *a, const hyb_view *v, const double *ts, int n, double q[][NQ],
+                         const double *start) {
     for (int k = 0; k < VIB_NMET; ++k) {
         const met_spec *sp = &VIB_METRICS[k];
         met_one *m = &a->m[k];
         if (sp->kind != VIB_MK_MAX && sp->kind != VIB_MK_MAX_ABS) continue;
         if (sp->late && ts[0] < a->transient) continue; /* the window's start: samples only */
+        const met_objective o = {sp->signal, sp->kind == VIB_MK_MAX_ABS, 1.0};
         double f[R5_SMAX + 1];
-        int imax = 1;
-        for (int i = 1; i < n; ++i) {
-            f[i] = value_of(sp, q[i - 1]);
-            if (f[i] > f[imax]) imax = i;
-        }
-        if (!start) {
-            if (a->mode_last == v->mode && a->t_last == ts[0]) {
-                start = a->q_end; /* free: the last substep's end */
-            } else if (f[imax] >= m->value) {
-                signals(v->mode, ts[0], v->x0, v->p, q0); /* after a mode change */
-                start = q0;
-            } else {
-                continue; /* no record among the nodes, and the start was sampled below it */
+        f[0] = objective(&o, start);
+        for (int i = 1; i < n; ++i) f[i] = objective(&o, q[i - 1]);
+        m->value = refine_max(v, &o, ts, f, n, ts[0], ts[n - 1], m->value);
+    }
+}
+
+/* The gust windows' ranges for one substep: each window's ends inside the substep are
+ * sampled, and its minimum and maximum refined from the samples that lie in it. */
+static void refine_windows(met_acc *a, const hyb_view *v, const double *ts, int n, double q[][NQ],
+                           const double *start) {
+    const double t0 = ts[0], t1 = ts[n - 1];
+    for (int k = 0; k < VIB_NMET; ++k) {
+        const met_spec *sp = &VIB_METRICS[k];
+        met_one *m = &a->m[k];
+        if (sp->kind != VIB_MK_GUST || m->nwin == 0) continue;
+        const double end = m->w0 + (double)m->nwin * m->W;
+        if (t1 < m->w0 || t0 > end) continue;
+        const long j0 = (long)fmax(0.0, floor((t0 - m->w0) / m->W));
+        const long j1 = (long)fmin((double)m->nwin - 1.0, floor((t1 - m->w0) / m->W));
+        for (long j = j0; j <= j1; ++j) {
+            const double lo = m->w0 + (double)j * m->W, hi = lo + m->W;
+            /* every sample of the substep (those outside the window bracket a peak at its
+             * edge), with the window's ends where the substep crosses them */
+            const met_objective up = {sp->signal, 0, 1.0}, down = {sp->signal, 0, -1.0};
+            double t[R5_SMAX + 3], qv[R5_SMAX + 3];
+            int c = 0;
+            for (int i = 0; i < n; ++i) {
+                const double b = i == 0 ? -INFINITY : ts[i - 1];
+                if (lo > b && lo < ts[i] && lo > t0) { t[c] = lo; qv[c++] = objective_at(v, &up, lo); }
+                if (hi > b && hi < ts[i] && hi > t0) { t[c] = hi; qv[c++] = objective_at(v, &up, hi); }
+                t[c] = ts[i];
+                qv[c++] = i == 0 ? start[sp->signal] : q[i - 1][sp->signal];
             }
+            double f[R5_SMAX + 3];
+            for (int i = 0; i < c; ++i) f[i] = qv[i];
+            const double mx = refine_max(v, &up, t, f, c, lo, hi, m->wmax[j]);
+            for (int i = 0; i < c; ++i) f[i] = -qv[i];
+            const double mn = -refine_max(v, &down, t, f, c, lo, hi, -m->wmin[j]);
+            if (mx > m->wmax[j]) m->wmax[j] = mx;
+            if (mn < m->wmin[j]) m->wmin[j] = mn;
         }
-        f[0] = value_of(sp, start);
-        if (f[0] > f[imax]) imax = 0;
-        if (!(f[imax] >= m->value)) continue; /* no new record in this substep */
-        double lo, hi;
-        if (imax > 0 && imax < n - 1) {
-            if (!(f[imax - 1] < f[imax] && f[imax + 1] < f[imax])) continue; /* a plateau */
-            lo = ts[imax - 1], hi = ts[imax + 1];
-        } else {
-            /* at an end: bracketed if the parabola through the end and its two neighbours
-             * peaks before the next sample; else the end's value stands, or the peak lies
-             * in the neighbouring substep, which refines it */
-            const int d = imax == 0 ? 1 : -1;
-            const double tt[3] = {ts[imax], ts[imax + d], ts[imax + 2 * d]};
-            const double ff[3] = {f[imax], f[imax + d], f[imax + 2 * d]};
-            if (n < 3 || !parabola_peaks_between(tt, ff)) continue;
-            lo = fmin(tt[0], tt[1]), hi = fmax(tt[0], tt[1]);
-        }
-        m->value = peak(v, sp, lo, hi, m->value);
     }
 }
 
@@ -251,7 +348,10 @@ int met_observe(void *ctx, const hyb_view *v) {
         ts[0] = t0;
         for (int i = 0; i < last; ++i) ts[i + 1] = t0 + MET_NODES(v)[i] * h;
         ts[ns] = t1;
-        refine_peaks(a, v, ts, ns + 1, q);
+        double q0[NQ];
+        const double *start = start_signals(a, v, q0);
+        refine_peaks(a, v, ts, ns + 1, q, start);
+        refine_windows(a, v, ts, ns + 1, q, start);
         memcpy(a->q_end, q[last], sizeof a->q_end);
         a->t_last = t1;
         a->mode_last = v->mode;

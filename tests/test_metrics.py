@@ -252,3 +252,18 @@ def test_extrema_converge_with_the_tolerance(method, rtol, tol):
     got = simulate(sc, metrics=True, transient=1.0, rtol=rtol, atol=1e-3 * rtol, method=method).metrics
     for name in ("u_max", "e_max", "k_max"):
         assert got[name] == pytest.approx(ref[name], rel=tol), name
+
+
+@pytest.mark.parametrize("mode, adaptor", [("exploratory", "decay"), ("foveal", "monotone"), ("passive", "dual")])
+def test_gust_detectabilities_converge_with_the_tolerance(mode, adaptor):
+    """The windows' ranges are refined between the samples and at the windows' ends: taken
+    over the samples only, D was 2e-4 ... 9e-3 relative off at every rtol (also between two
+    tight runs), the error of sampling a window's end or a peak."""
+    from vibrissa import simulate
+
+    sc = Scenario.paper(mode, adaptor)
+    ref = simulate(sc, metrics=True, rtol=1e-11, atol=1e-14).metrics
+    for method in ("radau5", "radau9"):
+        got = simulate(sc, metrics=True, rtol=1e-8, atol=1e-11, method=method).metrics
+        for name in (m for m in ref if m.startswith("gust_")):
+            assert got[name] == pytest.approx(ref[name], rel=1e-6), (method, name)
