@@ -257,8 +257,8 @@ def test_extrema_converge_with_the_tolerance(method, rtol, tol):
 @pytest.mark.parametrize("mode, adaptor", [("exploratory", "decay"), ("foveal", "monotone"), ("passive", "dual")])
 def test_gust_detectabilities_converge_with_the_tolerance(mode, adaptor):
     """The windows' ranges are refined between the samples and at the windows' ends: taken
-    over the samples only, D was 2e-4 ... 9e-3 relative off at every rtol (also between two
-    tight runs), the error of sampling a window's end or a peak."""
+    over the samples only, the worst D of each case was 2e-4 ... 9e-3 relative off at every
+    rtol, the error of sampling a window's end or a peak."""
     from vibrissa import simulate
 
     sc = Scenario.paper(mode, adaptor)
