@@ -142,24 +142,15 @@ static double objective_at(const hyb_view *v, const met_objective *o, double t) 
     return objective(o, q);
 }
 
-/* Whether the parabola through (t[0], f[0]), (t[1], f[1]), (t[2], f[2]) has a maximum
- * strictly between t[0] and t[1] (t monotone, either direction). */
-static int parabola_peaks_between(const double *t, const double *f) {
+/* The vertex tv and top value of the parabola through (t[i], f[i]), i = 0, 1, 2; returns
+ * 0 if it is not concave (no maximum). */
+static int parabola_vertex(const double *t, const double *f, double *tv, double *top) {
     const double d1 = (f[1] - f[0]) / (t[1] - t[0]), d2 = (f[2] - f[1]) / (t[2] - t[1]);
     const double c2 = (d2 - d1) / (t[2] - t[0]); /* f = ... + c2 t^2 */
     if (!(c2 < 0.0)) return 0;
-    const double tv = 0.5 * (t[0] + t[1]) - d1 / (2.0 * c2); /* the vertex */
-    return (tv - t[0]) * (tv - t[1]) < 0.0;
-}
-
-/* The largest value of the parabola through (t[i], f[i]), i = 0, 1, 2 (-inf if it is not
- * concave). */
-static double parabola_top(const double *t, const double *f) {
-    const double d1 = (f[1] - f[0]) / (t[1] - t[0]), d2 = (f[2] - f[1]) / (t[2] - t[1]);
-    const double c2 = (d2 - d1) / (t[2] - t[0]);
-    if (!(c2 < 0.0)) return -INFINITY;
-    const double tv = 0.5 * (t[0] + t[1]) - d1 / (2.0 * c2);
-    return f[0] + d1 * (tv - t[0]) + c2 * (tv - t[0]) * (tv - t[1]);
+    *tv = 0.5 * (t[0] + t[1]) - d1 / (2.0 * c2);
+    *top = f[0] + d1 * (*tv - t[0]) + c2 * (*tv - t[0]) * (*tv - t[1]);
+    return 1;
 }
 
 /* The largest value of the objective near three samples (t[i], f[i]) that bracket a peak,
@@ -178,10 +169,8 @@ static double search_peak(const hyb_view *v, const met_objective *o, const doubl
         }
     double best = fmax(f[0], fmax(f[1], f[2]));
     for (int it = 0; it < MET_PEAK_ITERS; ++it) {
-        const double d1 = (f[1] - f[0]) / (t[1] - t[0]), d2 = (f[2] - f[1]) / (t[2] - t[1]);
-        const double c2 = (d2 - d1) / (t[2] - t[0]);
-        if (!(c2 < 0.0)) break;
-        double tv = 0.5 * (t[0] + t[1]) - d1 / (2.0 * c2);
+        double tv, top;
+        if (!parabola_vertex(t, f, &tv, &top)) break;
         tv = fmin(fmax(tv, fmax(t[0], lo)), fmin(t[2], hi));
         const int ib = f[0] >= f[1] && f[0] >= f[2] ? 0 : (f[1] >= f[2] ? 1 : 2);
         if (fabs(tv - t[ib]) <= MET_PEAK_TOL * (t[2] - t[0])) break;
@@ -233,11 +222,14 @@ static double refine_max(const hyb_view *v, const met_objective *o, const double
          * neighbouring substep's, or outside the window) */
         const int d = imax == 0 ? 1 : -1;
         for (int i = 0; i < 3; ++i) tt[i] = t[imax + i * d], ff[i] = f[imax + i * d];
-        if (!parabola_peaks_between(tt, ff)) return sampled;
     }
+    double tv, top;
+    const int concave = parabola_vertex(tt, ff, &tv, &top);
+    /* at an end the peak must lie before the next sample */
+    if (!(imax > 0 && imax < n - 1) && !(concave && (tv - tt[0]) * (tv - tt[1]) < 0.0)) return sampled;
     /* a peak sampled below the record is searched only if its parabola tops the record by
      * more than the run's rtol (equal peaks of an oscillation would be searched every time) */
-    if (!(f[imax] >= best) && !(parabola_top(tt, ff) > best + v->solver->opt.rtol * fabs(best))) return sampled;
+    if (!(f[imax] >= best) && !(concave && top > best + v->solver->opt.rtol * fabs(best))) return sampled;
     const double peak = search_peak(v, o, tt, ff, lo, hi);
     return peak > sampled ? peak : sampled;
 }
