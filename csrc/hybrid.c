@@ -164,6 +164,17 @@ void hyb_dense(const hyb_view *v, double t, double *x) {
         for (int i = 0; i < VIB_NX; ++i) x[i] = NAN;
 }
 
+int hyb_outputs(const hyb_view *v, int mode, double t, const double *x, double *y) {
+    const double *T = field_time(v->field, t);
+    return T ? vib_out_T(mode, T, x, v->p, y) : -1;
+}
+
+double hyb_node_time(const hyb_view *v, int i) {
+    const r5_solver *s = v->solver;
+    if (v->t0 == s->t_prev && v->t1 == s->t) return s->t_prev + s->tab.c[i] * s->h_dense;
+    return v->t0 + s->tab.c[i] * (v->t1 - v->t0);
+}
+
 static int all_finite_x(const double *x) {
     for (int i = 0; i < VIB_NX; ++i)
         if (!isfinite(x[i])) return 0;

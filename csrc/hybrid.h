@@ -171,6 +171,16 @@ typedef int (*hyb_observer)(void *ctx, const hyb_view *v);
  * ends). */
 void hyb_dense(const hyb_view *v, double t, double *x);
 
+/* The outputs y (VIB_NOUT) at (t, x) in `mode`, x physical: vib_out, with the time
+ * signals taken from the run's cache of the stage times (bitwise the same values).
+ * Returns nonzero if they fail. */
+int hyb_outputs(const hyb_view *v, int mode, double t, const double *x, double *y);
+
+/* The time of node i (0-based; the Radau IIA nodes c_i) of the substep: the stage time
+ * of the solver's step where the substep is that step (the time signals there are
+ * cached), else t0 + c_i (t1 - t0). */
+double hyb_node_time(const hyb_view *v, int i);
+
 /* Integrate one scenario on [0, t_end]. p: VIB_NP parameters; automaton: index into
  * VIB_AUTOMATA; x0: the state at t = 0. The result owns its lists (free with
  * hyb_result_free). Returns res->status. */

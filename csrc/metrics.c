@@ -82,12 +82,13 @@ static void window_sample(met_one *m, double t, double q) {
     }
 }
 
-/* The signals q at one point, in `mode`. Returns 0 on success; on a failure of the
- * generated outputs they are NaN (so the metrics that use them are NaN, never values
- * read from uninitialised memory). */
-static int signals(int mode, double t, const double *x, const double *p, double *q) {
+/* The signals q at one point, in `mode` (the outputs from the run's cached time signals:
+ * at the stage times of a step they are computed already). Returns 0 on success; on a
+ * failure of the generated outputs they are NaN (so the metrics that use them are NaN,
+ * never values read from uninitialised memory). */
+static int signals(const hyb_view *v, int mode, double t, const double *x, double *q) {
     memcpy(q, x, sizeof(double) * VIB_NX);
-    int rc = vib_out(mode, t, x, p, q + VIB_NX);
+    int rc = hyb_outputs(v, mode, t, x, q + VIB_NX);
     if (rc != 0)
         for (int i = VIB_NX; i < NQ; ++i) q[i] = NAN;
     return rc;
@@ -138,7 +139,7 @@ static double objective(const met_objective *o, const double *q) {
 static double objective_at(const hyb_view *v, const met_objective *o, double t) {
     double x[VIB_NX], q[NQ];
     hyb_dense(v, t, x);
-    signals(v->mode, t, x, v->p, q);
+    signals(v, v->mode, t, x, q);
     return objective(o, q);
 }
 
@@ -238,7 +239,7 @@ static double refine_max(const hyb_view *v, const met_objective *o, const double
  * mode, else computed (after a mode change the outputs differ). */
 static const double *start_signals(met_acc *a, const hyb_view *v, double *q0) {
     if (a->mode_last == v->mode && a->t_last == v->t0) return a->q_end;
-    signals(v->mode, v->t0, v->x0, v->p, q0);
+    signals(v, v->mode, v->t0, v->x0, q0);
     return q0;
 }
 
@@ -305,7 +306,7 @@ static double integrate_sq(const hyb_view *v, int signal, double lo, double hi) 
     for (int i = 0; i < v->solver->tab.s; ++i) {
         const double t = lo + MET_NODES(v)[i] * (hi - lo);
         hyb_dense(v, t, x);
-        signals(v->mode, t, x, v->p, q);
+        signals(v, v->mode, t, x, q);
         s += MET_WEIGHT(v, i) * q[signal] * q[signal];
     }
     return s * (hi - lo);
@@ -315,7 +316,7 @@ int met_observe(void *ctx, const hyb_view *v) {
     met_acc *a = ctx;
     double q[R5_SMAX][NQ];
     if (v->kind == HYB_OBS_START) {
-        signals(v->new_mode, 0.0, v->x1, v->p, q[0]);
+        signals(v, v->new_mode, 0.0, v->x1, q[0]);
         sample(a, 0.0, q[0]);
         memcpy(a->q_end, q[0], sizeof a->q_end);
         a->t_last = 0.0;
@@ -327,18 +328,17 @@ int met_observe(void *ctx, const hyb_view *v) {
     double x[VIB_NX];
     /* samples at the Radau nodes (the last one is the end point), in the substep's mode;
      * they also serve the quadrature over the whole substep */
+    double ts[R5_SMAX + 1];
+    ts[0] = t0;
     for (int i = 0; i < last; ++i) {
-        const double t = t0 + MET_NODES(v)[i] * h;
+        const double t = ts[i + 1] = hyb_node_time(v, i);
         hyb_dense(v, t, x);
-        signals(v->mode, t, x, v->p, q[i]);
+        signals(v, v->mode, t, x, q[i]);
         sample(a, t, q[i]);
     }
-    signals(v->mode, t1, v->x1, v->p, q[last]);
+    signals(v, v->mode, t1, v->x1, q[last]);
     sample(a, t1, q[last]);
     {
-        double ts[R5_SMAX + 1];
-        ts[0] = t0;
-        for (int i = 0; i < last; ++i) ts[i + 1] = t0 + MET_NODES(v)[i] * h;
         ts[ns] = t1;
         double q0[NQ];
         const double *start = start_signals(a, v, q0);
@@ -352,7 +352,7 @@ int met_observe(void *ctx, const hyb_view *v) {
      * final value stays the one of the substep's mode */
     if (v->event != 0 && v->new_mode != v->mode) {
         double q_new[NQ];
-        signals(v->new_mode, t1, v->x1, v->p, q_new);
+        signals(v, v->new_mode, t1, v->x1, q_new);
         for (int k = 0; k < VIB_NMET; ++k)
             if (VIB_METRICS[k].kind == VIB_MK_FINAL) q_new[VIB_METRICS[k].signal] = q[last][VIB_METRICS[k].signal];
         sample(a, t1, q_new);

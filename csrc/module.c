@@ -169,9 +169,10 @@ static int rec_grow(recorder *r) {
     return 0;
 }
 
-static int rec_point(recorder *r, long row, int mode, double t, const double *x, const double *p) {
+/* One row: the state and its outputs (from the run's cached time signals). */
+static int rec_point(recorder *r, const hyb_view *v, long row, int mode, double t, const double *x) {
     memcpy(r->x + VIB_NX * row, x, sizeof(double) * VIB_NX);
-    if (vib_out(mode, t, x, p, r->y + VIB_NOUT * row) != 0) {
+    if (hyb_outputs(v, mode, t, x, r->y + VIB_NOUT * row) != 0) {
         r->out_error = 1;
         return 1;
     }
@@ -186,20 +187,20 @@ static int rec_observer(void *ctx, const hyb_view *v) {
     const int again = v->kind == HYB_OBS_STEP && v->t1 == v->t0 && v->new_mode != v->mode;
     if (r->step_mode) {
         if (v->kind == HYB_OBS_STEP && r->n > 0 && v->t1 <= r->t[r->n - 1])
-            return again && v->t1 == r->t[r->n - 1] ? rec_point(r, r->n - 1, v->new_mode, v->t1, v->x1, v->p) : 0;
+            return again && v->t1 == r->t[r->n - 1] ? rec_point(r, v, r->n - 1, v->new_mode, v->t1, v->x1) : 0;
         if (r->n == r->cap && rec_grow(r)) return -1;
         r->t[r->n] = v->t1;
-        if (rec_point(r, r->n, v->new_mode, v->t1, v->x1, v->p)) return 1;
+        if (rec_point(r, v, r->n, v->new_mode, v->t1, v->x1)) return 1;
         r->n++;
         return 0;
     }
     for (long j = r->next - 1; again && j >= 0 && r->t_eval[j] == v->t1; --j)
-        if (rec_point(r, j, v->new_mode, v->t1, v->x1, v->p)) return 1;
+        if (rec_point(r, v, j, v->new_mode, v->t1, v->x1)) return 1;
     double x[VIB_NX];
     while (r->next < r->n_eval && r->t_eval[r->next] <= v->t1) {
         double t = r->t_eval[r->next];
         hyb_dense(v, t, x);
-        if (rec_point(r, r->next, t == v->t1 ? v->new_mode : v->mode, t, x, v->p)) return 1;
+        if (rec_point(r, v, r->next, t == v->t1 ? v->new_mode : v->mode, t, x)) return 1;
         r->next++;
     }
     return 0;
