@@ -171,7 +171,12 @@ int hyb_outputs(const hyb_view *v, int mode, double t, const double *x, double *
 
 double hyb_node_time(const hyb_view *v, int i) {
     const r5_solver *s = v->solver;
-    if (v->t0 == s->t_prev && v->t1 == s->t) return s->t_prev + s->tab.c[i] * s->h_dense;
+    /* the substep is the solver's step when it starts at t_prev and the step's length
+     * h_dense ends it (to rounding); a step that r5_redo could not recompute keeps the
+     * original step's longer polynomial, whose stage times lie beyond t1 */
+    const double end = s->t_prev + s->h_dense;
+    if (v->t0 == s->t_prev && v->t1 == s->t && fabs(end - v->t1) <= 4.0 * DBL_EPSILON * fabs(v->t1))
+        return s->t_prev + s->tab.c[i] * s->h_dense;
     return v->t0 + s->tab.c[i] * (v->t1 - v->t0);
 }
 

@@ -659,6 +659,10 @@ SPEC_FORMS = (f"'rod', 'elastic:N' (N = 1..{MAX_LINKS} segments, written without
 _ELASTIC_NAME = re.compile(r"elastic:([1-9][0-9]*)(:tip)?")
 
 
+class UnknownPlantError(ValueError):
+    """A plant name that is neither built in nor registered in this process."""
+
+
 def plant(spec: "str | Plant") -> Plant:
     """The plant named by ``spec``: ``"rod"``, ``"elastic:N"`` (:func:`elastic` with N
     links, base-angle output), ``"elastic:N:tip"`` (tip-angle output) or the name of a
@@ -678,7 +682,7 @@ def plant(spec: "str | Plant") -> Plant:
     m = _ELASTIC_NAME.fullmatch(spec) if spec.isascii() else None
     if m and len(m.group(1)) <= 4 and int(m.group(1)) <= MAX_LINKS:
         return elastic(int(m.group(1)), "tip" if m.group(2) else "base")
-    raise ValueError(f"unknown plant {spec!r}: use {SPEC_FORMS}")
+    raise UnknownPlantError(f"unknown plant {spec!r}: use {SPEC_FORMS}")
 
 
 def register(p: Plant) -> Plant:
@@ -708,5 +712,5 @@ def unregister(p: Plant) -> None:
         del _REGISTERED[p.name]
 
 
-__all__ = ["plant", "register", "unregister", "registered_names", "Parameter", "Plant", "SymbolicPlant", "Builder", "OutputMap", "rod", "elastic",
+__all__ = ["plant", "UnknownPlantError", "register", "unregister", "registered_names", "Parameter", "Plant", "SymbolicPlant", "Builder", "OutputMap", "rod", "elastic",
            "bending_defaults", "clamped_mass_matrix", "base_angle", "tip_angle", "check_class2", "Class2Report"]

@@ -146,7 +146,8 @@ def _paper(mode, adaptor, t_end=30.0):
 @pytest.mark.parametrize("mode, adaptor, method", [("passive", "monotone", "radau5"),
                                                    ("exploratory", "decay", "radau5"),
                                                    ("foveal", "dual", "radau5"),
-                                                   ("exploratory", "decay", "radau9")])
+                                                   ("exploratory", "decay", "radau9"),
+                                                   ("foveal", "dual", "radau9")])
 def test_c_metrics_agree_with_the_sampled_reference(mode, adaptor, method):
     """The observer's metrics (Radau quadrature of the run's method, node samples) equal
     the reference's (trapezoid on a dense grid, event times) to the grid's resolution."""
@@ -155,8 +156,9 @@ def test_c_metrics_agree_with_the_sampled_reference(mode, adaptor, method):
     sc = _paper(mode, adaptor)
     got = simulate(sc, metrics=True, method=method).metrics
     # the reference samples the accepted step points (dense where the solution moves
-    # fast) and a 4 kHz grid
-    steps = simulate(sc, method=method).t
+    # fast; radau5's too: radau9's steps alone miss u's peak at t = 0.016 s of the foveal
+    # dual case by 0.9 %) and a 4 kHz grid
+    steps = np.union1d(simulate(sc, method=method).t, simulate(sc, method="radau5").t)
     tr = simulate(sc, t_eval=np.unique(np.concatenate([steps, np.linspace(0.0, sc.t_end, 120001)])),
                   metrics=True, method=method)
     assert tr.metrics == got  # sampling the output does not change the run

@@ -8,6 +8,7 @@ in a daemon thread and waits in short slices, so that any Python handler runs at
 """
 from __future__ import annotations
 
+import logging
 import signal
 import threading
 from typing import Any, Callable
@@ -78,3 +79,45 @@ def cancellable(fn: Callable[[np.ndarray, bool], Any]) -> tuple[Any, bool]:
     except KeyboardInterrupt:
         cancel[0] = 1
         return call.wait(), True
+
+
+class DeferredInterrupt:
+    """While active, a first SIGINT or SIGTERM is remembered (``pending``) instead of acted
+    on, and ``notice`` (with ``{what}``, the signal) is logged to ``logger``, so that the
+    work under way is finished (a sweep's chunk saved, a trajectory written); the caller
+    then checks ``pending`` and raises KeyboardInterrupt itself. A second signal raises
+    KeyboardInterrupt at once. Only installed in the main thread and over Python's default
+    handlers (an application's own handlers are left alone). Work in a background thread
+    (:func:`in_background`) lets the handler run within ~0.1 s of the signal."""
+
+    #: signal -> the default handler this guard replaces
+    SIGNALS = {signal.SIGINT: signal.default_int_handler, signal.SIGTERM: signal.SIG_DFL}
+
+    def __init__(self, notice: str, logger: str = "vibrissa"):
+        self.notice = notice
+        self.logger = logger
+        self.pending = False
+        self._old: dict[int, Any] = {}
+
+    def __enter__(self) -> "DeferredInterrupt":
+        if _on_main_thread():
+            for sig, default in self.SIGNALS.items():
+                if signal.getsignal(sig) is default:
+                    self._old[sig] = signal.signal(sig, self._handler)
+        return self
+
+    def _handler(self, signum: int, frame: Any) -> None:
+        if self.pending:
+            self._restore()
+            raise KeyboardInterrupt
+        self.pending = True
+        what = "interrupt" if signum == signal.SIGINT else signal.Signals(signum).name
+        logging.getLogger(self.logger).warning(self.notice.format(what=what))
+
+    def _restore(self) -> None:
+        for sig, old in self._old.items():
+            signal.signal(sig, old)
+        self._old = {}
+
+    def __exit__(self, *exc: Any) -> None:
+        self._restore()

@@ -40,18 +40,32 @@ class _Parser(argparse.ArgumentParser):
 
 
 def _scenario_from_args(args: argparse.Namespace) -> Scenario:
+    """The scenario of --scenario (a JSON file) or of the paper's --mode (default passive),
+    with --mode, --adaptor and --plant, where given, applied on top of the file."""
+    for flag in ("scenario", "plant"):
+        if getattr(args, flag, None) == "":
+            raise ValueError(f"--{flag} must not be empty")
+    changes: dict[str, object] = {}
+    if args.mode is not None:
+        changes["ref_amp"], changes["ref_freq"] = PAPER_MODES[args.mode]
+    if args.adaptor is not None:
+        changes["adaptor"] = args.adaptor
+    if getattr(args, "plant", None):
+        changes["plant"] = args.plant
     if getattr(args, "scenario", None):
-        sc = read_scenario(args.scenario, "--scenario")
-        return sc.replace(plant=args.plant) if getattr(args, "plant", None) else sc
-    return Scenario.paper(args.mode, adaptor=args.adaptor, plant=getattr(args, "plant", None) or "rod")
+        return read_scenario(args.scenario, "--scenario").replace(**changes)
+    return Scenario.paper("passive").replace(**changes)
 
 
 def _add_case_arguments(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--mode", choices=sorted(PAPER_MODES), default="passive",
-                   help="paper mode of operation (default: passive)")
-    p.add_argument("--adaptor", choices=ADAPTORS, default="monotone",
-                   help="adaptor law: monotone (3), decay (9), dual (two exponents); default: monotone")
-    p.add_argument("--scenario", metavar="FILE", help="a scenario JSON file (overrides --mode)")
+    p.add_argument("--mode", choices=sorted(PAPER_MODES), default=None,
+                   help="paper mode of operation (default: passive; with --scenario: sets the "
+                        "file's reference to the mode's)")
+    p.add_argument("--adaptor", choices=ADAPTORS, default=None,
+                   help="adaptor law: monotone (3), decay (9), dual (two exponents); default: "
+                        "monotone, or the --scenario file's")
+    p.add_argument("--scenario", metavar="FILE",
+                   help="a scenario JSON file; --mode, --adaptor and --plant, where given, change it")
     p.add_argument("--plant", metavar="NAME",
                    help="the plant: rod (eq. (1), the default), elastic:N (N segments), elastic:N:tip "
                         "(tip-angle output); replaces a --scenario file's plant")
@@ -114,7 +128,15 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     }
     print(json.dumps(summary, indent=2))
     if args.out is not None:
-        print(f"wrote {printable(traj.save(args.out))}")
+        from vibrissa._background import DeferredInterrupt, in_background
+
+        # a first Ctrl-C (or SIGTERM) while the finished run is written lets the write end
+        with DeferredInterrupt("vibrissa simulate: {what} received; finishing the write of the "
+                               "trajectory (press Ctrl-C again to stop at once)") as guard:
+            written = in_background(lambda: traj.save(args.out))
+        print(f"wrote {printable(written)}")
+        if guard.pending:
+            raise KeyboardInterrupt
     return 0
 
 

@@ -39,8 +39,8 @@ from __future__ import annotations
 from types import ModuleType
 
 from .model.class2 import Class2Report, check_class2
-from .model.plants import (Parameter, Plant, SymbolicPlant, bending_defaults, elastic, plant, register,
-                           registered_names, rod, unregister)
+from .model.plants import (Parameter, Plant, SymbolicPlant, UnknownPlantError, bending_defaults, elastic,
+                           plant, register, registered_names, rod, unregister)
 
 
 def compile(plant: Plant) -> ModuleType:  # noqa: A001 - the name users look for
@@ -54,5 +54,5 @@ def compile(plant: Plant) -> ModuleType:  # noqa: A001 - the name users look for
 
 
 __all__ = ["Parameter", "Plant", "SymbolicPlant", "rod", "elastic", "bending_defaults", "plant", "register",
-           "unregister", "registered_names", "compile",
+           "unregister", "registered_names", "compile", "UnknownPlantError",
            "check_class2", "Class2Report"]

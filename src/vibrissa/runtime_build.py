@@ -298,7 +298,11 @@ def _compile(cc: list[str], texts: dict[str, str], src: Path, folder: Path, modu
     plant in several processes at once cannot read each other's half-written files, and
     ``target`` is either absent or whole. The generated C of the last build is kept in
     ``folder / "generated"`` for reading."""
-    work = Path(tempfile.mkdtemp(prefix=".build-", dir=folder))
+    try:
+        work = Path(tempfile.mkdtemp(prefix=".build-", dir=folder))
+    except OSError as exc:
+        raise CompilerError(f"cannot build {module} in {str(folder)!r} ({exc.strerror or exc}); set "
+                            "$VIBRISSA_CACHE to a writable folder") from None
     try:
         gen = work / "generated"
         gen.mkdir()

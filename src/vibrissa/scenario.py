@@ -353,8 +353,8 @@ def _check_plant(sc: "Scenario") -> PlantParams:
         raise ValueError(f"Scenario.plant must be a plant name ({SPEC_FORMS}), got {show(sc.plant)}")
     try:
         pl = plant(sc.plant)
-    except ValueError as exc:
-        raise ValueError(f"Scenario.plant: {exc}") from None
+    except ValueError as exc:  # the type kept: an UnknownPlantError stays one
+        raise type(exc)(f"Scenario.plant: {exc}") from None
     check_parameter_names(pl)
     raw = sc.plant_params
     if isinstance(raw, Mapping):

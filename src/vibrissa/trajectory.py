@@ -12,20 +12,44 @@ if TYPE_CHECKING:  # pragma: no cover
     import xarray
 
 
+def is_netcdf(path: str) -> bool:
+    """Whether :meth:`Trajectory.save` writes (and :meth:`Trajectory.load` reads) ``path``
+    as netCDF: a ``.nc`` suffix, in any case."""
+    return path.lower().endswith(".nc")
+
+
+def save_target(path: str) -> str:
+    """The file :meth:`Trajectory.save` writes for ``path``: ``path`` itself for a netCDF
+    or ``.npz`` name, else ``path + ".npz"`` (as :func:`numpy.savez`)."""
+    return path if is_netcdf(path) or path.endswith(".npz") else path + ".npz"
+
+
 def check_save_path(path: str | os.PathLike[str]) -> str:
     """``path`` as a str if :meth:`Trajectory.save` can write a file there: not empty,
-    not a folder (nor ending in a separator), not a bare ``.npz`` / ``.nc``, in a folder
-    that exists; else a ValueError."""
+    not a folder (nor ending in a separator), not a bare ``.npz`` / ``.nc``, its target
+    (:func:`save_target`) not a folder, in a folder that exists and where a file of that
+    name can be created (tried: permissions, the length of the name); else a ValueError."""
+    import tempfile
     from pathlib import Path
 
     text = os.fsdecode(os.fspath(path))
-    if not text or text.endswith(os.sep) or Path(text).is_dir() or Path(text).name in (".npz", ".nc"):
+    if not text or text.endswith(os.sep) or Path(text).is_dir() or Path(text).name.lower() in (".npz", ".nc"):
         raise ValueError(f"a trajectory is saved to a file FILE.npz or FILE.nc (.npz is appended "
                          f"to other names), got {text!r}")
-    folder = Path(text).parent
+    target = Path(save_target(text))
+    folder = target.parent
     if not folder.is_dir():
         raise ValueError(f"the folder {str(folder)!r} of {text!r} does not exist (a trajectory is "
                          f"saved into an existing folder)")
+    if target.is_dir():
+        raise ValueError(f"{str(target)!r}, the file a trajectory saved as {text!r} is written to, "
+                         f"is a folder")
+    try:  # the temporary name _files.replacing writes first, then renames
+        fd, probe = tempfile.mkstemp(prefix=f".{target.name}.", suffix=".tmp", dir=folder)
+    except OSError as exc:
+        raise ValueError(f"cannot write {str(target)!r}: {exc.strerror or exc}") from None
+    os.close(fd)
+    os.unlink(probe)
     return text
 
 
@@ -285,11 +309,11 @@ class Trajectory:
 
         if not hasattr(path, "write"):
             path = check_save_path(path)
-            if path.endswith(".nc"):
-                with replacing(Path(path)) as tmp:
+            target = Path(save_target(path))
+            if is_netcdf(path):
+                with replacing(target) as tmp:
                     self.to_xarray().to_netcdf(tmp, engine="h5netcdf")
-                return Path(path)
-            target = Path(path if path.endswith(".npz") else path + ".npz")
+                return target
             with replacing(target) as tmp, open(tmp, "wb") as fh:
                 self._write_npz(fh)
             return target
@@ -315,10 +339,16 @@ class Trajectory:
         is a ValueError naming what is wrong; a missing file an OSError."""
         import zipfile
 
+        from vibrissa.model.plants import UnknownPlantError
+
         try:
             tr = cls._read(path)
         except (FileNotFoundError, PermissionError, IsADirectoryError):
             raise
+        except UnknownPlantError as exc:
+            raise ValueError(f"{os.fspath(path)!r} holds a run of a plant this process does not know "
+                             f"({exc}); register that plant (vibrissa.plants.register or "
+                             f"vibrissa.compile) before loading") from None
         except (KeyError, TypeError, AttributeError, IndexError, EOFError, zipfile.BadZipFile,
                 ValueError, OSError) as exc:  # OSError: h5py's for a file that is not HDF5
             raise ValueError(f"{os.fspath(path)!r} is not a trajectory written by Trajectory.save "
@@ -356,7 +386,7 @@ class Trajectory:
 
         from vibrissa.scenario import Scenario
 
-        if str(path).endswith(".nc"):
+        if is_netcdf(os.fsdecode(os.fspath(path))):
             import xarray as xr
 
             with xr.open_dataset(path, engine="h5netcdf") as ds:
@@ -453,6 +483,8 @@ class Trajectory:
         from vibrissa.options import option_names
         from vibrissa.scenario import Scenario
 
+        if "time" not in ds.coords:  # else ds["time"] would be xarray's default index 0, 1, ...
+            raise ValueError("the dataset has no 'time' coordinate")
         col = {sig.name: np.asarray(ds[sig.name].values, dtype=float) for sig in _columns() + A.OUTPUTS}
         col.update({n: np.asarray(ds[n].values, dtype=float) for n in ("q", "dq") if n in ds})
         times = {ev.record: np.asarray(ds[ev.record].values, dtype=float) for ev in A.EVENTS

@@ -23,8 +23,6 @@ import hashlib
 import json
 import logging
 import os
-import signal
-import threading
 import time
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, Callable, Iterator, Mapping, Sequence
@@ -39,6 +37,7 @@ from vibrissa._background import in_background
 from vibrissa.options import (T_TRANSIENT, SolverOptions, check_count, check_transient,
                               check_workers, resolve_options, split_option_overrides,
                               takes_solver_options)
+from vibrissa._background import DeferredInterrupt
 from vibrissa.scenario import Scenario, scenario_fields
 from vibrissa.sweeps import backend, conventions, store
 from vibrissa.sweeps.store import SweepAborted, SweepExistsError, SweepInterrupted, SweepStoreError
@@ -49,48 +48,11 @@ __all__ = ["sweep", "sweep_points", "SweepExistsError", "SweepStoreError", "Swee
 
 ProgressCallback = Callable[[int, int], None]
 
+#: What the sweep tells on a first Ctrl-C or SIGTERM (DeferredInterrupt's notice).
+_SAVING_CHUNK = "vibrissa sweep: {what} received; saving the current chunk (press Ctrl-C again to stop at once)"
+
 
 # ----------------------------------------------------------------------------- running
-class _DeferredInterrupt:
-    """While active, a first SIGINT or SIGTERM is remembered (``pending``) instead of acted
-    on, so that the chunk being computed is still saved; the sweep raises KeyboardInterrupt
-    (:class:`SweepInterrupted`) after saving it. A second one raises KeyboardInterrupt at
-    once. Only installed in the main thread and over Python's default handlers (an
-    application's own handlers are left alone). The chunks run in a background thread
-    (:func:`vibrissa._background.in_background`), so the handler runs within ~0.1 s of the signal."""
-
-    #: signal -> the default handler this guard replaces
-    SIGNALS = {signal.SIGINT: signal.default_int_handler, signal.SIGTERM: signal.SIG_DFL}
-
-    def __init__(self, enabled: bool):
-        self.enabled = enabled
-        self.pending = False
-        self._old: dict[int, Any] = {}
-
-    def __enter__(self) -> "_DeferredInterrupt":
-        if self.enabled and threading.current_thread() is threading.main_thread():
-            for sig, default in self.SIGNALS.items():
-                if signal.getsignal(sig) is default:
-                    self._old[sig] = signal.signal(sig, self._handler)
-        return self
-
-    def _handler(self, signum: int, frame: Any) -> None:
-        if self.pending:
-            self._restore()
-            raise KeyboardInterrupt
-        self.pending = True
-        what = "interrupt" if signum == signal.SIGINT else signal.Signals(signum).name
-        logging.getLogger("vibrissa.sweeps").warning(
-            f"vibrissa sweep: {what} received; saving the current chunk "
-            "(press Ctrl-C again to stop at once)")
-
-    def _restore(self) -> None:
-        for sig, old in self._old.items():
-            signal.signal(sig, old)
-        self._old = {}
-
-    def __exit__(self, *exc: Any) -> None:
-        self._restore()
 
 
 def _evaluate_chunk(scenarios: Sequence[Scenario], options: SolverOptions, transient: float,
@@ -324,6 +286,13 @@ def _run(scenarios: list[Scenario], manifest: dict[str, Any], build: Callable[..
             check_plant(sc)  # (verdicts cached per plant and parameter values)
         except ValueError as exc:
             raise ValueError(f"sweep point {i}: {exc}") from None
+    if client is None:
+        # every plant's extension built or loaded before any point runs: a plant that
+        # cannot be compiled fails the sweep here, not after the other plants' chunks
+        from vibrissa.simulation import _need_core
+
+        for name in sorted({sc.plant for sc in scenarios}):
+            _need_core(name)
     manifest = json.loads(json.dumps({**manifest, "chunk": chunk or "auto"}))  # JSON-normal form
     sid = store.sweep_id(manifest)
     report = progress or (lambda done, total: None)
@@ -357,7 +326,7 @@ def _run(scenarios: list[Scenario], manifest: dict[str, Any], build: Callable[..
             report(done, n)
             if todo:
                 _warn_short_runs(scenarios, transient)
-            with _DeferredInterrupt(enabled=True) as guard:
+            with DeferredInterrupt(_SAVING_CHUNK, "vibrissa.sweeps") as guard:
                 try:
                     for a, b, res in executor.run(scenarios, todo, options, transient,
                                                   lambda: guard.pending):

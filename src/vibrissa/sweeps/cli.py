@@ -17,6 +17,7 @@ import contextlib
 import importlib.util
 import logging
 import math
+import os
 import sys
 import time
 from pathlib import Path
@@ -86,6 +87,10 @@ def parse_spec(text: str, kind: type = float, name: str = "value") -> tuple[list
         if not math.isfinite(v):
             raise ValueError(f"--{_dashed(name)}: {tok!r} is not finite")
         if kind is int:
+            try:
+                return int(tok)  # exact, however large (through float it would be rounded)
+            except ValueError:
+                pass  # 1e3 and the like
             if v != int(v):
                 raise ValueError(f"--{_dashed(name)}: {tok!r} is not an integer")
             return int(v)
@@ -429,9 +434,9 @@ def run_sweep_command(args: argparse.Namespace) -> int:
     except KeyboardInterrupt as exc:
         if progress is not None:
             progress.close()
-        msg = cli_message(exc) or (f"sweep interrupted before any chunk was saved; run the same "
-                                   f"command again (with --resume if {str(parts_dir(Path(args.out)))!r} "
-                                   "exists)")
+        msg = cli_message(exc) or (f"sweep interrupted; run the same command again with --resume "
+                                   f"to keep what is saved in {str(parts_dir(Path(args.out)))!r} (if "
+                                   "it exists), or without it to start over")
         print(f"vibrissa sweep: {msg}", file=sys.stderr)
         raise
     elapsed = time.perf_counter() - t0
@@ -473,8 +478,18 @@ def run_plot_sweep_command(args: argparse.Namespace) -> int:
     """``vibrissa plot-sweep``: heatmaps and the trade-off plot of a stored sweep."""
     from vibrissa.sweeps.plot import plot_sweep
 
+    from vibrissa._files import output_folder
+
     path = Path(args.path)
-    out = Path(args.out) if args.out else path.with_name(path.stem + "-plots")
+    if args.out is not None:
+        inside = Path(os.path.abspath(args.out)) if args.out.strip() else None
+        if inside is not None and (inside == Path(os.path.abspath(path))
+                                   or Path(os.path.abspath(path)) in inside.parents):
+            raise ValueError(f"--out {args.out!r} is inside the sweep {str(path)!r}; write the "
+                             "plots elsewhere")
+        out = output_folder(args.out, "--out")
+    else:
+        out = path.with_name(path.stem + "-plots")
     files = plot_sweep(path, out, x=args.x, y=args.y,
                        metrics=args.metric or list(DEFAULT_PLOT_METRICS),
                        fix=_parse_fix(args.fix), reduce=args.reduce, error=args.error)

@@ -29,6 +29,9 @@ STRUCTURED = {
 }
 #: Largest noise seed: the seeds are an int64 coordinate of the sweep's Dataset.
 MAX_SEED = 2**63 - 1
+#: Most points of one grid: each is a Scenario built before anything runs (~0.1 ms and
+#: ~0.5 kB each), so 10**7 take minutes and gigabytes; a larger study is several sweeps.
+MAX_POINTS = 10**7
 
 _EXTRA_UNITS = {"phi0": "rad", "dphi0": "rad/s", "k0": "N m/rad", "t_end": "s"}
 
@@ -104,6 +107,7 @@ def _axis_changes(base: Scenario, name: str, values: list[Any],
                   noise: dict[str, Any] | None) -> tuple[list[Any], list[dict[str, Any]]]:
     """Normalised coordinate values of one axis and the Scenario changes of each value."""
     coords: list[Any] = []
+    seen: set[Any] = set()  # the values so far, for the repeat check (a list lookup is quadratic)
     changes: list[dict[str, Any]] = []
     for v in values:
         if name == "mode":
@@ -127,8 +131,9 @@ def _axis_changes(base: Scenario, name: str, values: list[Any],
             raise ValueError(f"sweep axis {name!r}: value {v!r} is invalid: {exc}") from None
         if name not in SPECIAL_AXES:
             v = getattr(s, name)  # numbers as float, as the Scenario stores them
-        if v in coords:
+        if v in seen:
             raise ValueError(f"sweep axis {name!r} repeats the value {v!r}")
+        seen.add(v)
         coords.append(v)
         changes.append(change)
     return coords, changes
@@ -185,6 +190,15 @@ def grid_scenarios(base: Scenario, *, noise: Mapping[str, Any] | None = None,
 
 def build_grid(base: Scenario, order: list[tuple[str, list[Any]]],
                 changes: list[list[dict[str, Any]]]) -> list[Scenario]:
+    """The scenario of every grid point, the last axis varying fastest (ValueError for a
+    grid of more than MAX_POINTS points or with an invalid point)."""
+    size = 1
+    for _, c in order:
+        size *= len(c)
+    if size > MAX_POINTS:
+        shape = " x ".join(str(len(c)) for _, c in order)
+        raise ValueError(f"the sweep grid has {size} points ({shape}), more than the {MAX_POINTS:.0e} "
+                         f"one sweep holds; split the study into several sweeps")
     scenarios = []
     for index in itertools.product(*(range(len(c)) for _, c in order)):
         merged: dict[str, Any] = {}
