@@ -296,8 +296,9 @@ def test_plot_sweep_default_axes_skip_the_fixed_dimensions(tmp_path):
 
 
 def test_interrupt_before_any_chunk_names_the_parts_folder(tmp_path, monkeypatch, capsys):
-    """A plain KeyboardInterrupt (no chunk saved, e.g. a second Ctrl-C while a cluster
-    starts) ends in the one-line hint and exit status 130, not a traceback."""
+    """A plain KeyboardInterrupt (e.g. a second Ctrl-C while a cluster starts, or one during
+    the final write, when every chunk is saved) ends in the one-line hint, true in either
+    case, and exit status 130, not a traceback."""
     import vibrissa.sweeps.api as api
 
     def interrupted(*args, **kwargs):
@@ -308,7 +309,7 @@ def test_interrupt_before_any_chunk_names_the_parts_folder(tmp_path, monkeypatch
     rc = main(["sweep", "--mode", "foveal", "--gamma", "10,20", "--t-end", "0.1", "--out", str(out)])
     err = capsys.readouterr().err
     assert rc == 130
-    assert "sweep interrupted before any chunk was saved" in err and "s.zarr.parts" in err
+    assert "sweep interrupted; run the same command again with --resume" in err and "s.zarr.parts" in err
 
 
 def test_plot_sweep_refuses_a_file_that_is_not_a_sweep_and_a_non_finite_fix(tmp_path, capsys):

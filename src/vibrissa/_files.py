@@ -66,9 +66,10 @@ def write_bytes(target: Path, data: bytes, *, durable: bool = False) -> None:
         fsync_dir(target.parent)
 
 
-def output_folder(out: str | os.PathLike[str], what: str) -> Path:
-    """The folder ``out`` for outputs, created if missing (ValueError naming ``what`` for an
-    empty name, which would mean the current folder, or for an existing file)."""
+def output_folder(out: str | os.PathLike[str], what: str, create: bool = True) -> Path:
+    """The folder ``out`` for outputs, created if missing unless ``create`` is false
+    (ValueError naming ``what`` for an empty name, which would mean the current folder, or
+    for an existing file)."""
     try:
         text = os.fsdecode(os.fspath(out))
     except TypeError:
@@ -78,5 +79,6 @@ def output_folder(out: str | os.PathLike[str], what: str) -> Path:
     path = Path(text)
     if path.exists() and not path.is_dir():
         raise ValueError(f"{what} {text!r} is an existing file, not a folder")
-    path.mkdir(parents=True, exist_ok=True)
+    if create:
+        path.mkdir(parents=True, exist_ok=True)
     return path

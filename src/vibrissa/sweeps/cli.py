@@ -487,7 +487,7 @@ def run_plot_sweep_command(args: argparse.Namespace) -> int:
                                    or Path(os.path.abspath(path)) in inside.parents):
             raise ValueError(f"--out {args.out!r} is inside the sweep {str(path)!r}; write the "
                              "plots elsewhere")
-        out = output_folder(args.out, "--out")
+        out = output_folder(args.out, "--out", create=False)  # plot_sweep creates it
     else:
         out = path.with_name(path.stem + "-plots")
     files = plot_sweep(path, out, x=args.x, y=args.y,

@@ -1,0 +1,149 @@
+"""Mistakes a user makes at the command line and with files: refused before any work, or
+the work kept (each case from an audit's reproducer)."""
+from __future__ import annotations
+
+import json
+import os
+import signal
+
+import numpy as np
+import pytest
+
+import vibrissa
+from vibrissa.cli import main
+from vibrissa.scenario import Scenario
+
+
+def _summary(out: str) -> dict:
+    return json.loads(out[:out.rindex("}") + 1])
+
+
+# ----------------------------------------------------------------------------- simulate --out
+def test_simulate_out_whose_file_would_be_a_folder_is_refused_before_the_run(tmp_path, capsys):
+    (tmp_path / "x.npz").mkdir()  # --out x writes x.npz
+    assert main(["simulate", "--out", str(tmp_path / "x")]) == 2
+    err = capsys.readouterr().err
+    assert "--out:" in err and "is a folder" in err
+
+
+def test_simulate_out_with_a_name_too_long_for_its_temporary_file_is_refused(tmp_path, capsys):
+    name = "a" * 245 + ".nc"  # a legal name, but the temporary name next to it is not
+    assert main(["simulate", "--out", str(tmp_path / name)]) == 2
+    err = capsys.readouterr().err
+    assert "--out: cannot write" in err and "too long" in err
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_a_ctrl_c_while_the_finished_run_is_written_lets_the_write_end(tmp_path, monkeypatch, capsys):
+    real_save = vibrissa.Trajectory.save
+
+    def save_interrupted(self, path):
+        os.kill(os.getpid(), signal.SIGINT)  # the user presses Ctrl-C during the write
+        return real_save(self, path)
+
+    monkeypatch.setattr(vibrissa.Trajectory, "save", save_interrupted)
+    out = tmp_path / "late.npz"
+    assert main(["simulate", "--mode", "passive", "--out", str(out)]) == 130
+    assert "finishing the write" in capsys.readouterr().err
+    back = vibrissa.Trajectory.load(out)
+    assert back.ok and back.t[-1] == Scenario().t_end
+
+
+def test_netcdf_suffix_in_any_case(tmp_path):
+    tr = vibrissa.simulate(Scenario.paper("passive", t_end=0.5))
+    written = tr.save(tmp_path / "run.NC")
+    assert written.name == "run.NC"  # not run.NC.npz
+    back = vibrissa.Trajectory.load(written)
+    np.testing.assert_array_equal(back.k, tr.k)
+
+
+# ----------------------------------------------------------------------------- the case flags
+def test_adaptor_and_mode_change_a_scenario_file(tmp_path, capsys):
+    path = tmp_path / "s.json"
+    path.write_text(Scenario.paper("passive", "monotone", t_end=0.5, gamma=7.0).to_json())
+    out = tmp_path / "t.npz"
+    assert main(["simulate", "--scenario", str(path), "--adaptor", "dual", "--mode", "foveal",
+                 "--out", str(out)]) == 0
+    sc = vibrissa.Trajectory.load(out).scenario
+    assert (sc.adaptor, sc.gamma, sc.t_end) == ("dual", 7.0, 0.5)
+    foveal = Scenario.paper("foveal")
+    assert (sc.ref_amp, sc.ref_freq) == (foveal.ref_amp, foveal.ref_freq)
+    assert main(["simulate", "--scenario", str(path), "--out", str(out)]) == 0  # the file's own
+    assert vibrissa.Trajectory.load(out).scenario.adaptor == "monotone"
+
+
+@pytest.mark.parametrize("flag", ["--scenario", "--plant"])
+def test_an_empty_case_flag_is_refused(flag, capsys):
+    assert main(["simulate", flag, ""]) == 2
+    assert f"{flag} must not be empty" in capsys.readouterr().err
+
+
+# ----------------------------------------------------------------------------- files
+def test_a_netcdf_file_without_time_is_refused(tmp_path):
+    tr = vibrissa.simulate(Scenario.paper("passive", t_end=0.2))
+    ds = tr.to_xarray()
+    bad = ds.drop_vars("time")
+    path = tmp_path / "bad.nc"
+    bad.to_netcdf(path, engine="h5netcdf")
+    with pytest.raises(ValueError, match="no 'time' coordinate"):
+        vibrissa.Trajectory.load(path)
+
+
+def test_a_trajectory_of_an_unregistered_plant_names_the_remedy(tmp_path):
+    from vibrissa.model import plants
+
+    tr = vibrissa.simulate(Scenario.paper("passive", t_end=0.2))
+    path = tr.save(tmp_path / "t.npz")
+    with np.load(path) as f:
+        arrays = {k: f[k] for k in f.files}
+    data = json.loads(str(arrays["scenario"]))
+    data["plant"] = "never_registered"
+    arrays["scenario"] = np.array(json.dumps(data))
+    np.savez(path, **arrays)
+    assert "never_registered" not in plants.registered_names()
+    with pytest.raises(ValueError, match="register that plant"):
+        vibrissa.Trajectory.load(path)
+
+
+# ----------------------------------------------------------------------------- sweeps
+def test_a_large_integer_noise_seed_is_read_exactly():
+    from vibrissa.sweeps.cli import parse_spec
+
+    values, is_axis = parse_spec("9007199254740993,9007199254740992", int, "noise_seed")
+    assert values == [9007199254740993, 9007199254740992] and is_axis
+
+
+def test_a_grid_beyond_the_limit_is_refused_before_it_is_built(monkeypatch):
+    from vibrissa.sweeps import grid
+
+    monkeypatch.setattr(grid, "MAX_POINTS", 1000)
+    with pytest.raises(ValueError, match="the sweep grid has 1024 points"):
+        vibrissa.sweep(Scenario.paper("passive", t_end=0.01), gamma=list(range(1, 33)),
+                       sigma=[0.01 * i for i in range(1, 33)])
+
+
+def test_a_plant_that_cannot_be_built_fails_the_sweep_before_any_point(tmp_path, monkeypatch):
+    from vibrissa import simulation
+    from vibrissa.runtime_build import CompilerError
+
+    real = simulation._need_core
+
+    def need_core(plant="rod"):
+        if plant == "elastic:2":
+            raise CompilerError("no compiler here")
+        return real(plant)
+
+    monkeypatch.setattr(simulation, "_need_core", need_core)
+    out = tmp_path / "mix.zarr"
+    with pytest.raises(CompilerError):
+        vibrissa.sweep(Scenario.paper("passive", t_end=0.05), plant=["rod", "elastic:2"],
+                       gamma=[1.0, 2.0], chunk=1, out=out, transient=0.0)
+    assert list(tmp_path.iterdir()) == []  # no point computed, no parts left
+
+
+def test_plot_sweep_refuses_an_out_inside_the_store_and_an_empty_one(tmp_path, capsys):
+    out = tmp_path / "s.zarr"
+    vibrissa.sweep(Scenario.paper("passive", t_end=0.05), gamma=[1.0, 2.0], out=out, transient=0.0)
+    for bad, needle in ((str(out / "plots"), "is inside the sweep"), ("", "--out must name a folder")):
+        assert main(["plot-sweep", str(out), "--x", "gamma", "--out", bad]) == 2
+        assert needle in capsys.readouterr().err
