@@ -147,3 +147,8 @@ def test_plot_sweep_refuses_an_out_inside_the_store_and_an_empty_one(tmp_path, c
     for bad, needle in ((str(out / "plots"), "is inside the sweep"), ("", "--out must name a folder")):
         assert main(["plot-sweep", str(out), "--x", "gamma", "--out", bad]) == 2
         assert needle in capsys.readouterr().err
+
+
+def test_plot_sweep_refuses_a_dimension_fixed_twice(capsys):
+    assert main(["plot-sweep", "any.zarr", "--fix", "gamma=10", "--fix", "gamma=50"]) == 2
+    assert "--fix 'gamma=50': gamma is fixed twice" in capsys.readouterr().err

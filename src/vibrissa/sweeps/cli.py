@@ -457,6 +457,8 @@ def _parse_fix(items: Sequence[str]) -> dict[str, Any]:
             raise ValueError(f"--fix {item!r} must be DIM=VALUE or DIM=#INDEX")
         dim, value = item.split("=", 1)
         dim, value = dim.strip(), value.strip()
+        if dim in fix:
+            raise ValueError(f"--fix {item!r}: {dim} is fixed twice")
         if value.startswith("#"):
             try:
                 fix[dim] = ("index", int(value[1:]))
