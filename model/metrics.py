@@ -97,7 +97,7 @@ METRICS: tuple[Metric, ...] = (
     Metric("nfev", "counter", "1", "right-hand side evaluations", "nfev", counter="nfev"),
     Metric("njev", "counter", "1", "Jacobian evaluations", "njev", counter="njev"),
     Metric("nlu", "counter", "1", "LU decompositions", "nlu", counter="nlu"),
-    Metric("events", "counter", "1", "switching events located", "events", counter="events"),
+    Metric("events", "counter", "1", "events recorded (every kind: entries, exits, decay starts, exponent switches, slide starts and ends)", "events", counter="events"),
     Metric("floor_steps", "counter", "1", "steps at the step floor taken above the tolerance",
            "floor steps", counter="floor_steps"),
 )

@@ -152,3 +152,29 @@ def test_plot_sweep_refuses_an_out_inside_the_store_and_an_empty_one(tmp_path, c
 def test_plot_sweep_refuses_a_dimension_fixed_twice(capsys):
     assert main(["plot-sweep", "any.zarr", "--fix", "gamma=10", "--fix", "gamma=50"]) == 2
     assert "--fix 'gamma=50': gamma is fixed twice" in capsys.readouterr().err
+
+
+def test_a_chart_the_plant_has_not_is_refused_naming_coordinates():
+    sc = Scenario.paper("passive", "dual", plant="elastic:2:tip", allow_not_class2=True, t_end=0.1)
+    for call in (lambda: vibrissa.simulate(sc, coordinates="tube"),
+                 lambda: vibrissa.simulate_many([sc], coordinates="tube"),
+                 lambda: vibrissa.sweep(sc, gamma=[1.0, 2.0], coordinates="tube", transient=0.0)):
+        with pytest.raises(ValueError, match="coordinates='tube': plant 'elastic:2:tip' has no tube chart"):
+            call()
+
+
+def test_max_events_counts_every_recorded_kind():
+    """The slide's starts and ends count towards max_events, as the option says (the
+    events counter also holds the entry recorded at t = 0, which is no transition)."""
+    from vibrissa import SimulationError
+    from vibrissa.options import SolverOptions
+
+    assert "slide starts and ends" in SolverOptions.__dataclass_fields__["max_events"].metadata["help"]
+    sc = Scenario.paper("passive", "dual", t_end=2.0)
+    tr = vibrissa.simulate(sc, metrics=True)
+    assert tr.slide_starts.size > 0
+    assert tr.entries[0] == 0.0
+    after_start = int(tr.metrics["events"]) - 1
+    vibrissa.simulate(sc, max_events=after_start)
+    with pytest.raises(SimulationError, match="max_events"):
+        vibrissa.simulate(sc, max_events=after_start - 1)

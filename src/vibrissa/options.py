@@ -241,8 +241,9 @@ class SolverOptions:
     k_max: float = _real(
         1e12, "N m/rad", "a run stops when |k| exceeds this; inf for no limit",
         "> 0 (inf allowed)", lambda x: x > 0.0)
-    max_events: int = _count(1_000_000, "events", "switching events (entries, exits, decay starts, "
-                                                  "exponent switches) allowed per run")
+    max_events: int = _count(1_000_000, "events", "events allowed per run after t = 0: every kind "
+                                                  "the automaton records (entries, exits, decay starts, "
+                                                  "exponent switches, slide starts and ends)")
     # docs/hybrid.md, Coordinates: 'auto' is each adaptor's declared chart (the tube chart
     # for the two-exponent law); 'physical' with hysteresis=1e-10 is the earlier,
     # approximate integration of that law, kept for comparisons and fast exploratory sweeps.

@@ -138,6 +138,21 @@ def _check_t_eval(t_eval, t_end: float) -> np.ndarray | None:
     return np.ascontiguousarray(arr)
 
 
+def check_coordinates(scenario: Scenario, options: SolverOptions) -> None:
+    """Refuse ``options.coordinates`` naming a chart that the scenario's plant has not
+    (a plant whose output is not one of its coordinates has only the physical chart):
+    a ValueError naming ``coordinates`` and the charts there are."""
+    if options.coordinates == "auto":
+        return
+    from .model.charts import chart, charts_of
+
+    have = charts_of(scenario.layout)
+    if chart(options.coordinates) not in have:
+        raise ValueError(f"coordinates={options.coordinates!r}: plant {scenario.plant!r} has no "
+                         f"{options.coordinates} chart (its output is not one of its coordinates); "
+                         f"use 'auto' or one of {', '.join(repr(c.name) for c in have)}")
+
+
 def _scenario_arrays(scenario) -> tuple[np.ndarray, int, np.ndarray, float]:
     if not isinstance(scenario, Scenario):
         hint = " (Scenario.from_dict makes one from a dict)" if isinstance(scenario, Mapping) else ""
@@ -253,7 +268,9 @@ def simulate_many(scenarios: Sequence[Any], t_eval: ArrayLike | None = None,
     batches = []
     for plant, idx in _by_plant(scenarios).items():
         group = [scenarios[i] for i in idx]
-        batches.append((idx, group, batch_arrays(group), _need_core(plant)))
+        arrays = batch_arrays(group)
+        check_coordinates(group[0], options)
+        batches.append((idx, group, arrays, _need_core(plant)))
     for idx, group, (params, codes, x0, t_end), core in batches:
         records, interrupted = cancellable(lambda cancel, sigint: core.simulate_batch(
             params, codes, x0, t_end, tev, *core_options(options), workers,
@@ -365,6 +382,7 @@ def simulate(scenario: Scenario, t_eval: ArrayLike | None = None, options: Solve
     metrics = as_flag("metrics", metrics)
     transient = check_transient(transient)
     p, code, x0, t_end = _scenario_arrays(scenario)
+    check_coordinates(scenario, options)
     tev = _check_t_eval(t_eval, t_end)
     core = _need_core(scenario.plant)
     records, interrupted = cancellable(lambda cancel, sigint: core.simulate_batch(

@@ -279,11 +279,12 @@ def _run(scenarios: list[Scenario], manifest: dict[str, Any], build: Callable[..
     n = len(scenarios)
     n_metrics = len(backend.METRICS)
     out, chunk = _check_run_arguments(out, resume, overwrite, chunk, progress)
-    from vibrissa.simulation import check_plant
+    from vibrissa.simulation import check_coordinates, check_plant
 
     for i, sc in enumerate(scenarios):  # every point's plant, before anything is integrated
         try:
             check_plant(sc)  # (verdicts cached per plant and parameter values)
+            check_coordinates(sc, options)
         except ValueError as exc:
             raise ValueError(f"sweep point {i}: {exc}") from None
     if client is None:
