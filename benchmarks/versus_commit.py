@@ -16,7 +16,8 @@ Prints per workload the median over ``--repeat`` alternations of both, the ratio
 ``--instructions``: instead of timing, count the machine instructions executed inside
 the extension's ``simulate_batch`` (valgrind's callgrind, ``--toggle-collect``) for each
 paper case over ``--horizon`` s: a count does not depend on the load of the machine, so
-it compares the two builds on a shared machine without noise.
+it compares the two builds on a shared machine without noise. ``--metrics``: the runs
+compute the run metrics too (the observer every sweep point runs).
 """
 from __future__ import annotations
 
@@ -60,19 +61,21 @@ import sys
 import vibrissa
 horizon = float(sys.argv[1])
 case = sys.argv[2].split("/")
-vibrissa.simulate(vibrissa.Scenario.paper(case[0], case[1], t_end=horizon))
+vibrissa.simulate(vibrissa.Scenario.paper(case[0], case[1], t_end=horizon), metrics=sys.argv[3] == "1",
+                  method="radau5")
 '''
 
 CASES = [f"{m}/{a}" for m in ("passive", "exploratory", "foveal") for a in ("monotone", "decay", "dual")]
 
 
-def instructions(site: Path | None, horizon: float, case: str) -> int:
-    """Instructions executed in simulate_batch for one case (callgrind)."""
+def instructions(site: Path | None, horizon: float, case: str, metrics: bool = False) -> int:
+    """Instructions executed in simulate_batch for one case (callgrind), with the run
+    metrics observer if ``metrics``."""
     env = {k: v for k, v in os.environ.items() if k != "PYTHONPATH"}
     if site is not None:
         env["PYTHONPATH"] = str(site)
     tag = f"{case.replace('/', '_')}.{'rev' if site else 'this'}"
-    return count_instructions(INSTRUCTIONS, [str(horizon), case], tag, env)
+    return count_instructions(INSTRUCTIONS, [str(horizon), case, "1" if metrics else "0"], tag, env)
 
 
 def build(rev: str, tmp: Path) -> Path:
@@ -101,6 +104,8 @@ def main() -> None:
     ap.add_argument("--horizon", type=float, default=40.0)
     ap.add_argument("--json", metavar="FILE")
     ap.add_argument("--instructions", action="store_true", help="count instructions (callgrind) instead")
+    ap.add_argument("--metrics", action="store_true",
+                    help="with --instructions: the runs compute the run metrics (simulate(..., metrics=True))")
     args = ap.parse_args()
     if args.instructions:
         with tempfile.TemporaryDirectory() as d:
@@ -110,7 +115,8 @@ def main() -> None:
                 print(f"{'case':24s} {'this (Ir)':>14s} {args.rev + ' (Ir)':>14s} {'ratio':>7s}")
                 tot = [0, 0]
                 for case in CASES:
-                    a, b = instructions(None, args.horizon, case), instructions(site, args.horizon, case)
+                    a = instructions(None, args.horizon, case, args.metrics)
+                    b = instructions(site, args.horizon, case, args.metrics)
                     tot[0] += a
                     tot[1] += b
                     print(f"{case:24s} {a:14d} {b:14d} {a / b:7.4f}", flush=True)

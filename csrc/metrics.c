@@ -42,6 +42,20 @@ static int windows_init(met_one *m, const met_spec *sp, const double *p, double 
     return 0;
 }
 
+/* The gust metric k's windows are the first ones of an earlier metric of the same signal
+ * (gust_u_before those of gust_u: the same grid, ending at the gust): its ranges are
+ * those, computed once. Returns that metric's index, or -1. */
+static int windows_alias(const met_acc *a, int k) {
+    const met_one *m = &a->m[k];
+    for (int k0 = 0; k0 < k; ++k0) {
+        const met_one *m0 = &a->m[k0];
+        if (VIB_METRICS[k0].kind == VIB_MK_GUST && m0->alias < 0 && VIB_METRICS[k0].signal == VIB_METRICS[k].signal
+            && m0->nwin >= m->nwin && m0->w0 == m->w0 && m0->W == m->W && m0->jg == m->jg)
+            return k0;
+    }
+    return -1;
+}
+
 int met_init(met_acc *a, const double *p, double t_end, double transient) {
     memset(a, 0, sizeof *a);
     a->transient = transient;
@@ -50,11 +64,13 @@ int met_init(met_acc *a, const double *p, double t_end, double transient) {
         met_one *m = &a->m[k];
         const met_spec *sp = &VIB_METRICS[k];
         m->value = sp->kind == VIB_MK_MAX ? -INFINITY : 0.0;
+        m->alias = -1;
         if (sp->kind == VIB_MK_GUST && windows_init(m, sp, p, t_end, transient) != 0) {
             met_free(a);
             a->failed_alloc = 1;
             return -1;
         }
+        if (sp->kind == VIB_MK_GUST && m->nwin > 0) m->alias = windows_alias(a, k);
     }
     return 0;
 }
@@ -108,7 +124,9 @@ static void sample(met_acc *a, double t, const double *q) {
         case VIB_MK_MAX_ABS:
             if ((!sp->late || t >= a->transient) && fabs(v) > m->value) m->value = fabs(v);
             break;
-        case VIB_MK_GUST: window_sample(m, t, v); break;
+        case VIB_MK_GUST:
+            if (m->alias < 0) window_sample(m, t, v);
+            break;
         default: break;
         }
     }
@@ -268,7 +286,7 @@ static void refine_windows(met_acc *a, const hyb_view *v, const double *ts, int 
     for (int k = 0; k < VIB_NMET; ++k) {
         const met_spec *sp = &VIB_METRICS[k];
         met_one *m = &a->m[k];
-        if (sp->kind != VIB_MK_GUST || m->nwin == 0) continue;
+        if (sp->kind != VIB_MK_GUST || m->nwin == 0 || m->alias >= 0) continue;
         const double end = m->w0 + (double)m->nwin * m->W;
         if (t1 < m->w0 || t0 > end) continue;
         const long j0 = (long)fmax(0.0, floor((t0 - m->w0) / m->W));
@@ -382,18 +400,19 @@ int met_observe(void *ctx, const hyb_view *v) {
 /* D of one metric's signal (docs/metrics.md): ranges up to VIB_MET_PTP_FLOOR * max |q|
  * over the windows count as zero; 0 when q is constant everywhere, inf when only the
  * gust moves it. */
-static double detectability(const met_one *m) {
+static double detectability(const met_acc *a, const met_one *m) {
     if (m->nwin < 2 || !m->wmin) return NAN;
+    const met_one *src = m->alias >= 0 ? &a->m[m->alias] : m; /* where the ranges are */
     double ref = -INFINITY, qmax = 0.0;
     for (long j = 0; j < m->nwin; ++j) {
-        const double lo = m->wmin[j], hi = m->wmax[j];
+        const double lo = src->wmin[j], hi = src->wmax[j];
         if (!(hi >= lo)) return NAN; /* a window got no sample */
         if (fabs(lo) > qmax) qmax = fabs(lo);
         if (fabs(hi) > qmax) qmax = fabs(hi);
         if (j != m->jg && hi - lo > ref) ref = hi - lo;
     }
     const double floor = VIB_MET_PTP_FLOOR * qmax;
-    double g = m->wmax[m->jg] - m->wmin[m->jg];
+    double g = src->wmax[m->jg] - src->wmin[m->jg];
     if (g <= floor) g = 0.0;
     if (ref <= floor) return g == 0.0 ? 0.0 : INFINITY;
     return g / ref;
@@ -409,7 +428,7 @@ void met_finish(const met_acc *a, const hyb_result *r, double *out) {
         case VIB_MK_RMS: v = sqrt(m->value / span); break;
         case VIB_MK_TIME_OUTSIDE: v = m->value / span; break;
         case VIB_MK_EVENT_COUNT: v = (double)r->n_event[sp->event]; break;
-        case VIB_MK_GUST: v = detectability(m); break;
+        case VIB_MK_GUST: v = detectability(a, m); break;
         default: v = m->value; break;
         }
         out[k] = (sp->late && !(span > 0.0)) ? NAN : v;

@@ -8,7 +8,8 @@
  * Signals: q = (x[0..VIB_NX-1], y[0..VIB_NOUT-1]), the state and the outputs of the mode
  * active at the sample. Samples: each substep's end points and its dense output at the
  * interior Radau nodes; at an event the state once more with the new mode's outputs.
- * Extrema are taken over the samples; integrals use the Radau IIA quadrature on each
+ * Extrema are taken over the samples and refined between them on the dense output;
+ * gust metrics of one signal share their common windows; integrals use the Radau IIA quadrature on each
  * substep, clipped to the metric's window; times in modes are substep lengths. */
 #ifndef VIB_METRICS_H
 #define VIB_METRICS_H
@@ -32,6 +33,8 @@ typedef struct {
     double w0, W;
     long nwin, jg;
     double *wmin, *wmax;       /* nwin entries, or NULL when no window fits */
+    int alias;                 /* gust: index of an earlier metric of the same signal whose
+                                * windows begin with these (the ranges are read from it), or -1 */
 } met_one;
 
 typedef struct {
