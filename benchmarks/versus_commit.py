@@ -61,8 +61,8 @@ import sys
 import vibrissa
 horizon = float(sys.argv[1])
 case = sys.argv[2].split("/")
-vibrissa.simulate(vibrissa.Scenario.paper(case[0], case[1], t_end=horizon), metrics=sys.argv[3] == "1",
-                  method="radau5")
+extra = {"metrics": True} if sys.argv[3] == "1" else {}  # (REVs of any age take the plain call)
+vibrissa.simulate(vibrissa.Scenario.paper(case[0], case[1], t_end=horizon), **extra)
 '''
 
 CASES = [f"{m}/{a}" for m in ("passive", "exploratory", "foveal") for a in ("monotone", "decay", "dual")]
