@@ -178,3 +178,21 @@ def test_max_events_counts_every_recorded_kind():
     vibrissa.simulate(sc, max_events=after_start)
     with pytest.raises(SimulationError, match="max_events"):
         vibrissa.simulate(sc, max_events=after_start - 1)
+
+
+def test_a_failed_final_write_says_that_every_point_is_saved(tmp_path, monkeypatch, capsys):
+    from vibrissa.sweeps import store
+
+    def full_disk(*args, **kwargs):
+        raise OSError(28, "No space left on device")
+
+    out = tmp_path / "s.zarr"
+    monkeypatch.setattr(store, "write_dataset", full_disk)
+    args = ["sweep", "--mode", "passive", "--gamma", "1,2", "--t-end", "0.05", "--transient", "0",
+            "--out", str(out)]
+    assert main(args) == 1
+    err = capsys.readouterr().err
+    assert "No space left on device" in err and "all 2 points are saved in" in err and "--resume" in err
+    monkeypatch.undo()
+    assert main(args + ["--resume"]) == 0  # the points are not computed again
+    assert "0 failed" in capsys.readouterr().out and out.exists()

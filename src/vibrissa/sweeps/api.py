@@ -345,7 +345,13 @@ def _run(scenarios: list[Scenario], manifest: dict[str, Any], build: Callable[..
                         "again with {resume} to complete it", done=done, n=n, where=str(parts.dir))
             metrics, status, messages = parts.assemble(n, n_metrics)
             ds = _sealed(build(metrics, status, messages, manifest))
-            store.write_dataset(ds, out, scratch=parts.dir)
+            try:
+                store.write_dataset(ds, out, scratch=parts.dir)
+            except OSError as exc:  # a full disk, a folder made read-only: the parts stay
+                raise SweepAborted.say(
+                    "writing {out!r} failed ({why}); all {n} points are saved in {where!r}: run "
+                    "again with {resume} to write it", out=str(out), why=exc.strerror or exc, n=n,
+                    where=str(parts.dir)) from None
             parts.remove()
         except BaseException:
             if created and parts.created_nothing():
