@@ -89,6 +89,23 @@ def test_ctrl_c_during_the_cli_simulate_saves_the_trajectory(tmp_path, capsys):
     assert back.status == "interrupted" and 0.0 < back.t[-1] < LONG.t_end
 
 
+def test_sigterm_during_the_cli_simulate_saves_the_trajectory_like_ctrl_c(tmp_path, capsys):
+    import vibrissa
+    from vibrissa.cli import main
+
+    path = tmp_path / "long.json"
+    path.write_text(LONG.to_json())
+    out = tmp_path / "part.npz"
+    timer = threading.Timer(0.3, os.kill, (os.getpid(), signal.SIGTERM))
+    timer.start()
+    assert main(["simulate", "--scenario", str(path), "--out", str(out)]) == 130
+    timer.join()
+    assert signal.getsignal(signal.SIGTERM) is signal.SIG_DFL  # the default is back
+    assert "wrote the trajectory up to t = " in capsys.readouterr().err
+    back = vibrissa.Trajectory.load(out)
+    assert back.status == "interrupted" and 0.0 < back.t[-1] < LONG.t_end
+
+
 def test_under_an_application_handler_the_handler_decides(monkeypatch):
     """With a SIGINT handler of the application's own, it runs at once (the call waits in
     a runner thread): one that raises KeyboardInterrupt interrupts the run as Ctrl-C

@@ -8,6 +8,9 @@ from __future__ import annotations
 import dataclasses
 import json
 import math
+import os
+import time
+from pathlib import Path
 
 import casadi as ca
 import numpy as np
@@ -344,6 +347,31 @@ def test_unwritable_cache_is_a_clear_error(tmp_path, monkeypatch):
     runtime_build._LOADED.clear()
     with pytest.raises(CompilerError, match="cache folder.*VIBRISSA_CACHE"):
         compile_plant(_sprung_rod("sprung_rod_nocache"))
+
+
+def test_the_cache_follows_vibrissa_cache_then_xdg_cache_home(tmp_path, monkeypatch):
+    from vibrissa.runtime_build import cache_dir
+
+    monkeypatch.delenv("VIBRISSA_CACHE", raising=False)
+    monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path / "xdg"))
+    assert cache_dir() == tmp_path / "xdg" / "vibrissa" / "plants"
+    monkeypatch.setenv("XDG_CACHE_HOME", "relative/xdg")  # not absolute: ignored, as the spec says
+    assert cache_dir() == Path(os.path.expanduser("~")) / ".cache" / "vibrissa" / "plants"
+    monkeypatch.setenv("VIBRISSA_CACHE", str(tmp_path / "own"))
+    assert cache_dir() == tmp_path / "own" / "plants"
+
+
+def test_a_killed_builds_folder_is_removed_by_the_next_build_and_a_running_ones_kept(tmp_path):
+    from vibrissa.runtime_build import STALE_BUILD, _remove_stale_builds
+
+    old, young, other = tmp_path / ".build-old", tmp_path / ".build-young", tmp_path / "generated"
+    for folder in (old, young, other):
+        (folder / "generated").mkdir(parents=True)
+    past = time.time() - STALE_BUILD - 60
+    os.utime(old, (past, past))
+    os.utime(other, (past, past))
+    _remove_stale_builds(tmp_path)
+    assert sorted(p.name for p in tmp_path.iterdir()) == [".build-young", "generated"]
 
 
 def test_state_limit_is_enforced(cache):

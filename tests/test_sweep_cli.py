@@ -83,7 +83,7 @@ def test_cli_errors_are_clear(tmp_path, capsys):
     assert main(["sweep", "--adaptor", "dual,fast", "--out", str(tmp_path / "s.zarr")]) == 2
     assert "'fast' is not one of" in capsys.readouterr().err
     assert main(["sweep", "--gamma", "1,-2", "--out", str(tmp_path / "s.zarr")]) == 2
-    assert "axis 'gamma': value -2.0 is invalid" in capsys.readouterr().err
+    assert "--gamma: value -2.0 is invalid" in capsys.readouterr().err
     with pytest.raises(SystemExit):
         main(["sweep", "--gam", "1,2", "--out", "s.zarr"])  # no abbreviations of field names
     assert list(tmp_path.iterdir()) == []

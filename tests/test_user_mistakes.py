@@ -196,3 +196,72 @@ def test_a_failed_final_write_says_that_every_point_is_saved(tmp_path, monkeypat
     monkeypatch.undo()
     assert main(args + ["--resume"]) == 0  # the points are not computed again
     assert "0 failed" in capsys.readouterr().out and out.exists()
+
+
+# ----------------------------------------------------------------------------- flags named
+@pytest.mark.parametrize("argv, needle", [
+    (["sweep", "--gamma", "-1"], "--gamma -1: Scenario.gamma must be > 0"),
+    (["sweep", "--lam", "0:1:3"], "--lam: value 0.0 is invalid: Scenario.lam must be > 0"),
+    (["sweep", "--lam", "0.1,0.1"], "--lam repeats the value 0.1"),
+    (["sweep", "--k-bend", "0.02"], "--k-bend: the plant 'rod' (the scenario's plant) has no parameter"),
+    (["sweep", "--plant", "rod,elastic:2", "--k-bend", "0.02"],
+     "--k-bend: the plant 'rod' (on the --plant axis) has no parameter 'k_bend'"),
+    (["sweep", "--plant", "rod,elastic:2", "--k-bend", "0.02,0.03"],
+     "--k-bend: the plant 'rod' (on the 'plant' axis) has no parameter 'k_bend'"),
+    (["sweep", "--gamma", "1e-400"], "--gamma: '1e-400': its magnitude is below the smallest"),
+    (["sweep", "--noise-seed", "1", "--noise-bound", "1e-400"], "--noise-bound must be a number a float"),
+    (["simulate", "--atol", "1e-400"], "--atol must be a number a float holds, got '1e-400'"),
+    (["simulate", "--rtol", "1e400"], "above the largest a float holds"),
+])
+def test_a_refused_value_names_its_flag(argv, needle, tmp_path, capsys):
+    if argv[0] == "sweep":
+        argv = argv + ["--out", str(tmp_path / "s.zarr")]
+    try:
+        code = main(argv)
+    except SystemExit as exc:  # refused by the parser
+        code = exc.code
+    assert code == 2
+    assert needle in " ".join(capsys.readouterr().err.split())
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_a_plant_parameter_applies_to_every_plant_on_the_plant_axis(tmp_path):
+    from vibrissa.sweeps import grid_scenarios
+    from vibrissa.cli import build_parser
+    from vibrissa.sweeps.cli import sweep_request
+
+    base = Scenario(plant="elastic:2", plant_params={"k_bend": 0.02, "d_bend": 2e-5})
+    points = grid_scenarios(base, plant=["elastic:2", "elastic:3"], k_bend=[0.03, 0.04])
+    assert [(s.plant, dict(s.plant_params)) for s in points] == [
+        (p, {"k_bend": k, "d_bend": 2e-5}) for p in ("elastic:2", "elastic:3") for k in (0.03, 0.04)]
+    args = build_parser().parse_args(["sweep", "--plant", "elastic:2,elastic:3", "--k-bend", "0.02",
+                                      "--out", str(tmp_path / "s.zarr")])
+    base, axes, noise = sweep_request(args)
+    assert [dict(s.plant_params) for s in grid_scenarios(base, noise=noise, **axes)] == [{"k_bend": 0.02}] * 2
+
+
+def test_plot_sweep_names_what_it_cannot_read(tmp_path, capsys):
+    (tmp_path / "e.zarr").mkdir()
+    (tmp_path / "f.nc").write_bytes(b"not netCDF")
+    (tmp_path / "folder").mkdir()
+    for name, needle in (("e.zarr", "cannot be read as a sweep file"), ("f.nc", "cannot be read as a sweep file"),
+                         ("folder", "is not a sweep file"), ("absent.zarr", "does not exist")):
+        assert main(["plot-sweep", str(tmp_path / name)]) == 2
+        assert needle in capsys.readouterr().err
+
+
+def test_plot_sweep_warns_of_a_store_whose_values_changed(tmp_path, caplog):
+    import shutil
+
+    import xarray as xr
+
+    out = tmp_path / "s.nc"
+    vibrissa.sweep(Scenario.paper("passive", t_end=0.05), gamma=[1.0, 2.0], out=out, transient=0.0)
+    with xr.open_dataset(out, engine="h5netcdf") as ds:
+        changed = ds.load()
+    changed["k_max"][0] = 1e3  # a value changed after the write
+    changed.to_netcdf(tmp_path / "t.nc", engine="h5netcdf")
+    shutil.move(tmp_path / "t.nc", out)
+    with caplog.at_level("WARNING", logger="vibrissa.sweeps"):
+        assert main(["plot-sweep", str(out), "--x", "gamma", "--out", str(tmp_path / "p")]) == 0
+    assert "is damaged: its values do not match the digest" in caplog.text

@@ -247,7 +247,9 @@ def _main(argv):
      "--max-steps must be a positive integer <= 2**62, got 9223372036854775808 (too large)"),
     (["simulate", "--max-events", "1" + "0" * 5000], "--max-events must be a positive integer"),
     (["simulate", "--max-steps", "1.5"], "--max-steps must be an integer, got '1.5'"),
-    (["simulate", "--rtol", "1e-400"], "--rtol must be in [2.22e-15, 1), got 0.0"),
+    (["simulate", "--rtol", "1e-400"], "--rtol must be a number a float holds, got '1e-400': its "
+                                       "magnitude is below the smallest a float holds"),
+    (["simulate", "--rtol", "0"], "--rtol must be in [2.22e-15, 1), got 0.0"),
     (["simulate", "--atol", "abc"], "--atol must be a number, got 'abc'"),
     (["simulate", "--k-max=-inf"], "--k-max must be > 0 (inf allowed), got -inf"),
     (["simulate", "--k-max", "-inf"], "--k-max must be > 0 (inf allowed), got -inf"),

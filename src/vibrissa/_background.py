@@ -62,15 +62,17 @@ def cancellable(fn: Callable[[np.ndarray, bool], Any]) -> tuple[Any, bool]:
     it). A Ctrl-C sets the flag, and the call returns after its current steps with what
     it computed.
 
-    From the main thread with Python's default SIGINT handler, the extension catches the
-    signal itself for the call's duration (``sigint=True``: no thread). Under another
-    handler (a sweep's, an application's) the call runs in a daemon thread and the
-    handler runs as usual; a KeyboardInterrupt it raises sets the flag, a second one
+    From the main thread with Python's default SIGINT handler (and no Python handler of
+    SIGTERM), the extension catches the signal itself for the call's duration
+    (``sigint=True``: no thread). Under another handler (a sweep's, an application's,
+    :class:`TerminateAsInterrupt`'s) the call runs in a daemon thread and the handler runs
+    as usual; a KeyboardInterrupt it raises sets the flag, a second one
     abandons the call. From any other thread, a plain call."""
     cancel = np.zeros(1, dtype=np.int32)
     if not _on_main_thread():
         return fn(cancel, False), False
-    if signal.getsignal(signal.SIGINT) is signal.default_int_handler:
+    if signal.getsignal(signal.SIGINT) is signal.default_int_handler and \
+            not callable(signal.getsignal(signal.SIGTERM)):  # no Python handler waits to run
         value = fn(cancel, True)
         return value, bool(cancel[0])
     call = _Call(lambda: fn(cancel, False))
@@ -121,3 +123,27 @@ class DeferredInterrupt:
 
     def __exit__(self, *exc: Any) -> None:
         self._restore()
+
+
+class TerminateAsInterrupt:
+    """While active, a SIGTERM raises KeyboardInterrupt as a Ctrl-C does, so that a run
+    under :func:`cancellable` stops after its current step and keeps what it computed
+    (a batch system's SIGTERM before its kill, say). Only installed in the main thread and
+    over the default disposition (an application's own handler is left alone)."""
+
+    def __init__(self) -> None:
+        self._old: Any = None
+
+    def __enter__(self) -> "TerminateAsInterrupt":
+        if _on_main_thread() and signal.getsignal(signal.SIGTERM) is signal.SIG_DFL:
+            self._old = signal.signal(signal.SIGTERM, self._handler)
+        return self
+
+    @staticmethod
+    def _handler(signum: int, frame: Any) -> None:
+        raise KeyboardInterrupt
+
+    def __exit__(self, *exc: Any) -> None:
+        if self._old is not None:
+            signal.signal(signal.SIGTERM, self._old)
+            self._old = None

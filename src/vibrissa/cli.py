@@ -112,9 +112,12 @@ def cmd_simulate(args: argparse.Namespace) -> int:
             print(f"wrote the trajectory up to t = {t:.6g} s to {printable(part.save(args.out))}",
                   file=sys.stderr)
 
+    from vibrissa._background import DeferredInterrupt, TerminateAsInterrupt, in_background
+
     try:
-        traj = simulate(scenario, options=options)
-    except SimulationInterrupted as exc:  # Ctrl-C: keep what was computed, then exit 130
+        with TerminateAsInterrupt():  # a SIGTERM stops the run as a Ctrl-C does
+            traj = simulate(scenario, options=options)
+    except SimulationInterrupted as exc:  # Ctrl-C, SIGTERM: keep what was computed, then exit 130
         save_partial(exc.trajectory)
         raise
     except SimulationError as exc:
@@ -128,8 +131,6 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     }
     print(json.dumps(summary, indent=2))
     if args.out is not None:
-        from vibrissa._background import DeferredInterrupt, in_background
-
         # a first Ctrl-C (or SIGTERM) while the finished run is written lets the write end
         with DeferredInterrupt("vibrissa simulate: {what} received; finishing the write of the "
                                "trajectory (press Ctrl-C again to stop at once)") as guard:

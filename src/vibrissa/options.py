@@ -25,6 +25,7 @@ and the rule.
 from __future__ import annotations
 
 import dataclasses
+import decimal
 import inspect
 import math
 import numbers
@@ -43,7 +44,7 @@ __all__ = ["SolverOptions", "option_names", "resolve_options", "split_option_ove
            "takes_solver_options", "add_solver_arguments", "solver_options_from_args", "option_help",
            "default_workers", "check_workers", "check_count", "check_transient", "T_TRANSIENT",
            "MAX_COUNT", "MAX_WORKERS", "as_real", "as_flag", "as_choice", "show", "check_real",
-           "cli_type", "check_cli_args", "CLI_CHECKS", "METHODS"]
+           "cli_type", "float_text", "FloatRangeError", "check_cli_args", "CLI_CHECKS", "METHODS"]
 
 #: Largest value of an integer limit (``max_steps``, ``max_events``): the C core holds
 #: them in a 64-bit ``long long``; 2**62 leaves room for its counters to pass the limit.
@@ -393,6 +394,31 @@ def _count_text(text: str) -> int | None:
     return int(d)
 
 
+class FloatRangeError(ValueError):
+    """A nonzero number written in text that a float holds only as 0 or inf."""
+
+
+def float_text(text: str) -> float:
+    """``float(text)`` (its ValueError for text that is no number), refusing by a
+    :class:`FloatRangeError` a nonzero number that a float holds only as 0 or inf
+    (``1e-400``, ``1e400``): it would otherwise be refused, or taken, as that.
+
+    >>> float_text("1e-300")
+    1e-300
+    """
+    x = float(text)
+    if x == 0.0 or math.isinf(x):
+        try:
+            exact = decimal.Decimal(text.strip())
+        except decimal.InvalidOperation:
+            return x
+        if exact.is_finite() and exact != 0:
+            raise FloatRangeError(
+                f"its magnitude is {'below the smallest' if x == 0.0 else 'above the largest'} a float "
+                f"holds ({5e-324 if x == 0.0 else sys.float_info.max:.4g}), so it would be {x!r}")
+    return x
+
+
 def cli_type(flag: str, kind: type) -> Callable[[str], Any]:
     """An argparse ``type=`` for the flag ``flag``: the text as ``kind`` (``int``: also
     ``1e6``, any size; ``float``), refused as "FLAG must be an integer/a number". The range
@@ -406,7 +432,10 @@ def cli_type(flag: str, kind: type) -> Callable[[str], Any]:
                 raise argparse.ArgumentTypeError(f"{flag} must be an integer, got {text!r}")
             return value
         try:
-            return float(text)
+            return float_text(text)
+        except FloatRangeError as exc:
+            raise argparse.ArgumentTypeError(f"{flag} must be a number a float holds, got {text!r}: "
+                                             f"{exc}") from None
         except ValueError:
             raise argparse.ArgumentTypeError(f"{flag} must be a number, got {text!r}") from None
 

@@ -11,7 +11,8 @@ generated C (:mod:`vibrissa.codegen.emit`) and the integrator in ``csrc/``:
   build reads (the generated C, the integrator's sources, the flags, the Python ABI), so
   a plant is compiled once per machine and a changed plant never loads stale code.
   Only a C compiler is needed (``$CC``, else ``cc`` or ``gcc``); without one the error
-  says so. The cache is ``$VIBRISSA_CACHE`` or ``~/.cache/vibrissa``.
+  says so. The cache is ``$VIBRISSA_CACHE``, else ``$XDG_CACHE_HOME/vibrissa``, else
+  ``~/.cache/vibrissa``.
 
 This module is also read by ``setup.py`` (for the flags only), so its top level needs
 nothing but the standard library.
@@ -31,6 +32,7 @@ import sys
 import sysconfig
 import tempfile
 import threading
+import time
 from pathlib import Path
 from types import ModuleType
 from typing import TYPE_CHECKING
@@ -48,6 +50,8 @@ LINK_ARGS: tuple[str, ...] = ("-lpthread", "-lm")
 
 #: Seconds a run-time compilation may take before it is stopped with an error.
 COMPILE_TIMEOUT = 900.0
+#: Age (s) from which a private build folder is a killed build's, removed by the next build.
+STALE_BUILD = 2 * COMPILE_TIMEOUT
 
 _LOADED: dict[str, ModuleType] = {}
 _LOCK = threading.Lock()
@@ -116,9 +120,27 @@ def check_state_size(name: str, lay: "Layout") -> None:
 
 
 def cache_dir() -> Path:
-    """Where run-time built plants are kept."""
-    root = os.environ.get("VIBRISSA_CACHE") or os.path.join(os.path.expanduser("~"), ".cache", "vibrissa")
+    """Where run-time built plants are kept: ``$VIBRISSA_CACHE/plants``, else
+    ``$XDG_CACHE_HOME/vibrissa/plants`` (an absolute ``$XDG_CACHE_HOME`` only, as the XDG
+    base directory specification says), else ``~/.cache/vibrissa/plants``."""
+    root = os.environ.get("VIBRISSA_CACHE")
+    if not root:
+        xdg = os.environ.get("XDG_CACHE_HOME", "")
+        base = xdg if os.path.isabs(xdg) else os.path.join(os.path.expanduser("~"), ".cache")
+        root = os.path.join(base, "vibrissa")
     return Path(root) / "plants"
+
+
+def _remove_stale_builds(folder: Path) -> None:
+    """Remove the private build folders (``.build-*``) in ``folder`` that no build can
+    still be using: older than STALE_BUILD, twice the longest a compilation may take
+    (those of a build killed before its clean-up ran)."""
+    now = time.time()
+    with contextlib.suppress(OSError):
+        for entry in folder.glob(".build-*"):
+            with contextlib.suppress(OSError):
+                if entry.is_dir() and now - entry.stat().st_mtime > STALE_BUILD:
+                    shutil.rmtree(entry, ignore_errors=True)
 
 
 def _compiler() -> list[str]:
@@ -298,6 +320,7 @@ def _compile(cc: list[str], texts: dict[str, str], src: Path, folder: Path, modu
     plant in several processes at once cannot read each other's half-written files, and
     ``target`` is either absent or whole. The generated C of the last build is kept in
     ``folder / "generated"`` for reading."""
+    _remove_stale_builds(folder)
     try:
         work = Path(tempfile.mkdtemp(prefix=".build-", dir=folder))
     except OSError as exc:

@@ -168,7 +168,8 @@ class Scenario:
 
     def replace(self, **changes: Any) -> "Scenario":
         """A copy with some fields changed (validated again); the plant's own parameters
-        (e.g. ``k_bend``) may be given by name too."""
+        (e.g. ``k_bend``) may be given by name too. A change of ``plant`` keeps
+        ``plant_params`` (unless given), which the new plant must have."""
         known = _FIELD_NAMES
         plant_spec = changes.get("plant", self.plant)
         extra = {k: changes.pop(k) for k in list(changes) if k not in known}
@@ -178,7 +179,7 @@ class Scenario:
             if unknown:
                 raise ValueError(f"Scenario has no field {show(unknown[0])}"
                                  + (f" (plant {plant_spec!r} has parameters {list(names)})" if names else ""))
-            base = dict(changes.get("plant_params", self.plant_params if plant_spec == self.plant else ()))
+            base = dict(changes.get("plant_params", self.plant_params))
             base.update(extra)
             changes["plant_params"] = base
         return dataclasses.replace(self, **changes)

@@ -18,16 +18,19 @@ import importlib.util
 import logging
 import math
 import os
+import re
 import sys
 import time
 from pathlib import Path
 from typing import Any, Callable, Iterator, Sequence, TextIO
 
 from vibrissa.model.parameters import ADAPTORS
-from vibrissa.options import T_TRANSIENT, add_solver_arguments, check_count, solver_options_from_args
+from vibrissa.options import (T_TRANSIENT, FloatRangeError, add_solver_arguments, check_count, cli_type,
+                              float_text,
+                              solver_options_from_args)
 from vibrissa.provenance import udunits
 from vibrissa.scenario import PAPER_MODES, Scenario, read_scenario, scenario_fields
-from vibrissa.sweeps.grid import axis_units
+from vibrissa.sweeps.grid import AxisError, axis_units, check_axes
 
 _log = logging.getLogger("vibrissa.sweeps")
 
@@ -81,7 +84,9 @@ def parse_spec(text: str, kind: type = float, name: str = "value") -> tuple[list
                 raise ValueError(f"--{_dashed(name)}: empty item in {text!r}")
             return tok
         try:
-            v = float(tok)
+            v = float_text(tok)
+        except FloatRangeError as exc:
+            raise ValueError(f"--{_dashed(name)}: {tok!r}: {exc}") from None
         except ValueError:
             raise ValueError(f"--{_dashed(name)}: {tok!r} is not a number (in {text!r})") from None
         if not math.isfinite(v):
@@ -173,17 +178,19 @@ def add_sweep_parsers(subparsers: Any, cmd_sweep: Callable[[argparse.Namespace],
                        else f"Scenario.{name}" + (f" ({unit})" if unit else ""))
     p.add_argument("--noise-seed", dest="noise_seed", action=_OrderedSpec, metavar="SPEC",
                    help="seeds of Noise.smooth (a dimension, also for one value); needs --noise-bound")
-    p.add_argument("--noise-bound", type=float, metavar="RAD", help="sum of noise amplitudes (rad)")
+    p.add_argument("--noise-bound", type=cli_type("--noise-bound", float), metavar="RAD",
+                   help="sum of noise amplitudes (rad)")
     p.add_argument("--noise-band", metavar="LO,HI", default="10,100",
                    help="noise angular frequency band (rad/s, default 10,100)")
-    p.add_argument("--noise-count", type=int, default=3, metavar="N", help="noise components (default 3)")
+    p.add_argument("--noise-count", type=cli_type("--noise-count", int), default=3, metavar="N",
+                   help="noise components (default 3)")
     p.add_argument("--out", required=True, metavar="FILE", help="output .zarr or .nc")
     again = p.add_mutually_exclusive_group()
     again.add_argument("--resume", action="store_true",
                        help="complete an interrupted sweep of FILE (computing only the missing points)")
     again.add_argument("--overwrite", action="store_true",
                        help="replace an existing FILE and discard its stored parts")
-    p.add_argument("--workers", type=int, metavar="N",
+    p.add_argument("--workers", type=cli_type("--workers", int), metavar="N",
                    help="C threads (default: all available cores; with --scheduler or --cluster: "
                         "C threads per task, default 1, as a dask worker runs one task per thread)")
     dask = p.add_mutually_exclusive_group()
@@ -196,10 +203,10 @@ def add_sweep_parsers(subparsers: Any, cmd_sweep: Callable[[argparse.Namespace],
     from vibrissa.sweeps.api import LOCAL_CHUNK_SECONDS
     from vibrissa.sweeps.cluster import TARGET_SECONDS
 
-    p.add_argument("--chunk", type=int, metavar="N",
+    p.add_argument("--chunk", type=cli_type("--chunk", int), metavar="N",
                    help=f"points per batch and per saved part (default: about {LOCAL_CHUNK_SECONDS:g} s "
                         f"of work, {TARGET_SECONDS:g} s per task with --scheduler/--cluster)")
-    p.add_argument("--transient", type=float, default=T_TRANSIENT, metavar="SECONDS",
+    p.add_argument("--transient", type=cli_type("--transient", float), default=T_TRANSIENT, metavar="SECONDS",
                    help=f"transient T_tr of the metrics (s; default {T_TRANSIENT:g})")
     p.add_argument("--quiet", action="store_true", help="no progress output")
     add_solver_arguments(p)
@@ -314,8 +321,7 @@ def sweep_request(args: argparse.Namespace) -> tuple[Scenario, dict[str, list[An
             changes["ref_amp"], changes["ref_freq"] = PAPER_MODES[values[0]]
         else:
             changes[name] = values[0]
-    if changes:
-        base = base.replace(**changes)
+    base = _changed_base(base, changes, axes, dict(args.sweep_specs or []))
     noise = None
     if "noise_seed" in axes:
         if args.noise_bound is None:
@@ -332,7 +338,45 @@ def sweep_request(args: argparse.Namespace) -> tuple[Scenario, dict[str, list[An
             raise ValueError(f"--noise-bound / --noise-band / --noise-count: {exc}") from None
     elif args.noise_bound is not None:
         raise ValueError("--noise-bound needs --noise-seed (the seeds of the noise dimension)")
+    try:
+        check_axes(base, axes, noise)  # here, to name the flag of a refused axis
+    except AxisError as exc:
+        raise ValueError(f"--{_dashed(exc.axis)}{exc.detail}") from None
     return base, axes, noise
+
+
+def _changed_base(base: Scenario, changes: dict[str, Any], axes: dict[str, list[Any]],
+                  texts: dict[str, str]) -> Scenario:
+    """``base`` with the single-value flags' changes; a refusal names the flag and its value.
+
+    A plant parameter (``--k-bend 1e-5``) applies to the plant the points run, on a
+    ``--plant`` axis to every plant there (each must have it)."""
+    if not changes:
+        return base
+    params = [n for n in changes if n not in scenario_fields()]
+    if params:
+        plants = axes.get("plant") or [changes.get("plant", base.plant)]
+        for name in params:
+            for p in plants:
+                try:
+                    names = Scenario(plant=p).plant_values
+                except (TypeError, ValueError):
+                    continue  # an unknown plant: refused, naming it, by its own check
+                if name not in names:
+                    where = "on the --plant axis" if "plant" in axes else "the scenario's plant"
+                    raise ValueError(f"--{_dashed(name)}: the plant {p!r} ({where}) has no parameter "
+                                     f"{name!r}" + ("; sweep the plants that have it separately"
+                                                    if "plant" in axes else ""))
+        if "plant" in axes:
+            changes = {"plant": axes["plant"][0], **changes}  # each point then sets its own plant
+    try:
+        return base.replace(**changes)
+    except (TypeError, ValueError) as exc:
+        text = str(exc)
+        named = [n for n in changes if n in texts
+                 and re.search(rf"Scenario\.{re.escape(n)}\b|'{re.escape(n)}'", text)]
+        flags = ", ".join(f"--{_dashed(n)} {texts[n]}" for n in (named or [n for n in changes if n in texts]))
+        raise ValueError(f"{flags}: {text}" if flags else text) from None
 
 
 def parse_cluster(text: str) -> int:

@@ -16,7 +16,8 @@ from vibrissa.noise import Noise
 from vibrissa.options import as_real, check_count
 from vibrissa.scenario import PAPER_MODES, Scenario, scenario_fields
 
-__all__ = ["SPECIAL_AXES", "grid_scenarios", "check_axes", "build_grid", "as_scenario", "axis_units"]
+__all__ = ["SPECIAL_AXES", "AxisError", "grid_scenarios", "check_axes", "build_grid", "as_scenario",
+           "axis_units"]
 
 #: Axes that are not Scenario fields: the paper mode (sets ref_amp and ref_freq from
 #: ``PAPER_MODES``) and the seed of ``Noise.smooth`` (with the ``noise=`` keyword).
@@ -32,6 +33,19 @@ MAX_SEED = 2**63 - 1
 #: Most points of one grid: each is a Scenario built before anything runs (~0.1 ms and
 #: ~0.5 kB each), so 10**7 take minutes and gigabytes; a larger study is several sweeps.
 MAX_POINTS = 10**7
+_FIELDS = frozenset(scenario_fields())
+
+
+
+class AxisError(ValueError):
+    """A refused sweep axis: ``axis``, its name, and ``detail``, the reason, worded to follow
+    the name (``": value 0.0 is invalid: ..."``, ``" is empty"``); the command line names
+    its flag instead (``--lam: value 0.0 ...``)."""
+
+    def __init__(self, axis: str, detail: str) -> None:
+        self.axis, self.detail = axis, detail
+        super().__init__(f"sweep axis {axis!r}{detail}")
+
 
 _EXTRA_UNITS = {"phi0": "rad", "dphi0": "rad/s", "k0": "N m/rad", "t_end": "s"}
 
@@ -65,17 +79,16 @@ def as_scenario(obj: Any, what: str) -> Scenario:
 def _axis_list(name: str, values: Any) -> list[Any]:
     if isinstance(values, np.ndarray):
         if values.ndim != 1:
-            raise ValueError(f"sweep axis {name!r} must be a 1-D list of values, got an array "
-                             f"of shape {values.shape}")
+            raise AxisError(name, f" must be a 1-D list of values, got an array of shape {values.shape}")
         values = values.tolist()
     elif isinstance(values, range):
         values = list(values)
     elif isinstance(values, (list, tuple)):
         values = [v.item() if isinstance(v, np.generic) else v for v in values]
     else:
-        raise ValueError(f"sweep axis {name!r} must be a list of values, got {values!r}")
+        raise AxisError(name, f" must be a list of values, got {values!r}")
     if not values:
-        raise ValueError(f"sweep axis {name!r} is empty")
+        raise AxisError(name, " is empty")
     return list(values)
 
 
@@ -103,54 +116,86 @@ def check_noise_options(noise: Mapping[str, Any] | None) -> dict[str, Any] | Non
     return opts
 
 
-def _axis_changes(base: Scenario, name: str, values: list[Any],
-                  noise: dict[str, Any] | None) -> tuple[list[Any], list[dict[str, Any]]]:
-    """Normalised coordinate values of one axis and the Scenario changes of each value."""
+def _axis_changes(base: Scenario, name: str, values: list[Any], noise: dict[str, Any] | None,
+                  plant_bases: Mapping[str, Scenario]) -> tuple[list[Any], list[dict[str, Any]]]:
+    """Normalised coordinate values of one axis and the Scenario changes of each value.
+
+    A plant parameter's value is checked with every plant the grid runs (``plant_bases``:
+    each plant's base scenario), as its points will hold it."""
     coords: list[Any] = []
     seen: set[Any] = set()  # the values so far, for the repeat check (a list lookup is quadratic)
     changes: list[dict[str, Any]] = []
+    own = name not in _FIELDS and name not in SPECIAL_AXES
     for v in values:
         if name == "mode":
             if not isinstance(v, str) or v not in PAPER_MODES:
-                raise ValueError(f"sweep axis 'mode': value {v!r} is not one of {', '.join(PAPER_MODES)}")
+                raise AxisError("mode", f": value {v!r} is not one of {', '.join(PAPER_MODES)}")
             ref_amp, ref_freq = PAPER_MODES[v]
             change = {"ref_amp": ref_amp, "ref_freq": ref_freq}
         elif name == "noise_seed":
             if isinstance(v, np.integer):
                 v = int(v)
             if isinstance(v, bool) or not isinstance(v, int) or not 0 <= v <= MAX_SEED:
-                raise ValueError(f"sweep axis 'noise_seed': value {v!r} must be an integer in "
-                                 f"0..2**63 - 1")
+                raise AxisError("noise_seed", f": value {v!r} must be an integer in 0..2**63 - 1")
             assert noise is not None
             change = {"noise": Noise.smooth(noise["bound"], tuple(noise["band"]), noise["count"], seed=v)}
         else:
             change = {name: v}
-        try:
-            s = base.replace(**change)
-        except (TypeError, ValueError) as exc:
-            raise ValueError(f"sweep axis {name!r}: value {v!r} is invalid: {exc}") from None
+        for b in (plant_bases.values() if own else (base,)):
+            try:
+                s = b.replace(**change)
+            except (TypeError, ValueError) as exc:
+                raise AxisError(name, f": value {v!r} is invalid: {exc}") from None
         if name not in SPECIAL_AXES:
             v = getattr(s, name)  # numbers as float, as the Scenario stores them
         if v in seen:
-            raise ValueError(f"sweep axis {name!r} repeats the value {v!r}")
+            raise AxisError(name, f" repeats the value {v!r}")
         seen.add(v)
         coords.append(v)
         changes.append(change)
     return coords, changes
 
 
+def _plant_bases(base: Scenario, axes: Mapping[str, Any]) -> dict[str, Scenario]:
+    """The base scenario of each plant the grid runs: the base's own plant, or each valid
+    value of a ``plant`` axis with the base's ``plant_params`` (which that plant must
+    have: the axis check refuses the value otherwise)."""
+    if "plant" not in axes:
+        return {base.plant: base}
+    out: dict[str, Scenario] = {}
+    for v in _axis_list("plant", axes["plant"]):
+        if isinstance(v, str) and v not in out:
+            try:
+                out[v] = base.replace(plant=v)
+            except (TypeError, ValueError):
+                pass  # refused by the plant axis's own check, naming the value
+    return out
+
+
 def check_axes(base: Scenario, axes: Mapping[str, Any], noise: Mapping[str, Any] | None
                 ) -> tuple[list[tuple[str, list[Any]]], list[list[dict[str, Any]]], dict | None]:
-    own = set(base.plant_values) - set(scenario_fields())
-    known = (set(scenario_fields()) | own) - set(STRUCTURED)
+    """The axes in order, as (name, coordinate values), the Scenario changes of each value,
+    and the noise options; an :class:`AxisError` (a ValueError) names a refused axis.
+
+    A plant parameter (``k_bend``) may be an axis where every plant the grid runs (the
+    base's, or each one on a ``plant`` axis) has it."""
+    plant_bases = _plant_bases(base, axes)
+    own = {n for b in plant_bases.values() for n in b.plant_values} - _FIELDS
+    known = (_FIELDS | own) - set(STRUCTURED)
     for name in axes:
         if name in STRUCTURED:
-            raise ValueError(f"sweep axis {name!r}: a sweep axis holds plain values; {STRUCTURED[name]}")
+            raise AxisError(name, f": a sweep axis holds plain values; {STRUCTURED[name]}")
         if name not in known and name not in SPECIAL_AXES:
-            plant_note = f"; plant parameters of {base.plant}: {', '.join(sorted(own))}" if own else ""
-            raise ValueError(f"sweep axis {name!r} is not a Scenario field "
-                             f"(fields: {', '.join(sorted(set(scenario_fields()) - set(STRUCTURED)))}; "
-                             f"also mode, noise_seed{plant_note})")
+            plants = ", ".join(plant_bases)
+            plant_note = f"; plant parameters of {plants}: {', '.join(sorted(own))}" if own else ""
+            raise AxisError(name, f" is not a Scenario field "
+                                  f"(fields: {', '.join(sorted(_FIELDS - set(STRUCTURED)))}; "
+                                  f"also mode, noise_seed{plant_note})")
+        if name in own:
+            lacking = [p for p, b in plant_bases.items() if name not in b.plant_values]
+            if lacking:
+                raise AxisError(name, f": the plant {lacking[0]!r} (on the 'plant' axis) has no "
+                                      f"parameter {name!r}; sweep the plants that have it separately")
     if "mode" in axes:
         for clash in ("ref_amp", "ref_freq"):
             if clash in axes:
@@ -166,7 +211,7 @@ def check_axes(base: Scenario, axes: Mapping[str, Any], noise: Mapping[str, Any]
                          "(or set the base scenario's noise for a fixed noise)")
     order, changes = [], []
     for name, values in axes.items():
-        coords, ch = _axis_changes(base, name, _axis_list(name, values), opts)
+        coords, ch = _axis_changes(base, name, _axis_list(name, values), opts, plant_bases)
         order.append((name, coords))
         changes.append(ch)
     return order, changes, opts

@@ -15,6 +15,7 @@ objects outside pyplot, so no backend is selected or changed.
 from __future__ import annotations
 
 import csv
+import logging
 import math
 from pathlib import Path
 from typing import Any, Mapping, Sequence
@@ -26,11 +27,29 @@ MAXIMIZE = ("gust_phi", "gust_u", "gust_k")
 
 
 def load(path: str | Path) -> Any:
-    """A finished sweep file (.zarr or .nc) as an in-memory Dataset."""
-    from vibrissa.sweeps.store import open_dataset
+    """A finished sweep file (.zarr or .nc) as an in-memory Dataset; a warning (logger
+    ``vibrissa.sweeps``) if its values no longer match the digest written with them."""
+    from vibrissa.sweeps.store import DIGEST_ATTR, data_digest, open_dataset, output_format
 
-    ds = open_dataset(Path(path))
+    path = Path(path)
+    try:
+        output_format(path)
+    except ValueError:
+        raise ValueError(f"{str(path)!r} is not a sweep file: plot-sweep reads the .zarr / .nc "
+                         "written by vibrissa sweep") from None
+    if not path.exists():
+        raise FileNotFoundError(f"{str(path)!r} does not exist")
+    try:
+        ds = open_dataset(path)
+    except (OSError, ValueError, KeyError) as exc:  # not a store, or not one xarray reads
+        raise ValueError(f"{str(path)!r} cannot be read as a sweep file "
+                         f"({' '.join(str(exc).split()) or type(exc).__name__})") from None
     _check_sweep(ds, f"{str(path)!r}")
+    stored = ds.attrs.get(DIGEST_ATTR)
+    if stored is not None and data_digest(ds) != stored:
+        logging.getLogger("vibrissa.sweeps").warning(
+            "%r is damaged: its values do not match the digest written with them (a chunk file "
+            "lost or changed); the plots show what it holds now", str(path))
     return ds
 
 
