@@ -165,7 +165,8 @@ def add_sweep_parsers(subparsers: Any, cmd_sweep: Callable[[argparse.Namespace],
                    help=f"adaptor(s): {', '.join(ADAPTORS)}")
     p.add_argument("--plant", dest="plant", action=_OrderedSpec, metavar="NAME[,NAME...]",
                    help="plant(s): rod (default), elastic:N, ...; their parameters (--k-bend, "
-                        "--d-bend for elastic:N) are options like the fields")
+                        "--d-bend for elastic:N) are options like the fields, applied to every "
+                        "plant of a list (each must have them)")
     plant_options = _plant_parameter_options()
     for name in tuple(scenario_fields()) + plant_options:
         if name in _NO_OPTION or name == "plant":
