@@ -306,6 +306,9 @@ def test_user_plant_cache_and_errors(cache, monkeypatch):
     monkeypatch.setenv("PATH", str(cache))
     monkeypatch.setattr(runtime_build.sysconfig, "get_config_var", lambda name: None)
     before = sorted(cache.rglob("*"))
+    with pytest.raises(CompilerError, match=r"\$CC is '/nonexistent/cc', whose program .* is not found"):
+        compile_plant(_sprung_rod("sprung_rod_nocc"))  # a $CC that is not found is not skipped silently
+    monkeypatch.delenv("CC")
     with pytest.raises(CompilerError, match="no C compiler"):
         compile_plant(_sprung_rod("sprung_rod_nocc"))
     assert sorted(cache.rglob("*")) == before  # nothing written without a compiler

@@ -320,10 +320,12 @@ def test_cli_simulate_out_prints_the_path_written(tmp_path, monkeypatch, capsys)
     path = tmp_path / "s.json"
     path.write_text(SHORT.to_json())
     assert main(["simulate", "--scenario", str(path), "--out", "adir"]) == 0
-    assert capsys.readouterr().out.rstrip().endswith("\nwrote adir.npz")
+    out, err = capsys.readouterr()
+    assert err.rstrip().endswith("wrote adir.npz")
+    assert json.loads(out)["t_end"] == 0.5  # stdout: the summary alone
     assert (tmp_path / "adir.npz").is_file() and not (tmp_path / "adir").exists()
     assert main(["simulate", "--scenario", str(path), "--out", "b.npz"]) == 0
-    assert capsys.readouterr().out.rstrip().endswith("\nwrote b.npz")
+    assert capsys.readouterr().err.rstrip().endswith("wrote b.npz")
 
 
 def test_trajectory_save_returns_the_path(tmp_path):

@@ -27,7 +27,7 @@ print(scenario.lam, "rad tube radius,", scenario.ref_freq, "Hz reference")
 # every switch of the adaptor. With ``metrics=True`` the run metrics of the
 # :doc:`metrics page <../metrics>` are computed during the integration.
 traj = vibrissa.simulate(scenario, metrics=True, transient=1.0)
-print(f"{len(traj)} steps, {len(traj.entries)} tube entries, {len(traj.exits)} exits")
+print(f"{traj.stats['accepted']} steps, {len(traj.entries)} tube entries, {len(traj.exits)} exits")
 print(f"k(t_end) = {traj.k[-1]:.4g} N m/rad, e_rms after the transient = {traj.metrics['e_rms']:.3g} rad")
 print(traj.stats)
 

@@ -135,7 +135,7 @@ def cmd_simulate(args: argparse.Namespace) -> int:
         with DeferredInterrupt("vibrissa simulate: {what} received; finishing the write of the "
                                "trajectory (press Ctrl-C again to stop at once)") as guard:
             written = in_background(lambda: traj.save(args.out))
-        print(f"wrote {printable(written)}")
+        print(f"wrote {printable(written)}", file=sys.stderr)  # stdout holds the summary alone
         if guard.pending:
             raise KeyboardInterrupt
     return 0

@@ -31,6 +31,7 @@ import math
 import numbers
 import os
 import sys
+import textwrap
 from dataclasses import dataclass, field, fields
 from typing import Any, Callable, Mapping, Sequence, TypeVar
 
@@ -348,16 +349,35 @@ def takes_solver_options(func: F) -> F:
     ``inspect.signature``) then lists each :class:`SolverOptions` field with the field's
     default, which applies unless ``options`` or the keyword sets it. A ``**`` parameter
     named ``option_overrides`` is replaced by the fields; another (``**axes``) stays after them.
+    In its docstring, a line ``{solver_options}`` becomes one numpy-style entry per field
+    (its help, unit and default) and ``{solver_option_names}`` the fields' names.
     """
     sig = inspect.signature(func)
     params = list(sig.parameters.values())
     if not params or params[-1].kind is not inspect.Parameter.VAR_KEYWORD:
         raise TypeError(f"{func.__qualname__} needs a ** parameter to take the solver options")
+    if func.__doc__:
+        func.__doc__ = _fill_option_docs(func.__doc__)
     declared = [inspect.Parameter(f.name, inspect.Parameter.KEYWORD_ONLY, default=f.default,
                                   annotation=f.type) for f in fields(SolverOptions)]
     rest = [] if params[-1].name == "option_overrides" else [params[-1]]
     func.__signature__ = sig.replace(parameters=params[:-1] + declared + rest)  # type: ignore[attr-defined]
     return func
+
+
+def _fill_option_docs(doc: str) -> str:
+    """``doc`` with the placeholders of :func:`takes_solver_options` filled in."""
+    doc = doc.replace("{solver_option_names}", ", ".join(f"``{f.name}``" for f in fields(SolverOptions)))
+    lines = []
+    for line in doc.split("\n"):
+        if line.strip() == "{solver_options}":
+            pad = line[:len(line) - len(line.lstrip())]
+            for f in fields(SolverOptions):
+                lines += [pad + f.name] + textwrap.wrap(option_help(f.name), 88, initial_indent=pad + "    ",
+                                                        subsequent_indent=pad + "    ")
+        else:
+            lines.append(line)
+    return "\n".join(lines)
 
 
 # ----------------------------------------------------------------------------- command line

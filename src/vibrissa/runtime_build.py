@@ -10,8 +10,9 @@ generated C (:mod:`vibrissa.codegen.emit`) and the integrator in ``csrc/``:
   ``vibrissa.compile``) into a cache folder keyed by the SHA-256 of everything the
   build reads (the generated C, the integrator's sources, the flags, the Python ABI), so
   a plant is compiled once per machine and a changed plant never loads stale code.
-  Only a C compiler is needed (``$CC``, else ``cc`` or ``gcc``); without one the error
-  says so. The cache is ``$VIBRISSA_CACHE``, else ``$XDG_CACHE_HOME/vibrissa``, else
+  Only a C compiler is needed (``$CC``, else Python's configured ``CC``, else ``cc``,
+  ``gcc`` or ``clang``); without one, or with a ``$CC`` that is not found, the error says
+  so. The cache is ``$VIBRISSA_CACHE``, else ``$XDG_CACHE_HOME/vibrissa``, else
   ``~/.cache/vibrissa``.
 
 This module is also read by ``setup.py`` (for the flags only), so its top level needs
@@ -144,8 +145,16 @@ def _remove_stale_builds(folder: Path) -> None:
 
 
 def _compiler() -> list[str]:
-    cc = os.environ.get("CC") or sysconfig.get_config_var("CC") or ""
-    cmd = cc.split()
+    """The C compiler's command: ``$CC`` (refused, naming it, if its program is not
+    found), else Python's configured ``CC`` where its program exists, else the first of
+    ``cc``, ``gcc``, ``clang`` found."""
+    own = os.environ.get("CC", "").split()
+    if own:
+        if shutil.which(own[0]) is None:
+            raise CompilerError(f"$CC is {os.environ['CC']!r}, whose program {own[0]!r} is not found; set "
+                                "$CC to a working C compiler, or unset it to use cc, gcc or clang")
+        return own
+    cmd = (sysconfig.get_config_var("CC") or "").split()
     if not cmd or shutil.which(cmd[0]) is None:
         for name in ("cc", "gcc", "clang"):
             if shutil.which(name):

@@ -337,22 +337,10 @@ def simulate(scenario: Scenario, t_eval: ArrayLike | None = None, options: Solve
         ``simulate(scenario, t_eval, rtol, atol)`` with numbers in these places still works.
     **option_overrides
         Fields of :class:`~vibrissa.options.SolverOptions` as keywords, applied on top of
-        ``options``; any other keyword is a TypeError. They are:
-    rtol, atol
-        Tolerances of the Radau IIA error control (mixed norm, atol for every state
-        component in its own unit). The global error comes out near rtol.
-    hysteresis
-        Exit hysteresis h >= 0 (rad): inside the tube, an exit is recognised once
-        |e| - lam reaches h. The default, 1e-15 rad, is a resolution floor chosen by
-        measurement (``python benchmarks/hysteresis.py MODE``; docs/hybrid.md): the
-        two-exponent adaptor is integrated with |e| - lam as a state resolved to
-        1e-18 rad, and with h = 0 the ends of its sliding phases touch the boundary
-        by rounding (exploratory, 40 s: 720 / 717 entries at rtol 1e-6 / 1e-8,
-        against 708 / 708 at h = 1e-15). An h above the sliding offsets (1e-8) makes
-        every sliding phase chatter. The monotone and decay adaptors have the same
-        events for every h from 0 to 1e-10.
-    max_steps, k_max, max_events
-        Limits: step attempts, |k| (N m/rad, may be inf), number of events.
+        ``options``; any other keyword is a TypeError. They are (the default ``hysteresis``
+        is a resolution floor chosen by measurement, ``python benchmarks/hysteresis.py
+        MODE``: docs/hybrid.md, "Exit hysteresis"):
+    {solver_options}
     metrics
         Also compute the run metrics of ``docs/metrics.md`` during the integration
         (``Trajectory.metrics``: the same code, hence the same numbers, as

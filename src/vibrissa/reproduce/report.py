@@ -144,9 +144,12 @@ def decisions(results: Sequence[CaseResult], sim_defaults: dict[str, Any]) -> li
         f"- **Metrics** (docs/metrics.md): transient T_tr = {fmt(M.T_TRANSIENT)} s; gust window G = "
         f"[{fmt(M.gust_window(base.gust_time, base.gust_width)[0])}, "
         f"{fmt(M.gust_window(base.gust_time, base.gust_width)[1])}] s; D_q = ptp(q on G) / max ptp(q) on the "
-        f"translates of G inside [T_tr, t_end]; *visible* when D >= {fmt(M.VISIBLE)}. Extrema are taken on "
-        f"the output grid ({SAMPLES_PER_PERIOD} samples per period of the fastest reference/noise component, at "
-        f"least {fmt(MIN_RATE)} Hz); the time outside the tube comes from the located events.",
+        f"translates of G inside [T_tr, t_end]; *visible* when D >= {fmt(M.VISIBLE)}. The metrics are "
+        "computed during the integration (the C observer the sweeps use): extrema over the step points, "
+        "event points and collocation nodes, refined between them where they bracket a peak; integrals by "
+        "each step's quadrature; the time outside the tube from the located events. The figures draw the "
+        f"output grid ({SAMPLES_PER_PERIOD} samples per period of the fastest reference/noise component, at "
+        f"least {fmt(MIN_RATE)} Hz).",
         f"- **Reading of \"captured\" / \"works\":** e inside the tube at t_end and inside at least "
         f"{100 * WORKS_INSIDE:.0f} % of the time after T_tr outside the gust window G. The gust is the solitary "
         "excitation the loop is meant to reveal, so the time it pushes e out of the tube is reported next to "

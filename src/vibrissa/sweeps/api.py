@@ -402,9 +402,8 @@ def sweep(base: Scenario, *, workers: int | None = None, chunk: int | None = Non
     base
         The scenario every grid point starts from.
     **axes_and_options
-        The solver options by name (``rtol``, ``atol``, ``hysteresis``, ``max_steps``,
-        ``k_max``, ``max_events``: fields of :class:`vibrissa.SolverOptions`, applied on
-        top of ``options``) and the axes: ``field=[values]`` for any Scenario field (e.g.
+        The solver options by name ({solver_option_names}: fields of
+        :class:`vibrissa.SolverOptions`, applied on top of ``options``) and the axes: ``field=[values]`` for any Scenario field (e.g.
         ``gamma``, ``sigma``, ``t_d``, ``lam``, ``dual_switch``, ``kappa``, ``adaptor``),
         ``mode=[...]`` with values among ``passive``, ``exploratory``, ``foveal`` (sets
         ``ref_amp`` and ``ref_freq`` from :data:`vibrissa.scenario.PAPER_MODES`), and
