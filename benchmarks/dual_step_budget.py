@@ -35,6 +35,9 @@ By the state at the step's end (second table):
 Printed per class: steps, time covered, median step. The quasi-steady share bounds what
 a reduced sliding model entered at the quasi-steady state could save; the last column is
 the dual/decay step ratio if those steps cost nothing.
+
+By the automaton's mode the step lies in (third table): steps and time in grow_sq,
+grow_sqrt, hold, decay and slide, each with its share of the run's.
 """
 from __future__ import annotations
 
@@ -76,6 +79,17 @@ def by_interval(tr, t_end: float) -> dict:
     }
 
 
+def by_mode(tr, t_end: float) -> dict:
+    """Accepted steps and time per mode of the automaton (Trajectory.modes): steps are
+    cut at every mode change, so each lies in the mode in force at its start."""
+    starts = np.asarray(tr.mode_times, dtype=float)
+    names = np.asarray(tr.modes)
+    ends = np.append(starts[1:], t_end)
+    of_step = names[np.searchsorted(starts, tr.t[:-1], side="right") - 1]
+    return {m: (int((of_step == m).sum()), float((ends - starts)[names == m].sum()))
+            for m in dict.fromkeys(names)}
+
+
 def budget(mode: str, t_end: float, rtol: float, method: str | None = None) -> dict:
     sc = Scenario.paper(mode, "dual", t_end=t_end)
     opt = {"rtol": rtol} if method is None else {"rtol": rtol, "method": method}
@@ -94,7 +108,7 @@ def budget(mode: str, t_end: float, rtol: float, method: str | None = None) -> d
         "transient": near & ~(mismatch < QUASI_STEADY),
     }
     out = {"mode": mode, "steps": len(h), "decay_steps": decay_steps, "classes": {},
-           "intervals": by_interval(tr, t_end)}
+           "intervals": by_interval(tr, t_end), "modes": by_mode(tr, t_end)}
     for name, m in classes.items():
         out["classes"][name] = (int(m.sum()), float(h[m].sum()), float(np.median(h[m])) if m.any() else 0.0)
     return out
@@ -130,6 +144,12 @@ def main() -> None:
         print(f"| {mode} | all dual / decay | {b['steps']} / {b['decay_steps']} = "
               f"{b['steps'] / b['decay_steps']:.1f} | | without quasi-steady: "
               f"{(b['steps'] - qs) / b['decay_steps']:.1f} |")
+    print()
+    print("| mode | automaton mode | steps | share of the steps | time (s) | share of the time |")
+    print("|---|---|---:|---:|---:|---:|")
+    for b in runs:
+        for name, (n, T) in b["modes"].items():
+            print(f"| {b['mode']} | {name} | {n} | {n / b['steps']:.1%} | {T:.4g} | {T / args.t_end:.2%} |")
 
 
 if __name__ == "__main__":
