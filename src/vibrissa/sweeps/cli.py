@@ -26,8 +26,7 @@ from typing import Any, Callable, Iterator, Sequence, TextIO
 
 from vibrissa.model.parameters import ADAPTORS
 from vibrissa.options import (T_TRANSIENT, FloatRangeError, add_solver_arguments, check_count, cli_type,
-                              float_text,
-                              solver_options_from_args)
+                              float_text, solver_options_from_args)
 from vibrissa.provenance import udunits
 from vibrissa.scenario import PAPER_MODES, Scenario, read_scenario, scenario_fields
 from vibrissa.sweeps.grid import AxisError, axis_units, check_axes
@@ -207,7 +206,8 @@ def add_sweep_parsers(subparsers: Any, cmd_sweep: Callable[[argparse.Namespace],
     p.add_argument("--chunk", type=cli_type("--chunk", int), metavar="N",
                    help=f"points per batch and per saved part (default: about {LOCAL_CHUNK_SECONDS:g} s "
                         f"of work, {TARGET_SECONDS:g} s per task with --scheduler/--cluster)")
-    p.add_argument("--transient", type=cli_type("--transient", float), default=T_TRANSIENT, metavar="SECONDS",
+    p.add_argument("--transient", type=cli_type("--transient", float), default=T_TRANSIENT,
+                   metavar="SECONDS",
                    help=f"transient T_tr of the metrics (s; default {T_TRANSIENT:g})")
     p.add_argument("--quiet", action="store_true", help="no progress output")
     add_solver_arguments(p)
