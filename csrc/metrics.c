@@ -269,8 +269,25 @@ static void refine_peaks(met_acc *a, const hyb_view *v, const double *ts, int n,
         const met_spec *sp = &VIB_METRICS[k];
         met_one *m = &a->m[k];
         if (sp->kind != VIB_MK_MAX && sp->kind != VIB_MK_MAX_ABS) continue;
-        if (sp->late && ts[0] < a->transient) continue; /* the window's start: samples only */
         const met_objective o = {sp->signal, sp->kind == VIB_MK_MAX_ABS, 1.0};
+        if (sp->late && ts[0] < a->transient) {
+            if (!(ts[n - 1] > a->transient)) continue; /* before the window */
+            /* the substep straddles the window's start T_tr: its samples with T_tr among
+             * them (from the dense output: the maximum may lie there); those before T_tr
+             * only bracket */
+            double tt[R5_SMAX + 2], ff[R5_SMAX + 2];
+            int c = 0;
+            for (int i = 0; i < n; ++i) {
+                if (i > 0 && a->transient > ts[i - 1] && a->transient < ts[i]) {
+                    tt[c] = a->transient;
+                    ff[c++] = objective_at(v, &o, a->transient);
+                }
+                tt[c] = ts[i];
+                ff[c++] = objective(&o, i == 0 ? start : q[i - 1]);
+            }
+            m->value = refine_max(v, &o, tt, ff, c, a->transient, ts[n - 1], m->value);
+            continue;
+        }
         double f[R5_SMAX + 1];
         f[0] = objective(&o, start);
         for (int i = 1; i < n; ++i) f[i] = objective(&o, q[i - 1]);

@@ -68,6 +68,10 @@ def test_simulate_reruns_a_saved_scenario(tmp_path, capsys):
     saved, again = Trajectory.load(out), simulate(Scenario.from_json(path.read_text()))
     np.testing.assert_array_equal(saved.k, again.k)
     assert saved.scenario == again.scenario and saved.stats == again.stats
+    assert len(again.entries) != len(again.exits)  # so that the counts below tell them apart
+    assert (summary["entries"], summary["exits"], summary["decay_starts"]) == (
+        len(again.entries), len(again.exits), len(again.decay_starts))
+    assert summary["k_final"] == again.k[-1] and summary["t_end"] == again.t[-1]
 
 
 def test_simulate_out_must_name_a_trajectory_file(tmp_path, capsys):

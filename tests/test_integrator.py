@@ -225,3 +225,26 @@ def test_square_root_crossing_at_the_time_resolution_floor():
     r, _ = sqrt_crossing(1000.0, 1e-13)
     assert r["status"] == 1  # R5_STEP_TOO_SMALL
     assert abs(r["t_stop"] - (1000.0 + TAU)) < 1e-10
+
+
+@pytest.mark.parametrize("rtol", [1e-4, 1e-6, 1e-8])
+@pytest.mark.parametrize("mu, t_end", [(0.0, 20 * np.pi), (1.0, 20 * np.pi), (1e3, 2000.0)])
+def test_steps_are_those_of_scipys_radau_on_the_same_problem(mu, t_end, rtol):
+    """The step control costs what another implementation of the same method needs:
+    accepted steps within 0.8-1.25 of scipy's Radau (order 5, the same error norm and a
+    predictive controller) at equal tolerances, from the harmonic oscillator (mu = 0) to
+    the stiff relaxation oscillator (measured: 0.89-1.04). A controller that stays
+    accurate but takes many more (or fewer, less accurate) steps fails here."""
+    r, _, _ = run("vdp", [2.0, 0.0], t_end, rtol=rtol, atol=rtol, mu=mu)
+    assert r["status"] == 0
+
+    def f(t, y):
+        return [y[1], mu * (1 - y[0] ** 2) * y[1] - y[0]]
+
+    def jac(t, y):
+        return [[0.0, 1.0], [-2 * mu * y[0] * y[1] - 1.0, mu * (1 - y[0] ** 2)]]
+
+    ref = solve_ivp(f, (0.0, t_end), [2.0, 0.0], method="Radau", rtol=rtol, atol=rtol, jac=jac)
+    assert ref.success
+    ratio = r["stats"]["accepted"] / (len(ref.t) - 1)
+    assert 0.8 <= ratio <= 1.25, ratio

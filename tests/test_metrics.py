@@ -269,3 +269,30 @@ def test_gust_detectabilities_converge_with_the_tolerance(mode, adaptor):
         got = simulate(sc, metrics=True, rtol=1e-8, atol=1e-11, method=method).metrics
         for name in (m for m in ref if m.startswith("gust_")):
             assert got[name] == pytest.approx(ref[name], rel=1e-6), (method, name)
+
+
+def test_e_max_starts_at_the_transient_wherever_it_falls_in_a_step():
+    """e_max is the maximum on [T_tr, t_end] also where T_tr splits a step: the peak
+    refinement of that step must not reach before T_tr (it picked up ~8e-4 relative)."""
+    from vibrissa.simulation import simulate
+
+    sc = Scenario.paper("exploratory", "decay", t_end=3.0)
+    steps = simulate(sc).t
+    for T in np.linspace(0.05, 1.0, 40):
+        m = simulate(sc, metrics=True, transient=float(T)).metrics
+        tt = np.unique(np.concatenate([steps, np.linspace(T, sc.t_end, 200_001)]))
+        dense = np.max(np.abs(simulate(sc, t_eval=tt[tt >= T]).e))
+        assert m["e_max"] == pytest.approx(dense, rel=1e-6), T
+
+
+def test_fraction_outside_counts_from_the_transient_inside_an_excursion():
+    """A transient that falls inside an excursion counts only the part after it."""
+    from vibrissa.simulation import simulate
+
+    sc = Scenario.paper("passive", t_end=3.0)
+    outside = simulate(sc).intervals(inside=False)
+    a, b = outside[0]
+    T = a + 0.5 * (b - a)
+    m = simulate(sc, metrics=True, transient=T).metrics
+    expected = sum(max(0.0, min(y, sc.t_end) - max(x, T)) for x, y in outside) / (sc.t_end - T)
+    assert m["fraction_outside"] == pytest.approx(expected, abs=1e-12)

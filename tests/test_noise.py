@@ -39,3 +39,12 @@ def test_closed_form_bounds_hold_and_derivatives_are_consistent():
 def test_bad_arguments(kwargs, match):
     with pytest.raises(ValueError, match=match):
         Noise.smooth(**kwargs)
+
+
+def test_noise_exactly_at_the_bound_is_refused():
+    """Bound (8) is strict: sum |a_i| < lam."""
+    from vibrissa.scenario import Scenario
+
+    with pytest.raises(ValueError, match=r"bound \(8\)"):
+        Scenario(lam=0.2, noise=((0.2, 1.0, 0.0),))
+    assert Scenario(lam=0.2, noise=((0.19, 1.0, 0.0),)).noise == ((0.19, 1.0, 0.0),)

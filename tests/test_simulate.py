@@ -67,6 +67,21 @@ def test_grazes_inside_one_step_are_found(excess):
     np.testing.assert_allclose(tr.entries[1:], entries, atol=1e-9)
 
 
+@pytest.mark.parametrize("rtol", [1e-4, 1e-6])
+@pytest.mark.parametrize("excess", [1e-5, 1e-7])
+def test_grazes_are_found_wherever_they_fall_in_the_step(rtol, excess):
+    """The same grazes at 31 reference frequencies and loose tolerances, so that the peaks
+    fall at every place between a step's samples (a graze search that skipped one of
+    its sub-intervals missed every exit of some of these runs)."""
+    A = 0.2 + excess
+    for f in np.linspace(0.5, 2.0, 31):
+        tr = simulate(frozen_plant("monotone", ref_amp=A, ref_freq=float(f)), rtol=rtol, atol=1e-12,
+                      hysteresis=0.0)
+        exits, _ = crossings(A, float(f), 0.2, 3.0)
+        assert len(tr.exits) == len(exits), (f, rtol, excess)
+        np.testing.assert_allclose(tr.exits, exits, atol=1e-8)
+
+
 def test_decay_starts_after_dwell_and_exponent_switches():
     # dwell 0.1 s is shorter than the stay inside (0.232 s per half period): decay
     # starts exactly t_d after every entry; the dual law switches exponent at lam + 0.05
@@ -418,3 +433,28 @@ def test_simulate_many_checks_every_plant_before_any_run(monkeypatch):
         with pytest.raises(ValueError, match="is not of class"):
             simulate_many(order, workers=1)
     assert calls == []
+
+
+def test_t_eval_at_an_event_time_holds_the_new_modes_outputs():
+    """docs/hybrid.md, "Outputs at events": at an event the outputs are the right limit,
+    also where a t_eval time is the event time (u jumps where decay starts)."""
+    sc = Scenario.paper("exploratory", "decay", t_end=10.0)
+    tr = simulate(sc)
+    te = tr.decay_starts[0]
+    at = np.flatnonzero(tr.t == te)
+    ev = simulate(sc, t_eval=np.array([0.0, te, sc.t_end]))
+    assert ev.u[1] == pytest.approx(tr.u[at[-1]], rel=1e-12)
+    # the jump is real: just before the event the old mode's u is measurably different
+    before = simulate(sc, t_eval=np.array([0.0, np.nextafter(te, 0.0), sc.t_end]))
+    assert abs(before.u[1] - ev.u[1]) > 1e-3 * abs(ev.u[1])
+
+
+def test_a_failed_runs_intervals_end_where_it_stopped():
+    sc = Scenario.paper("foveal", "dual", t_end=1.0)
+    with pytest.raises(SimulationError) as info:
+        simulate(sc, t_eval=np.linspace(0.0, 1.0, 101), max_steps=300)
+    part = info.value.trajectory
+    assert 0.0 < info.value.t < 1.0
+    ends = [b for _, b in part.intervals(inside=True) + part.intervals(inside=False)]
+    computed = part.t[np.isfinite(part.phi)]
+    assert max(ends) == computed[-1] <= info.value.t  # the last computed state, not t_end

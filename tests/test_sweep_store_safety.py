@@ -590,3 +590,34 @@ def test_finished_files_of_every_kind_resume_with_their_digest(backend, tmp_path
         first = run(out)
         again = run(out, resume=True)
         assert again.attrs[store.DIGEST_ATTR] == first.attrs[store.DIGEST_ATTR]
+
+
+def test_a_part_of_another_sweep_is_refused_on_resume_though_the_manifest_is_ours(backend, tmp_path):
+    """A part copied in from another sweep's folder (same point range, another sweep id)
+    is named and refused before any computation, with the manifest intact."""
+    ours, theirs = tmp_path / "ours.zarr", tmp_path / "theirs.zarr"
+    names = interrupted(ours, backend)
+    backend.on_call = _crash_on(backend.calls + 3)
+    with pytest.raises(RuntimeError, match="machine on fire"):
+        sweep(BASE, out=theirs, chunk=4, gamma=[11.0, 21.0, 31.0, 41.0], sigma=AXES["sigma"])
+    backend.on_call = None
+    assert parts(theirs) == names
+    (store.parts_dir(ours) / names[0]).write_bytes((store.parts_dir(theirs) / names[0]).read_bytes())
+    calls = backend.calls
+    with pytest.raises(SweepStoreError, match="written by a different sweep"):
+        sweep(BASE, out=ours, resume=True, chunk=4, **AXES)
+    assert backend.calls == calls
+
+
+def test_a_changed_text_value_of_a_finished_file_is_found_by_its_digest(backend, tmp_path):
+    """The digest covers the text variables too (the failure messages)."""
+    backend.fail_point = lambda s: s.gamma == 20
+    out = tmp_path / "s.nc"
+    sweep(BASE, out=out, **AXES)
+    ds = store.open_dataset(out)
+    failed = np.argwhere(ds.status.values != 0)[0]
+    ds["message"].values[tuple(failed)] = "something else"
+    out.unlink()
+    ds.to_netcdf(out, engine="h5netcdf")
+    with pytest.raises(SweepStoreError, match=r"is damaged: its values do not match the digest"):
+        sweep(BASE, out=out, resume=True, **AXES)
