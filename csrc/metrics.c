@@ -70,7 +70,11 @@ int met_init(met_acc *a, const double *p, double t_end, double transient) {
             a->failed_alloc = 1;
             return -1;
         }
-        if (sp->kind == VIB_MK_GUST && m->nwin > 0) m->alias = windows_alias(a, k);
+        if (sp->kind == VIB_MK_GUST && m->nwin > 0 && (m->alias = windows_alias(a, k)) >= 0) {
+            free(m->wmin); /* its ranges are read from the alias */
+            free(m->wmax);
+            m->wmin = m->wmax = NULL;
+        }
     }
     return 0;
 }
@@ -418,8 +422,8 @@ int met_observe(void *ctx, const hyb_view *v) {
  * over the windows count as zero; 0 when q is constant everywhere, inf when only the
  * gust moves it. */
 static double detectability(const met_acc *a, const met_one *m) {
-    if (m->nwin < 2 || !m->wmin) return NAN;
     const met_one *src = m->alias >= 0 ? &a->m[m->alias] : m; /* where the ranges are */
+    if (m->nwin < 2 || !src->wmin) return NAN;
     double ref = -INFINITY, qmax = 0.0;
     for (long j = 0; j < m->nwin; ++j) {
         const double lo = src->wmin[j], hi = src->wmax[j];

@@ -339,8 +339,8 @@ def sweep_request(args: argparse.Namespace) -> tuple[Scenario, dict[str, list[An
             raise ValueError(f"--noise-bound / --noise-band / --noise-count: {exc}") from None
     elif args.noise_bound is not None:
         raise ValueError("--noise-bound needs --noise-seed (the seeds of the noise dimension)")
-    try:
-        check_axes(base, axes, noise)  # here, to name the flag of a refused axis
+    try:  # before a dask cluster starts, naming the flag (sweep() checks again, for the API)
+        check_axes(base, axes, noise)
     except AxisError as exc:
         raise ValueError(f"--{_dashed(exc.axis)}{exc.detail}") from None
     return base, axes, noise

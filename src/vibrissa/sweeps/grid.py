@@ -36,7 +36,6 @@ MAX_POINTS = 10**7
 _FIELDS = frozenset(scenario_fields())
 
 
-
 class AxisError(ValueError):
     """A refused sweep axis: ``axis``, its name, and ``detail``, the reason, worded to follow
     the name (``": value 0.0 is invalid: ..."``, ``" is empty"``); the command line names
