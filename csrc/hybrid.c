@@ -131,6 +131,14 @@ static int field_jac(void *ctx, double t, const double *x, double *J) {
     return T ? vib_jac_T(c->chart, c->mode, T, x, c->p, c->sigma, J) : -1;
 }
 
+/* The error norm's floors at (t, x) in the current chart and mode (r5_floor): none (-2)
+ * unless the mode's law oscillates about a sliding offset in a chart with s'. */
+static int field_floor(void *ctx, double t, const double *x, double *w) {
+    field_ctx *c = ctx;
+    const double *T = field_time(c, t);
+    return T ? vib_floor_T(c->chart, c->mode, T, x, c->p, c->sigma, w) : -1;
+}
+
 /* Switching functions at (t, x) with the clocks, from the cached time signals. */
 static int field_switch(field_ctx *c, double t, const double *x, const double *clk, double *g) {
     const double *T = field_time(c, t);
@@ -463,6 +471,7 @@ static int run_start(run *R, const double *x0, const r5_options *opt) {
                      "give NaN or inf in the plant's equations or the controller)", 0, 0);
         return HYB_BAD_INPUT;
     }
+    if (R->cfg->floors) R->s->floor = field_floor;
     if (R->obs) {
         hyb_view v = {.kind = HYB_OBS_START, .t0 = 0.0, .t1 = 0.0, .mode = R->mode, .x0 = x0,
                       .x1 = x0, .event = 0, .new_mode = R->mode, .p = R->p, .solver = R->s,

@@ -105,6 +105,7 @@ typedef struct {
     double h_init;       /* first step, <= 0: automatic */
     int chart;           /* coordinates: index into VIB_CHARTS, or -1 for the automaton's own */
     unsigned events_off; /* bit e set: event code e is never watched (a run option off) */
+    int floors;          /* 1: the error norm takes the charts' rate floors (vib_floor_T) */
     int stages;          /* Radau IIA stages: 3 (order 5) or 5 (order 9) */
     const volatile int *cancel; /* NULL, or a flag another thread may set: the run stops
                                  * after the current step with HYB_INTERRUPTED */

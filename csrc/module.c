@@ -385,25 +385,28 @@ PyDoc_STRVAR(simulate_batch_doc,
 "every run stops after its current step with status 'interrupted'. sigint (default False,\n"
 "main thread only): during the call a SIGINT sets cancel[0] = 1 instead of reaching\n"
 "Python's handler (restored afterwards). events_off (default 0): bit e set switches event\n"
-"code e off (never watched). stages (required, a keyword): Radau IIA with 3 stages\n"
-"(order 5) or 5 (order 9); vibrissa.options.METHODS maps the method names to them.\n"
+"code e off (never watched). floors (default 1): 0 switches the charts' rate floors of the\n"
+"error norm off (vibrissa.model.charts.RATE_FLOOR_OPTION). stages (required, a keyword):\n"
+"Radau IIA with 3 stages (order 5) or 5 (order 9); vibrissa.options.METHODS maps the\n"
+"method names to them.\n"
 "Results do not depend on nthreads.");
 
 static PyObject *simulate_batch(PyObject *self, PyObject *args, PyObject *kw) {
     static char *kwlist[] = {"params", "adaptors", "x0", "t_end", "t_eval", "rtol", "atol",
                              "hysteresis", "max_steps", "k_max", "max_events", "nthreads",
-                             "transient", "chart", "cancel", "sigint", "events_off", "stages", NULL};
+                             "transient", "chart", "cancel", "sigint", "events_off", "stages", "floors",
+                             NULL};
     PyObject *o_params, *o_adapt, *o_x0, *o_teval, *o_tend;
     double rtol, atol, hyst, k_max;
     long long max_steps, max_events;
     int nthreads;
     PyObject *o_transient = Py_None, *o_cancel = Py_None;
-    int chart = -1, sigint = 0, stages = 0; /* 0: not given */
+    int chart = -1, sigint = 0, stages = 0, floors = 1; /* stages 0: not given */
     unsigned int events_off = 0;
-    if (!PyArg_ParseTupleAndKeywords(args, kw, "OOOOOdddLdLi|OiOpIi", kwlist, &o_params, &o_adapt, &o_x0,
+    if (!PyArg_ParseTupleAndKeywords(args, kw, "OOOOOdddLdLi|OiOpIip", kwlist, &o_params, &o_adapt, &o_x0,
                                      &o_tend, &o_teval, &rtol, &atol, &hyst, &max_steps, &k_max,
                                      &max_events, &nthreads, &o_transient, &chart, &o_cancel, &sigint,
-                                     &events_off, &stages))
+                                     &events_off, &stages, &floors))
         return NULL;
     if (stages == 0) {
         PyErr_SetString(PyExc_TypeError, "simulate_batch() needs stages=3 or stages=5 (the method's "
@@ -518,7 +521,7 @@ static PyObject *simulate_batch(PyObject *self, PyObject *args, PyObject *kw) {
     b.transient = transient;
     b.cfg = (hyb_config){.rtol = rtol, .atol = atol, .hysteresis = hyst, .k_max = k_max,
                          .max_steps = (long)max_steps, .max_events = (long)max_events,
-                         .h_init = 0.0, .chart = chart, .events_off = events_off, .stages = stages,
+                         .h_init = 0.0, .chart = chart, .events_off = events_off, .floors = floors, .stages = stages,
                          .cancel = bc.held ? (const volatile int *)bc.view.buf : NULL};
     b.n_points = N;
     b.out = calloc(N > 0 ? (size_t)N : 1, sizeof(point_out));

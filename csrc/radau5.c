@@ -610,7 +610,7 @@ static double estimate_error(r5_solver *s, double t0, const double *y0, const do
         ez[i] = acc;
         v[i] = g0 * h * f0[i] + ez[i];
         double y1 = y0[i] + z[(ns - 1) * n + i];
-        scal[i] = s->atol_int[i] + s->rtol_int * fmax(fabs(y0[i]), fabs(y1));
+        scal[i] = s->atol_int[i] + s->rtol_int * fmax(fmax(fabs(y0[i]), fabs(y1)), s->wfloor[i]);
     }
     /* I - h g0 J = h g0 (gam/h I - J) with gam = 1/g0: reuse the real factor */
     const double sc = 1.0 / (h * g0);
@@ -774,6 +774,18 @@ static int tiny_step(r5_solver *s, double t_stop, double h) {
     return R5_OK;
 }
 
+/* step_floors: the error norm's floors w at the current point (0 without r5_floor, or
+ * where it fails or gives a value that is not finite). */
+static void step_floors(r5_solver *s) {
+    const int n = s->n;
+    if (!s->floor || s->floor(s->ctx, s->t, s->y, s->wfloor) != 0) {
+        memset(s->wfloor, 0, sizeof(double) * n);
+        return;
+    }
+    for (int i = 0; i < n; ++i)
+        if (!(isfinite(s->wfloor[i]) && s->wfloor[i] > 0.0)) s->wfloor[i] = 0.0;
+}
+
 int r5_step(r5_solver *s, double t_stop) {
     if (s->status != R5_OK) return s->status;
     const int n = s->n, ns = s->tab.s;
@@ -783,6 +795,7 @@ int r5_step(r5_solver *s, double t_stop) {
     int at_floor = 0;  /* a step at the floor was attempted in this call */
     s->hit_stop = 0;
     if (!(s->h > 0.0)) s->h = r5_initial_step(s, t_stop - s->t);
+    step_floors(s);
     const double nmax = (double)(2 * s->opt.newton_max);
     for (;;) {
         if (s->st.steps >= s->opt.max_steps) return s->status = R5_MAX_STEPS;

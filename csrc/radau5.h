@@ -23,10 +23,12 @@
  *     solution's smoothness: where the field is not smooth (the square-root law where s
  *     reaches 0) the embedded estimate of the 5-stage method alone let errors of 13x rtol
  *     through, the larger of the two keeps them below rtol (tests/test_radau_stages.py);
- *   - mixed error norm sqrt(mean((err_i / (atol_i + rtol max(|y0_i|, |y1_i|)))^2)), with
- *     rtol and atol taken literally (as scipy's Radau does; Hairer's RADAU5 relaxes them
- *     to 0.1 rtol^(2/3), which on the closed loop gave ~10x the error of scipy at the
- *     same rtol);
+ *   - mixed error norm sqrt(mean((err_i / (atol_i + rtol max(|y0_i|, |y1_i|, w_i)))^2)),
+ *     with rtol and atol taken literally (as scipy's Radau does; Hairer's RADAU5 relaxes
+ *     them to 0.1 rtol^(2/3), which on the closed loop gave ~10x the error of scipy at
+ *     the same rtol); w_i >= 0 an optional floor of the component's size, from the
+ *     caller's r5_floor at the step's start (0 without one: a component whose size
+ *     oscillates through 0 about a scale the caller knows is weighed against that scale);
  *   - step control h_new = h * fac * err^{-1/(s+1)} with the Newton-dependent safety factor,
  *     limits, and the predictive (Gustafsson) controller;
  *   - Newton divergence or a non-finite right-hand side shrinks the step;
@@ -55,6 +57,10 @@
  * is retried smaller). */
 typedef int (*r5_fun)(void *ctx, double t, const double *y, double *f);
 typedef int (*r5_jac)(void *ctx, double t, const double *y, double *J);
+/* Optional floors w of the components' sizes in the error norm at (t, y), the start of a
+ * step. Return 0 on success; otherwise, or for a w_i that is not finite, there is no
+ * floor (w_i = 0). */
+typedef int (*r5_floor)(void *ctx, double t, const double *y, double *w);
 
 enum r5_status {
     R5_OK = 0,
@@ -115,6 +121,7 @@ typedef struct {
     int n;
     r5_fun f;
     r5_jac jac;
+    r5_floor floor;           /* NULL: no floors (set after r5_init; may change between steps) */
     void *ctx;
     r5_options opt;
     r5_stats st;
@@ -142,6 +149,7 @@ typedef struct {
 
     /* controller and Newton memory */
     double rtol_int, atol_int[R5_NMAX]; /* tolerances the error estimate is held to */
+    double wfloor[R5_NMAX];   /* the floors w at the current step's start */
     double faccon, theta, h_acc, err_acc, fnewt;
     int gus_ok;               /* predictive controller has history */
     int first;                /* no step accepted since init/reset */

@@ -86,21 +86,26 @@ class Mode:
 
     ``law(s, k, par, jacobian_form)`` returns kdot (N m/(rad s)); ``jacobian_form`` asks
     for the expression whose derivative the Newton Jacobian uses (it may regularise a
-    law that is not differentiable at s = 0)."""
+    law that is not differentiable at s = 0). ``oscillates``: the law makes s oscillate
+    about a sliding offset just outside the tube (the square-root law), so a chart with
+    s' as a component weighs its error against the oscillation's speed scale
+    (:data:`vibrissa.model.charts.OSCILLATION_RATE_SCALE`)."""
 
     name: str
     law: Callable
     inside: bool
     formula: str
+    oscillates: bool = False
 
 
 #: Every mode, in the order of the integer codes of the generated C.
 MODES: tuple[Mode, ...] = (
     Mode("grow_sq", _grow_sq, False, "gamma s^2"),
-    Mode("grow_sqrt", _grow_sqrt, False, "gamma sqrt(s)"),
+    Mode("grow_sqrt", _grow_sqrt, False, "gamma sqrt(s)", oscillates=True),
     Mode("hold", _hold, True, "0"),
     Mode("decay", _decay, True, "-sigma k"),
-    Mode("slide", _grow_sqrt, False, "gamma sqrt(s), the oscillation about the sliding offset not resolved"),
+    Mode("slide", _grow_sqrt, False, "gamma sqrt(s), the oscillation about the sliding offset not resolved",
+         oscillates=True),
 )
 MODE_INDEX: dict[str, int] = {m.name: i for i, m in enumerate(MODES)}
 

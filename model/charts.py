@@ -88,6 +88,25 @@ TUBE_ATOL_MIN = 1e-13
 #: and k converging with rtol, at 0.5 % more steps than 10 rtol.
 SLIDE_RESOLUTION = 1.0
 
+#: In a mode whose law oscillates about a sliding offset (:attr:`Mode.oscillates
+#: <vibrissa.model.automaton.Mode>`: the square-root law), the tube chart weighs the error
+#: of s' against rtol max(|s'|, OSCILLATION_RATE_SCALE omega s) (plus its atol) instead of
+#: rtol |s'|, omega the oscillation's frequency (:func:`oscillation_omega`): omega s is
+#: the speed of an oscillation of amplitude s about the offset, so s' is resolved as
+#: finely as s is (to rtol of it) rather than to rtol of its own size, which the decaying
+#: oscillation makes ever smaller. The error norm takes the floor at each step's start.
+#: Measured over 40 s (docs/hybrid.md, "Coordinates"): at 0.1 the nine paper cases have
+#: the same entries, exits and decay starts at every rtol from 3e-6 to 1e-10 as without
+#: it, in 20-26 % fewer steps at rtol 1e-6 (two-exponent adaptor); at 0.3 the foveal case
+#: gains a touch at rtol 3e-6 (1291 entries against 1292), at 1 it loses one at 1e-6.
+OSCILLATION_RATE_SCALE = 0.1
+
+#: The run option (:class:`vibrissa.options.SolverOptions`) whose value "off" switches the
+#: rate floors off with the slide mode: ``sliding="off"`` resolves the oscillation about
+#: the sliding offset throughout, s' to rtol of its own size (the unreduced integration,
+#: for comparisons).
+RATE_FLOOR_OPTION = "sliding"
+
 #: Floor of s under the square root of omega (rad): keeps the slide chart's maps finite
 #: where the runtime evaluates them outside their domain (s <= 0, never integrated).
 SLIDE_S_MIN = 1e-300
@@ -134,7 +153,10 @@ class Chart:
     charts): x in the tube chart's coordinates on the same side and back, without the
     physical state in between. The runtime changes between two such charts through them:
     e = sigma (lam + s) keeps s only to the rounding of lam (2.8e-17 rad at lam = 0.2
-    rad), while the sliding offset goes down to 1e-20 rad before the slide hands back."""
+    rad), while the sliding offset goes down to 1e-20 rad before the slide hands back.
+    ``rate_floor(x, sig, sigma, par, lay)``: per component a floor of the size the error
+    norm weighs it by, rtol max(|x_i|, floor_i) (in the modes whose law oscillates, see
+    :data:`OSCILLATION_RATE_SCALE`; None: no floor)."""
 
     name: str
     sided: bool
@@ -151,6 +173,7 @@ class Chart:
     selectable: bool = True
     to_tube: Callable | None = None
     from_tube: Callable | None = None
+    rate_floor: Callable | None = None
 
     def applies(self, lay) -> bool:
         """Whether the chart can describe the states of the layout's plant."""
@@ -203,6 +226,15 @@ def _tube_point(x, sig, sigma, par, lay):
     return Point(q, dq, x[2 * n], e, de, dist)
 
 
+def _tube_rate_floor(x, sig, sigma, par, lay):
+    # OSCILLATION_RATE_SCALE omega s in the s' slot, 0 in the others (0 for s <= 0)
+    n, j = lay.n, lay.output_coordinate
+    pt = _tube_point(x, sig, sigma, par, lay)
+    s = ca.fmax(pt.s, 0)
+    scale = OSCILLATION_RATE_SCALE * oscillation_omega(s, pt.q, par, lay) * s
+    return ca.vertcat(*[scale if i == n + j else 0 * s for i in range(lay.nx)])
+
+
 def _tube_rates(x, sig, sigma, par, lay, qdd, kdot):
     n, j = lay.n, lay.output_coordinate
     dq = _replace(x[n:2 * n], j, x[n + j])
@@ -216,10 +248,11 @@ def _tube_from_physical(xp, sig, sigma, par, lay):
     return _replace(_replace(xp, j, sigma * e - par["lam"]), n + j, sigma * de)
 
 
-def _slide_omega(s, q, par, lay):
+def oscillation_omega(s, q, par, lay):
     """omega = sqrt(kappa G lam gamma / (2 sqrt(s))) (rad/s), the frequency of the
     square-root law's oscillation about the sliding offset s, with G = d y''/d u the
-    high-frequency gain at the coordinates q."""
+    high-frequency gain at the coordinates q (the slide chart's scale of s', and the
+    tube chart's error weight of s' in the modes whose law oscillates)."""
     u = ca.SX.sym("u_G")
     acc = lay.plant.acceleration(par, q, ca.SX.zeros(lay.n), 0, u)[lay.output_coordinate]
     G = ca.substitute(ca.jacobian(acc, u), u, 0)
@@ -253,7 +286,7 @@ def settle_margin(pt: Point, sdd, par, lay):
     a relative difference in [-1, 1]; -1 for s < SLIDE_SETTLE_MIN or omega = 0."""
     s = pt.s
     ds = ca.sign(pt.e) * pt.de
-    om = _slide_omega(s, pt.q, par, lay)
+    om = oscillation_omega(s, pt.q, par, lay)
     # A <= SLIDE_SETTLE s, multiplied by omega^2 (no division: finite for every omega)
     lhs, rhs = SLIDE_SETTLE * s * om**2, ca.sqrt(sdd**2 + (om * ds) ** 2)
     margin = (lhs - rhs) / ca.fmax(ca.fmax(lhs, rhs), SLIDE_S_MIN)
@@ -264,7 +297,7 @@ def slide_keep(pt: Point, par, lay):
     """> 0 while the slide mode's conditions hold, s > SLIDE_FLOOR and |s'| <
     SLIDE_W_BACK omega s (the smaller of the two margins, dimensionless)."""
     s = ca.fmax(pt.s, SLIDE_S_MIN)
-    slow, fast = ca.fabs(pt.de), SLIDE_W_BACK * _slide_omega(s, pt.q, par, lay) * s
+    slow, fast = ca.fabs(pt.de), SLIDE_W_BACK * oscillation_omega(s, pt.q, par, lay) * s
     return ca.fmin(pt.s / SLIDE_FLOOR - 1, (fast - slow) / ca.fmax(ca.fmax(fast, slow), SLIDE_S_MIN))
 
 
@@ -273,7 +306,7 @@ def _slide_point(x, sig, sigma, par, lay):
     s = ca.exp(x[j])
     e = sigma * (lam + s)
     q = _replace(x[0:n], j, sig["y_ref"] - sig["n"] + e)
-    ds = x[n + j] * _slide_omega(s, q, par, lay) * s
+    ds = x[n + j] * oscillation_omega(s, q, par, lay) * s
     de = sigma * ds
     dq = _replace(x[n:2 * n], j, sig["dy_ref"] - sig["dn"] + de)
     return Point(q, dq, x[2 * n], e, de, s)
@@ -285,7 +318,7 @@ def _slide_rates(x, sig, sigma, par, lay, qdd, kdot):
     s, ds, w = pt.s, sigma * pt.de, x[n + j]
     # omega's rate along the motion, from its partial derivatives in s and q
     s_sym, q_sym = ca.SX.sym("s_w"), ca.SX.sym("q_w", n)
-    om_sym = _slide_omega(s_sym, q_sym, par, lay)
+    om_sym = oscillation_omega(s_sym, q_sym, par, lay)
     dom_sym = ca.jacobian(om_sym, s_sym) * ds + ca.mtimes(ca.jacobian(om_sym, q_sym), pt.dq)
     om, dom = (ca.substitute(v, ca.vertcat(s_sym, q_sym), ca.vertcat(s, pt.q)) for v in (om_sym, dom_sym))
     sdd = sigma * (qdd[j] - sig["ddy_ref"] + sig["ddn"])
@@ -298,7 +331,7 @@ def _slide_from_tube(xt, sig, sigma, par, lay):
     n, j = lay.n, lay.output_coordinate
     pt = _tube_point(xt, sig, sigma, par, lay)
     s = ca.fmax(xt[j], SLIDE_S_MIN)
-    w = xt[n + j] / (_slide_omega(s, pt.q, par, lay) * s)
+    w = xt[n + j] / (oscillation_omega(s, pt.q, par, lay) * s)
     return _replace(_replace(xt, j, ca.log(s)), n + j, w)
 
 
@@ -326,7 +359,7 @@ CHARTS: tuple[Chart, ...] = (
           (TUBE_HYSTERESIS_SCALE[0], TUBE_HYSTERESIS_SCALE[1], TUBE_HYSTERESIS_SCALE[2]), True, TUBE_ATOL_MIN,
           _tube_point, _tube_rates, _tube_from_physical,
           lambda x, sig, sigma, par, lay: x[lay.output_coordinate] + (1 + SIDE_FLIP) * par["lam"],
-          to_tube=_same, from_tube=_same),
+          to_tube=_same, from_tube=_same, rate_floor=_tube_rate_floor),
     Chart("slide", True, "(q, q', k) with y, y' replaced by ln s, w = s' / (omega s); s = sigma e - lam > 0",
           (1.0, 1.0, TUBE_ATOL_SCALE[2]), (0.0, 0.0, 0.0), True, TUBE_ATOL_MIN,
           _slide_point, _slide_rates, _slide_from_physical,

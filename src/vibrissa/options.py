@@ -257,10 +257,12 @@ class SolverOptions:
         "integration method: Radau IIA of order 5 (3 stages) or of order 9 (5 stages: fewer, "
         "costlier steps; the faster one from rtol 1e-6 to 1e-10, not below 1e-11)")
     # docs/hybrid.md, "The slide mode": 'off' resolves the two-exponent law's oscillation
-    # about its sliding offset throughout (the unreduced integration, for comparisons).
+    # about its sliding offset throughout, s' to rtol of its own size (the unreduced
+    # integration, for comparisons).
     sliding: str = _choice(
         "on", ("on", "off"),
-        "two-exponent adaptor: stop resolving the oscillation about the sliding offset once it has "
+        "two-exponent adaptor: resolve the oscillation about the sliding offset as finely as the "
+        "offset (s' weighed against the oscillation's speed) and stop resolving it once it has "
         "decayed (the slide mode), or resolve it throughout")
 
     def __post_init__(self) -> None:

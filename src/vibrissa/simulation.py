@@ -85,13 +85,16 @@ def core_keywords(options: SolverOptions) -> dict[str, int]:
     """The options ``_core.simulate_batch`` takes as keywords: ``chart``, the chart code
     of ``coordinates`` (-1: each automaton's own), ``events_off``, the bits of the
     event codes whose run option (:attr:`vibrissa.model.automaton.Event.option`) is off,
-    and ``stages``, the Radau IIA stage count of ``method``."""
-    from .model.charts import CHART_INDEX
+    ``floors``, 0 where the charts' rate floors are off (their run option
+    :data:`vibrissa.model.charts.RATE_FLOOR_OPTION`), and ``stages``, the Radau IIA stage
+    count of ``method``."""
+    from .model.charts import CHART_INDEX, RATE_FLOOR_OPTION
     from .options import METHODS
 
     off = sum(1 << _A.EVENT_INDEX[ev.name] for ev in _A.EVENTS if ev.option and getattr(options, ev.option) == "off")
     return {"chart": -1 if options.coordinates == "auto" else CHART_INDEX[options.coordinates],
-            "events_off": off, "stages": METHODS[options.method]}
+            "events_off": off, "floors": int(getattr(options, RATE_FLOOR_OPTION) != "off"),
+            "stages": METHODS[options.method]}
 
 
 def _check_t_eval(t_eval, t_end: float) -> np.ndarray | None:
