@@ -55,7 +55,7 @@ def test_the_slide_follows_the_unreduced_law_with_its_events(unreduced, rtol):
 
 def test_the_slide_takes_fewer_steps():
     on, off = simulate(SC, rtol=1e-6, t_eval=[]), simulate(SC, rtol=1e-6, t_eval=[], sliding="off")
-    assert on.stats["accepted"] < 0.9 * off.stats["accepted"]   # 34 746 against 43 419
+    assert on.stats["accepted"] < 0.9 * off.stats["accepted"]   # 26 531 against 43 481
 
 
 def test_the_slide_chart_holds_outside_the_tube_only():
