@@ -44,8 +44,8 @@ def test_sliding_off_never_slides():
 
 @pytest.mark.parametrize("rtol", [1e-6, 1e-8, 1e-10])
 def test_the_slide_follows_the_unreduced_law_with_its_events(unreduced, rtol):
-    """Same events, and k(t_end) within rtol of the unreduced law (2.2e-9, 6e-11, 1.3e-13
-    measured): the error shrinks with rtol."""
+    """Same events, and k(t_end) within rtol of the unreduced law (1.2e-9, 6.4e-11, 1.2e-13
+    measured with the rate floor): the error shrinks with rtol."""
     tr = simulate(SC, rtol=rtol)
     for name in ("entries", "exits"):
         np.testing.assert_allclose(getattr(tr, name), getattr(unreduced, name), rtol=0, atol=1e-6)
