@@ -95,10 +95,10 @@ SLIDE_RESOLUTION = 1.0
 #: the speed of an oscillation of amplitude s about the offset, so s' is resolved as
 #: finely as s is (to rtol of it) rather than to rtol of its own size, which the decaying
 #: oscillation makes ever smaller. The error norm takes the floor at each step's start.
-#: Measured over 40 s (docs/hybrid.md, "Coordinates"): at 0.1 the nine paper cases have
-#: the same entries, exits and decay starts at every rtol from 3e-6 to 1e-10 as without
-#: it, in 20-26 % fewer steps at rtol 1e-6 (two-exponent adaptor); at 0.3 the foveal case
-#: gains a touch at rtol 3e-6 (1291 entries against 1292), at 1 it loses one at 1e-6.
+#: Measured over 40 s (docs/hybrid.md, "Coordinates"): at 0.1 the three two-exponent
+#: paper cases have the same entries, exits and decay starts at every rtol from 3e-6 to
+#: 1e-10 as without it, in 20-28 % fewer steps at rtol 1e-6; at 0.3 the foveal case loses
+#: a touch at rtol 3e-6 (1291 entries against 1292), at 1 one at 1e-6.
 OSCILLATION_RATE_SCALE = 0.1
 
 #: The run option (:class:`vibrissa.options.SolverOptions`) whose value "off" switches the
