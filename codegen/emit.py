@@ -195,9 +195,8 @@ def _model_source(lay: P.Layout, functions: list[ca.Function]) -> str:
              "                const double *clk, double sigma, double *g) {",
              "  if (chart < 0 || chart >= VIB_NCHARTS) return -1;",
              "  return call(check_table[chart], &t, T, x, p, clk, &sigma, g);", "}", ""]
-    modes = {m.name: m for m in A.MODES}
-    rows = ",\n".join("  {" + ", ".join(f"vib_casadi_floor_{c.name}" if c.rate_floor and modes[m].oscillates
-                                         else "0" for m in P.MODES) + "}"
+    rows = ",\n".join("  {" + ", ".join(f"vib_casadi_floor_{c.name}" if c.rate_floor and m.oscillates
+                                         else "0" for m in A.MODES) + "}"
                        for c in charts.charts_of(lay))
     body += [f"static const vib_casadi_fn floor_table[VIB_NCHARTS][VIB_NMODES] = {{\n{rows}}};", "",
              "int vib_floor_T(int chart, int mode, const double *T, const double *x, const double *p,",

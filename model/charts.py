@@ -228,11 +228,10 @@ def _tube_point(x, sig, sigma, par, lay):
 
 def _tube_rate_floor(x, sig, sigma, par, lay):
     # OSCILLATION_RATE_SCALE omega s in the s' slot, 0 in the others (0 for s <= 0)
-    n, j = lay.n, lay.output_coordinate
     pt = _tube_point(x, sig, sigma, par, lay)
     s = ca.fmax(pt.s, 0)
     scale = OSCILLATION_RATE_SCALE * oscillation_omega(s, pt.q, par, lay) * s
-    return ca.vertcat(*[scale if i == n + j else 0 * s for i in range(lay.nx)])
+    return _replace(0 * x, lay.n + lay.output_coordinate, scale)
 
 
 def _tube_rates(x, sig, sigma, par, lay, qdd, kdot):
