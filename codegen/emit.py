@@ -123,6 +123,8 @@ def _model_header(lay: P.Layout, functions: list[ca.Function]) -> str:
               " * or the mode's law does not oscillate about a sliding offset */",
               "int vib_floor_T(int chart, int mode, const double *T, const double *x, const double *p,",
               "                double sigma, double *floor);",
+              "/* 1 where vib_floor_T has floors for the chart and mode, 0 elsewhere */",
+              "int vib_has_floor(int chart, int mode);",
               "/* the side function: the runtime flips sigma where it is < 0 */",
               "int vib_side_T(int chart, const double *T, const double *x, const double *p, double sigma,",
               "               double *side);",
@@ -203,7 +205,10 @@ def _model_source(lay: P.Layout, functions: list[ca.Function]) -> str:
              "                double sigma, double *floor) {",
              "  if (chart < 0 || chart >= VIB_NCHARTS || mode < 0 || mode >= VIB_NMODES) return -1;",
              "  if (!floor_table[chart][mode]) return -2;",
-             "  return call(floor_table[chart][mode], T, x, p, &sigma, 0, 0, floor);", "}", ""]
+             "  return call(floor_table[chart][mode], T, x, p, &sigma, 0, 0, floor);", "}", "",
+             "int vib_has_floor(int chart, int mode) {",
+             "  return chart >= 0 && chart < VIB_NCHARTS && mode >= 0 && mode < VIB_NMODES && floor_table[chart][mode];",
+             "}", ""]
     for kind in ("totube", "fromtube"):
         body += [f"static const vib_casadi_fn {kind}_table[VIB_NCHARTS] = {{"
                  + ", ".join(f"vib_casadi_{kind}_{c.name}" if c.to_tube else "0" for c in charts.charts_of(lay))

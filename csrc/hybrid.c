@@ -139,6 +139,13 @@ static int field_floor(void *ctx, double t, const double *x, double *w) {
     return T ? vib_floor_T(c->chart, c->mode, T, x, c->p, c->sigma, w) : -1;
 }
 
+/* floor_for_field: the solver takes the floors only where the field's chart and mode
+ * have them (and the run option allows them), so that the other fields' steps do not
+ * call field_floor at all. */
+static r5_floor floor_for_field(const field_ctx *c, const hyb_config *cfg) {
+    return cfg->floors && vib_has_floor(c->chart, c->mode) ? field_floor : NULL;
+}
+
 /* Switching functions at (t, x) with the clocks, from the cached time signals. */
 static int field_switch(field_ctx *c, double t, const double *x, const double *clk, double *g) {
     const double *T = field_time(c, t);
@@ -471,7 +478,7 @@ static int run_start(run *R, const double *x0, const r5_options *opt) {
                      "give NaN or inf in the plant's equations or the controller)", 0, 0);
         return HYB_BAD_INPUT;
     }
-    if (R->cfg->floors) R->s->floor = field_floor;
+    R->s->floor = floor_for_field(&R->fc, R->cfg);
     if (R->obs) {
         hyb_view v = {.kind = HYB_OBS_START, .t0 = 0.0, .t1 = 0.0, .mode = R->mode, .x0 = x0,
                       .x1 = x0, .event = 0, .new_mode = R->mode, .p = R->p, .solver = R->s,
@@ -717,6 +724,7 @@ static int transition(run *R, const pass *P) {
     if (new_mode != res->modes.mode[res->modes.n - 1] && modelog_push(&res->modes, P->t, new_mode))
         return HYB_NO_MEMORY;
     if (recoordinate(R) != HYB_OK) return HYB_MODEL_ERROR;
+    s->floor = floor_for_field(&R->fc, cfg);
     if (r5_reset(s) != R5_OK) return map_r5(s->status);
     /* the new mode's field can be much stiffer than the old one (e.g. the square-root
      * law just outside the tube): bound the kept proposal by the starting-step estimate
