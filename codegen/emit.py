@@ -119,10 +119,11 @@ def _model_header(lay: P.Layout, functions: list[ca.Function]) -> str:
               "int vib_fromtube_T(int chart, const double *T, const double *xt, const double *p, double sigma,",
               "                   double *x);",
               "/* per component the floor of the error norm's weight in the mode, rtol max(|x_i|,",
-              " * floor_i) (vibrissa.model.charts.Chart.rate_floor); -2 where the chart has none",
+              " * floor_i), run = (rtol, t, h_min) (vibrissa.model.charts.Chart.rate_floor);",
+              " * -2 where the chart has none",
               " * or the mode's law does not oscillate about a sliding offset */",
               "int vib_floor_T(int chart, int mode, const double *T, const double *x, const double *p,",
-              "                double sigma, double *floor);",
+              "                double sigma, const double *run, double *floor);",
               "/* 1 where vib_floor_T has floors for the chart and mode, 0 elsewhere */",
               "int vib_has_floor(int chart, int mode);",
               "/* the side function: the runtime flips sigma where it is < 0 */",
@@ -197,15 +198,15 @@ def _model_source(lay: P.Layout, functions: list[ca.Function]) -> str:
              "                const double *clk, double sigma, double *g) {",
              "  if (chart < 0 || chart >= VIB_NCHARTS) return -1;",
              "  return call(check_table[chart], &t, T, x, p, clk, &sigma, g);", "}", ""]
-    rows = ",\n".join("  {" + ", ".join(f"vib_casadi_floor_{c.name}" if c.rate_floor and m.oscillates
+    rows = ",\n".join("  {" + ", ".join(f"vib_casadi_floor_{c.name}_{m.name}" if c.rate_floor and m.oscillates
                                          else "0" for m in A.MODES) + "}"
                        for c in charts.charts_of(lay))
     body += [f"static const vib_casadi_fn floor_table[VIB_NCHARTS][VIB_NMODES] = {{\n{rows}}};", "",
              "int vib_floor_T(int chart, int mode, const double *T, const double *x, const double *p,",
-             "                double sigma, double *floor) {",
+             "                double sigma, const double *run, double *floor) {",
              "  if (chart < 0 || chart >= VIB_NCHARTS || mode < 0 || mode >= VIB_NMODES) return -1;",
              "  if (!floor_table[chart][mode]) return -2;",
-             "  return call(floor_table[chart][mode], T, x, p, &sigma, 0, 0, floor);", "}", "",
+             "  return call(floor_table[chart][mode], T, x, p, &sigma, run, 0, floor);", "}", "",
              "int vib_has_floor(int chart, int mode) {",
              "  return chart >= 0 && chart < VIB_NCHARTS && mode >= 0 && mode < VIB_NMODES && floor_table[chart][mode];",
              "}", ""]

@@ -95,6 +95,7 @@ typedef struct {
     int chart;           /* index into VIB_CHARTS: the coordinates of x */
     double sigma;        /* the chart's side (+1/-1; 1 for an unsided chart) */
     int mode;
+    double rtol;         /* the run's, for the rate floors */
     double tc[HYB_FIELD_TCACHE];
     double Tc[HYB_FIELD_TCACHE][VIB_NT];
     int next;
@@ -136,7 +137,8 @@ static int field_jac(void *ctx, double t, const double *x, double *J) {
 static int field_floor(void *ctx, double t, const double *x, double *w) {
     field_ctx *c = ctx;
     const double *T = field_time(c, t);
-    return T ? vib_floor_T(c->chart, c->mode, T, x, c->p, c->sigma, w) : -1;
+    const double run[3] = {c->rtol, t, r5_step_floor(t)};
+    return T ? vib_floor_T(c->chart, c->mode, T, x, c->p, c->sigma, run, w) : -1;
 }
 
 /* floor_for_field: the solver takes the floors only where the field's chart and mode
@@ -452,6 +454,7 @@ static int run_start(run *R, const double *x0, const r5_options *opt) {
     hyb_result *res = R->res;
     for (int i = 0; i < VIB_NCLOCKS; ++i) R->clk[i] = 0.0;
     field_init(&R->fc, R->p, R->chart, 0);
+    R->fc.rtol = R->cfg->rtol;
     double xc[VIB_NX];
     if (start_chart(R, x0, xc) != 0 || field_switch(&R->fc, 0.0, xc, R->clk, R->g) != 0 ||
         !all_finite(R->g)) {

@@ -807,7 +807,7 @@ int r5_step(r5_solver *s, double t_stop) {
         /* below this the time would no longer advance in floating point: relative to the
          * current time only, so that the floor does not depend on how far away t_stop
          * is (a step that reaches t_stop is clipped to end exactly there, and is exempt) */
-        double hmin = 16.0 * DBL_EPSILON * fabs(s->t);
+        double hmin = r5_step_floor(s->t);
         if (!clip && h < hmin) {
             /* a proposal below the floor (e.g. kept from a field's square-root
              * approach across an event) is tried once at the floor; the run stops

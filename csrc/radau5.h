@@ -40,6 +40,9 @@
 #ifndef VIB_RADAU5_H
 #define VIB_RADAU5_H
 
+#include <float.h>
+#include <math.h>
+
 #define R5_NMAX 16
 #define R5_SMAX 5 /* most stages (the stage counts: 3 and 5) */
 
@@ -51,6 +54,9 @@
  * R5_FLOOR_ERR, or one more in a row, stops the run (R5_STEP_TOO_SMALL). */
 #define R5_FLOOR_ERR 100.0
 #define R5_FLOOR_RUN 8
+
+/* The step floor at time t (s): 16 eps |t|. */
+static inline double r5_step_floor(double t) { return 16.0 * DBL_EPSILON * fabs(t); }
 
 /* Right-hand side and Jacobian (column-major n x n: J[i + n*j] = d f_i / d y_j).
  * Return 0 on success; anything else is treated like a non-finite value (the step

@@ -39,6 +39,8 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Callable, Mapping
 
+import sys
+
 import casadi as ca
 
 from ._names import lookup
@@ -87,6 +89,18 @@ TUBE_ATOL_MIN = 1e-13
 #: entry to re-exit (710 / 708 / 708); 1 rtol has the unreduced law's counts at the three
 #: and k converging with rtol, at 0.5 % more steps than 10 rtol.
 SLIDE_RESOLUTION = 1.0
+
+#: The slide chart's rate floor: no component is weighed finer than SLIDE_TIME_NOISE
+#: times the error that the rounding of the stage times (eps |t| / 2) puts into a step at
+#: the time floor h_min = 16 eps |t|, h_min eps |t| / 2 |d x_i' / dt| (the rate's
+#: derivative in t at fixed x: the chart is relative to the moving reference, so at
+#: s ~ 1e-20 rad, where omega s is ~1e-12 rad/s, a change of t by its rounding moves
+#: w' by ~1e3 1/s). Without it the foveal dual case over 40 s at rtol 1e-11, atol 1e-14
+#: took 1302 steps at the time floor above the tolerance in one dip of s to 1.8e-20 rad
+#: at t = 37.98 s (docs/hybrid.md, "Step control"); at the default tolerances the
+#: floor is ~1e-4 of rtol or less where the slide runs.
+SLIDE_TIME_NOISE = 10.0
+EPS = sys.float_info.epsilon
 
 #: In a mode whose law oscillates about a sliding offset (:attr:`Mode.oscillates
 #: <vibrissa.model.automaton.Mode>`: the square-root law), the tube chart weighs the error
@@ -154,9 +168,12 @@ class Chart:
     physical state in between. The runtime changes between two such charts through them:
     e = sigma (lam + s) keeps s only to the rounding of lam (2.8e-17 rad at lam = 0.2
     rad), while the sliding offset goes down to 1e-20 rad before the slide hands back.
-    ``rate_floor(x, sig, sigma, par, lay)``: per component a floor of the size the error
-    norm weighs it by, rtol max(|x_i|, floor_i) (in the modes whose law oscillates, see
-    :data:`OSCILLATION_RATE_SCALE`; None: no floor)."""
+    ``rate_floor(x, sig, sigma, par, lay, run)``: per component a floor of the size the
+    error norm weighs it by, rtol max(|x_i|, floor_i), in the modes whose law oscillates
+    (``run``: the run's ``rtol``, the time ``t``, the step floor ``h_min`` there (s) and
+    the mode's ``rates_t`` = d x'/dt at fixed x; the tube chart's
+    :data:`OSCILLATION_RATE_SCALE`, the slide chart's :data:`SLIDE_TIME_NOISE`; None: no
+    floor)."""
 
     name: str
     sided: bool
@@ -226,7 +243,7 @@ def _tube_point(x, sig, sigma, par, lay):
     return Point(q, dq, x[2 * n], e, de, dist)
 
 
-def _tube_rate_floor(x, sig, sigma, par, lay):
+def _tube_rate_floor(x, sig, sigma, par, lay, run):
     # OSCILLATION_RATE_SCALE omega s in the s' slot, 0 in the others (0 for s <= 0)
     pt = _tube_point(x, sig, sigma, par, lay)
     s = ca.fmax(pt.s, 0)
@@ -326,6 +343,12 @@ def _slide_rates(x, sig, sigma, par, lay, qdd, kdot):
     return ca.vertcat(rates_q, rates_dq, kdot)
 
 
+def _slide_rate_floor(x, sig, sigma, par, lay, run):
+    # SLIDE_TIME_NOISE h_min (eps |t| / 2) |d x'/dt| per component, in units of rtol
+    noise = SLIDE_TIME_NOISE * run["h_min"] * (EPS / 2 * ca.fabs(run["t"])) * ca.fabs(run["rates_t"])
+    return noise / run["rtol"]
+
+
 def _slide_from_tube(xt, sig, sigma, par, lay):
     n, j = lay.n, lay.output_coordinate
     pt = _tube_point(xt, sig, sigma, par, lay)
@@ -364,7 +387,7 @@ CHARTS: tuple[Chart, ...] = (
           _slide_point, _slide_rates, _slide_from_physical,
           lambda x, sig, sigma, par, lay: 1 + 0 * x[0],
           atol_rtol=(SLIDE_RESOLUTION, SLIDE_RESOLUTION, None), selectable=False,
-          to_tube=_slide_to_tube, from_tube=_slide_from_tube),
+          to_tube=_slide_to_tube, from_tube=_slide_from_tube, rate_floor=_slide_rate_floor),
 )
 CHART_INDEX: dict[str, int] = {c.name: i for i, c in enumerate(CHARTS)}
 

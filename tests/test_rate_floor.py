@@ -1,8 +1,10 @@
-"""The tube chart's rate floor (docs/hybrid.md, "Coordinates"): in the modes whose law
-oscillates about a sliding offset, the error norm weighs s' against
+"""The rate floors (docs/hybrid.md, "Coordinates"): in the modes whose law oscillates
+about a sliding offset, the tube chart's error norm weighs s' against
 rtol max(|s'|, OSCILLATION_RATE_SCALE omega s) instead of rtol |s'|, so that the
 decaying oscillation about the offset is resolved as finely as the offset, not to rtol
-of its own, ever smaller, amplitude. ``sliding="off"`` switches it off with the slide.
+of its own, ever smaller, amplitude; the slide chart weighs no component finer than
+SLIDE_TIME_NOISE times the error the rounding of the stage times puts into a step at the
+time floor. ``sliding="off"`` switches them off with the slide.
 """
 from __future__ import annotations
 
@@ -22,36 +24,65 @@ from vibrissa.simulation import _need_core, batch_arrays, core_keywords, core_op
 SC = Scenario.paper("exploratory", adaptor="dual", t_end=0.6)
 
 
-def _floor_function():
-    (f,) = [f for f in CL.functions() if f.name() == "vib_casadi_floor_tube"]
+RUN = (1e-6, 0.3, 16 * np.finfo(float).eps * 0.3)      # (rtol, t, h_min), the floor functions' last input
+
+
+def _function(name):
+    (f,) = [f for f in CL.functions() if f.name() == name]
     return f
 
 
-def test_the_floor_is_omega_s_in_the_rate_slot_by_hand():
+def _omega(sc, s):
     """omega^2 = kappa G lam gamma / (2 sqrt(s)) with G = 1 / J0 = 3 / (m L^2) for the rod
     (J0 phi'' = ... + M_u, eq. (1)), written out here, not taken from the model."""
-    sc = Scenario.paper("passive", adaptor="dual")
-    p = sc.to_vector()
+    return np.sqrt(sc.kappa * 3.0 / (sc.m * sc.L**2) * sc.lam * sc.gamma / (2 * np.sqrt(s)))
+
+
+def _signals(sc, t):
     sym = CL.symbols()
-    T = np.array(ca.Function("T", [sym.t, sym.p], [CL.time_signals(sym)])(0.3, p)).ravel()
-    f = _floor_function()
-    G = 3.0 / (sc.m * sc.L**2)
+    return np.array(ca.Function("T", [sym.t, sym.p], [CL.time_signals(sym)])(t, sc.to_vector())).ravel()
+
+
+def test_the_floor_is_omega_s_in_the_rate_slot_by_hand():
+    sc = Scenario.paper("passive", adaptor="dual")
+    p, T, f = sc.to_vector(), _signals(sc, 0.3), _function("vib_casadi_floor_tube_grow_sqrt")
     for s in (1e-16, 1e-10, 1e-7, 1e-3):
         for sigma in (1.0, -1.0):
-            got = np.array(f(T, [s, -2e-5, 0.07], p, sigma)).ravel()
-            omega = np.sqrt(sc.kappa * G * sc.lam * sc.gamma / (2 * np.sqrt(s)))
+            got = np.array(f(T, [s, -2e-5, 0.07], p, sigma, RUN)).ravel()
             assert got[0] == 0 and got[2] == 0
-            assert got[1] == pytest.approx(charts.OSCILLATION_RATE_SCALE * omega * s, rel=1e-12)
+            assert got[1] == pytest.approx(charts.OSCILLATION_RATE_SCALE * _omega(sc, s) * s, rel=1e-12)
     for s in (0.0, -1e-9, -0.1):                    # on the boundary and inside: no floor
-        assert np.all(np.array(f(T, [s, 3e-3, 0.07], p, 1.0)).ravel() == 0)
+        assert np.all(np.array(f(T, [s, 3e-3, 0.07], p, 1.0, RUN)).ravel() == 0)
 
 
-def test_the_floor_is_generated_for_the_oscillating_modes_of_the_tube_chart_only():
+@pytest.mark.parametrize("t", [1.7, 37.98])
+def test_the_slide_floor_is_the_stage_time_rounding_of_a_floor_step(t):
+    """In the slide chart x = (ln s, w, k): rtol floor_i = SLIDE_TIME_NOISE h_min (eps |t|
+    / 2) |d x_i'/dt| at fixed x, the derivative here a central difference of the slide's
+    rates over the time signals, not taken from the floor's expression."""
+    sc = Scenario.paper("foveal", adaptor="dual")
+    p, f = sc.to_vector(), _function("vib_casadi_floor_slide_slide")
+    rates = _function("vib_casadi_rhs_slide_slide")
+    eps, rtol = np.finfo(float).eps, 1e-11
+    h_min = 16 * eps * t
+    for s in (1.8e-20, 1e-14, 1e-7):
+        x = [np.log(s), -1.4, 0.0125]
+        dt = 1e-6 * t
+        d = (np.array(rates(_signals(sc, t + dt), x, p, 1.0)).ravel()
+             - np.array(rates(_signals(sc, t - dt), x, p, 1.0)).ravel()) / (2 * dt)
+        got = np.array(f(_signals(sc, t), x, p, 1.0, (rtol, t, h_min))).ravel()
+        want = charts.SLIDE_TIME_NOISE * h_min * (eps / 2 * t) * np.abs(d) / rtol
+        np.testing.assert_allclose(got, want, rtol=1e-5, atol=1e-12 * want.max())
+    assert got[1] > 0
+
+
+def test_the_floors_are_generated_for_the_oscillating_modes_only():
     assert [m.name for m in A.MODES if m.oscillates] == ["grow_sqrt", "slide"]
-    assert [c.name for c in charts.CHARTS if c.rate_floor] == ["tube"]
+    assert [c.name for c in charts.CHARTS if c.rate_floor] == ["tube", "slide"]
     source = emit._model_source(P.ROD, CL.functions())
-    row = "{" + ", ".join("vib_casadi_floor_tube" if m.oscillates else "0" for m in A.MODES) + "}"
-    assert row in source and source.count("vib_casadi_floor_tube") == 2
+    for name in ("tube", "slide"):
+        row = "{" + ", ".join(f"vib_casadi_floor_{name}_{m.name}" if m.oscillates else "0" for m in A.MODES) + "}"
+        assert row in source
 
 
 def _run(floors: int, rtol: float = 1e-6) -> dict:
@@ -94,3 +125,15 @@ def test_sliding_off_is_the_run_without_the_floor():
     (rec,) = _need_core().simulate_batch(params, codes, x0, t_end, None, *core_options(opts), 1, **kw)
     assert rec["stats"]["accepted"] == off.stats["accepted"]
     np.testing.assert_array_equal(np.frombuffer(rec["x_stop"]), off.state[-1])
+
+
+@pytest.mark.slow
+def test_a_dip_of_the_offset_near_the_slide_floor_takes_no_run_of_floor_steps():
+    """Foveal dual over 40 s at rtol 1e-11, atol 1e-14: at t = 37.98 s the slide's s dips
+    to 1.8e-20 rad and back; with w weighed to rtol there, the rounding of s'' in w's rate
+    took 1302 steps at the time floor; with the slide's floor 6, with the entries of the
+    default tolerances (~11 s)."""
+    tr = simulate(Scenario.paper("foveal", adaptor="dual", t_end=40.0), rtol=1e-11, atol=1e-14,
+                  max_steps=10**9)
+    assert tr.stats["floor_steps"] <= 10
+    assert len(tr.entries) == 1292
