@@ -111,9 +111,11 @@ def functions(lay: P.Layout = P.ROD) -> list[ca.Function]:
     p, sigma) -> the chart's coordinates of a physical state xp, ``side_<c>`` (T, x, p,
     sigma) -> the side function; for a chart with tube maps, ``totube_<c>`` and
     ``fromtube_<c>`` (T, x, p, sigma) -> x in the tube chart's coordinates and back; for
-    a chart with a rate floor, per mode whose law oscillates, ``floor_<c>_<m>`` (T, x, p,
-    sigma, run) -> the floors of the error norm's weights, run = (rtol, t, h_min)
-    (:attr:`vibrissa.model.charts.Chart.rate_floor`).
+    a chart with a rate floor, ``floor_<c>`` (T, x, p, sigma, run) -> the floors of the
+    error norm's weights, run = (rtol, t, h_min)
+    (:attr:`vibrissa.model.charts.Chart.rate_floor`), or where the floor takes the mode's
+    rates, ``floor_<c>_<m>`` per mode m whose law oscillates and that the chart can
+    integrate (:func:`vibrissa.model.automaton.modes_in_chart`).
     ``time_scale`` (t, p) -> (tau, t_next, t_valid): the shortest time scale of the time
     signals that act at t, where a shorter one may start, and until when both hold (s;
     :func:`signals.time_scale`).
@@ -152,16 +154,24 @@ def functions(lay: P.Layout = P.ROD) -> list[ca.Function]:
         for kind, expr, xin, res in maps:
             out.append(ca.Function(f"vib_casadi_{kind}_{c.name}", args, [ca.cse(expr)],
                                    ["T", xin, "p", "sigma"], [res]))
-    run = ca.SX.sym("run", 3)
+    run, rates_t = ca.SX.sym("run", 3), ca.SX.sym("rates_t", lay.nx)
     # dT/dt at the time run[1]: the rates' derivative in t at fixed x goes through T
     dT_dt = ca.substitute(ca.jacobian(time_signals(sym), sym.t), sym.t, run[1])
     for c in charts.charts_of(lay):
-        for mode in (m.name for m in A.MODES if m.oscillates) if c.rate_floor else ():
-            xdot, _, _ = mode_expressions(sym, mode, c)
-            info = {"rtol": run[0], "t": run[1], "h_min": run[2], "rates_t": ca.mtimes(ca.jacobian(xdot, sym.T), dT_dt)}
-            floor = ca.cse(c.rate_floor(sym.x, sym.sig, sym.sigma, sym.par, lay, info))
-            out.append(ca.Function(f"vib_casadi_floor_{c.name}_{mode}", args + [run], [floor], names + ["run"],
+        if c.rate_floor is None:
+            continue
+        info = {"rtol": run[0], "t": run[1], "h_min": run[2], "rates_t": rates_t}
+        floor = c.rate_floor(sym.x, sym.sig, sym.sigma, sym.par, lay, info)
+        if not ca.depends_on(floor, rates_t):        # one function for all its modes
+            out.append(ca.Function(f"vib_casadi_floor_{c.name}", args + [run], [ca.cse(floor)], names + ["run"],
                                    ["floor"]))
+            continue
+        for mode in A.modes_in_chart(c.name):
+            if A.mode(mode).oscillates:
+                xdot, _, _ = mode_expressions(sym, mode, c)
+                floor_m = ca.substitute(floor, rates_t, ca.densify(ca.mtimes(ca.jacobian(xdot, sym.T), dT_dt)))
+                out.append(ca.Function(f"vib_casadi_floor_{c.name}_{mode}", args + [run], [ca.cse(floor_m)],
+                                       names + ["run"], ["floor"]))
     amp, omega, _ = _noise_blocks(sym)
     tau, t_next, t_valid = signals.time_scale(sym.t, sym.par, amp, omega)
     out.append(ca.Function("vib_casadi_time_scale", [sym.t, sym.p], [ca.vertcat(tau, t_next, t_valid)],

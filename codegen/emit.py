@@ -198,9 +198,15 @@ def _model_source(lay: P.Layout, functions: list[ca.Function]) -> str:
              "                const double *clk, double sigma, double *g) {",
              "  if (chart < 0 || chart >= VIB_NCHARTS) return -1;",
              "  return call(check_table[chart], &t, T, x, p, clk, &sigma, g);", "}", ""]
-    rows = ",\n".join("  {" + ", ".join(f"vib_casadi_floor_{c.name}_{m.name}" if c.rate_floor and m.oscillates
-                                         else "0" for m in A.MODES) + "}"
-                       for c in charts.charts_of(lay))
+    defined = {f.name() for f in functions}
+
+    def floor_of(c, m):
+        # the chart's floor for the mode, or its one floor for all oscillating modes
+        for name in (f"vib_casadi_floor_{c.name}_{m.name}", f"vib_casadi_floor_{c.name}"):
+            if m.oscillates and name in defined:
+                return name
+        return "0"
+    rows = ",\n".join("  {" + ", ".join(floor_of(c, m) for m in A.MODES) + "}" for c in charts.charts_of(lay))
     body += [f"static const vib_casadi_fn floor_table[VIB_NCHARTS][VIB_NMODES] = {{\n{rows}}};", "",
              "int vib_floor_T(int chart, int mode, const double *T, const double *x, const double *p,",
              "                double sigma, const double *run, double *floor) {",

@@ -24,7 +24,7 @@ from typing import Callable, Mapping
 import casadi as ca
 
 from ._names import lookup
-from .charts import CHART_INDEX
+from .charts import CHART_INDEX, chart as _chart
 
 #: Offset added under the square root of the grow_sqrt law in the Jacobian used by
 #: Newton iterations only (keeps it finite on the tube boundary s = 0); rad.
@@ -325,6 +325,15 @@ AUTOMATON_INDEX: dict[str, int] = {a.name: i for i, a in enumerate(AUTOMATA)}
 def automaton(name: str) -> Automaton:
     """The :class:`Automaton` of adaptor ``name`` (ValueError naming the choices)."""
     return lookup("adaptor", AUTOMATA, AUTOMATON_INDEX, name)
+
+
+def modes_in_chart(chart: str) -> tuple[str, ...]:
+    """The modes a run can integrate in the chart, in :data:`MODES` order: those the
+    automata integrate there (their chart, their modes' charts), and in a chart the run
+    option ``coordinates`` may name, every mode of every automaton."""
+    anywhere = _chart(chart).selectable
+    return tuple(m.name for m in MODES
+                 if any(m.name in a.modes and (anywhere or a.chart_of(m.name) == chart) for a in AUTOMATA))
 
 
 def check(a: Automaton) -> None:

@@ -45,7 +45,7 @@ def _signals(sc, t):
 
 def test_the_floor_is_omega_s_in_the_rate_slot_by_hand():
     sc = Scenario.paper("passive", adaptor="dual")
-    p, T, f = sc.to_vector(), _signals(sc, 0.3), _function("vib_casadi_floor_tube_grow_sqrt")
+    p, T, f = sc.to_vector(), _signals(sc, 0.3), _function("vib_casadi_floor_tube")
     for s in (1e-16, 1e-10, 1e-7, 1e-3):
         for sigma in (1.0, -1.0):
             got = np.array(f(T, [s, -2e-5, 0.07], p, sigma, RUN)).ravel()
@@ -80,9 +80,14 @@ def test_the_floors_are_generated_for_the_oscillating_modes_only():
     assert [m.name for m in A.MODES if m.oscillates] == ["grow_sqrt", "slide"]
     assert [c.name for c in charts.CHARTS if c.rate_floor] == ["tube", "slide"]
     source = emit._model_source(P.ROD, CL.functions())
-    for name in ("tube", "slide"):
-        row = "{" + ", ".join(f"vib_casadi_floor_{name}_{m.name}" if m.oscillates else "0" for m in A.MODES) + "}"
-        assert row in source
+    # the tube chart's floor does not take the mode's rates: one function for its modes;
+    # the slide chart's does, and it integrates the slide mode only
+    assert A.modes_in_chart("slide") == ("slide",)
+    assert A.modes_in_chart("tube") == tuple(m.name for m in A.MODES)
+    rows = {"tube": lambda m: "vib_casadi_floor_tube" if m.oscillates else "0",
+            "slide": lambda m: "vib_casadi_floor_slide_slide" if m.name == "slide" else "0"}
+    for name, entry in rows.items():
+        assert "{" + ", ".join(entry(m) for m in A.MODES) + "}" in source
 
 
 def _run(floors: int, rtol: float = 1e-6) -> dict:
