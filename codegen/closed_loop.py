@@ -111,8 +111,9 @@ def functions(lay: P.Layout = P.ROD) -> list[ca.Function]:
     p, sigma) -> the chart's coordinates of a physical state xp, ``side_<c>`` (T, x, p,
     sigma) -> the side function; for a chart with tube maps, ``totube_<c>`` and
     ``fromtube_<c>`` (T, x, p, sigma) -> x in the tube chart's coordinates and back; for
-    a chart with a rate floor, ``floor_<c>`` (T, x, p, sigma, run) -> the floors of the
-    error norm's weights, run = (rtol, t, h_min)
+    a chart with a rate floor, ``floor_<c>`` (T, x, p, sigma, run, dT) -> the floors of the
+    error norm's weights, run = (rtol, t, h_min), dT = dT/dt from ``time_rate`` (t, p)
+    (and its ``_clean`` variant)
     (:attr:`vibrissa.model.charts.Chart.rate_floor`), or where the floor takes the mode's
     rates, ``floor_<c>_<m>`` per mode m whose law oscillates and that the chart can
     integrate (:func:`vibrissa.model.automaton.modes_in_chart`).
@@ -124,8 +125,10 @@ def functions(lay: P.Layout = P.ROD) -> list[ca.Function]:
     sym = symbols(lay)
     out: list[ca.Function] = []
     for noisy, suffix in ((True, ""), (False, "_clean")):
-        out.append(ca.Function(f"vib_casadi_time{suffix}", [sym.t, sym.p],
-                               [ca.cse(time_signals(sym, noisy))], ["t", "p"], ["T"]))
+        T = time_signals(sym, noisy)
+        out.append(ca.Function(f"vib_casadi_time{suffix}", [sym.t, sym.p], [ca.cse(T)], ["t", "p"], ["T"]))
+        out.append(ca.Function(f"vib_casadi_time_rate{suffix}", [sym.t, sym.p],
+                               [ca.cse(ca.densify(ca.jacobian(T, sym.t)))], ["t", "p"], ["dT"]))
     args, names = [sym.T, sym.x, sym.p, sym.sigma], ["T", "x", "p", "sigma"]
     physical = charts.chart("physical")
     for c in charts.charts_of(lay):
@@ -154,24 +157,23 @@ def functions(lay: P.Layout = P.ROD) -> list[ca.Function]:
         for kind, expr, xin, res in maps:
             out.append(ca.Function(f"vib_casadi_{kind}_{c.name}", args, [ca.cse(expr)],
                                    ["T", xin, "p", "sigma"], [res]))
-    run, rates_t = ca.SX.sym("run", 3), ca.SX.sym("rates_t", lay.nx)
-    # dT/dt at the time run[1]: the rates' derivative in t at fixed x goes through T
-    dT_dt = ca.substitute(ca.jacobian(time_signals(sym), sym.t), sym.t, run[1])
+    run, rates_t, dT = ca.SX.sym("run", 3), ca.SX.sym("rates_t", lay.nx), ca.SX.sym("dT", NT)
+    fargs, fnames = args + [run, dT], names + ["run", "dT"]
     for c in charts.charts_of(lay):
         if c.rate_floor is None:
             continue
         info = {"rtol": run[0], "t": run[1], "h_min": run[2], "rates_t": rates_t}
         floor = c.rate_floor(sym.x, sym.sig, sym.sigma, sym.par, lay, info)
         if not ca.depends_on(floor, rates_t):        # one function for all its modes
-            out.append(ca.Function(f"vib_casadi_floor_{c.name}", args + [run], [ca.cse(floor)], names + ["run"],
-                                   ["floor"]))
+            out.append(ca.Function(f"vib_casadi_floor_{c.name}", fargs, [ca.cse(floor)], fnames, ["floor"]))
             continue
         for mode in A.modes_in_chart(c.name):
             if A.mode(mode).oscillates:
+                # the rates' derivative in t at fixed x goes through T: d xdot/dT dT/dt
                 xdot, _, _ = mode_expressions(sym, mode, c)
-                floor_m = ca.substitute(floor, rates_t, ca.densify(ca.mtimes(ca.jacobian(xdot, sym.T), dT_dt)))
-                out.append(ca.Function(f"vib_casadi_floor_{c.name}_{mode}", args + [run], [ca.cse(floor_m)],
-                                       names + ["run"], ["floor"]))
+                floor_m = ca.substitute(floor, rates_t, ca.densify(ca.mtimes(ca.jacobian(xdot, sym.T), dT)))
+                out.append(ca.Function(f"vib_casadi_floor_{c.name}_{mode}", fargs, [ca.cse(floor_m)], fnames,
+                                       ["floor"]))
     amp, omega, _ = _noise_blocks(sym)
     tau, t_next, t_valid = signals.time_scale(sym.t, sym.par, amp, omega)
     out.append(ca.Function("vib_casadi_time_scale", [sym.t, sym.p], [ca.vertcat(tau, t_next, t_valid)],

@@ -168,6 +168,10 @@ def _model_source(lay: P.Layout, functions: list[ca.Function]) -> str:
             "  return 0;", "}", "",
             "int vib_time(double t, const double *p, double *T) {",
             "  return call(noisy(p) ? vib_casadi_time : vib_casadi_time_clean, &t, p, 0, 0, 0, 0, T);",
+            "}", "",
+            "/* dT/dt at t (the floors that take the rates' derivative in t need it) */",
+            "static int time_rate(double t, const double *p, double *dT) {",
+            "  return call(noisy(p) ? vib_casadi_time_rate : vib_casadi_time_rate_clean, &t, p, 0, 0, 0, 0, dT);",
             "}", ""]
     for kind in ("rhs", "jac"):
         rows = ",\n".join("  {" + ", ".join(f"vib_casadi_{kind}_{c.name}_{m}" for m in P.MODES) + "}"
@@ -207,12 +211,23 @@ def _model_source(lay: P.Layout, functions: list[ca.Function]) -> str:
                 return name
         return "0"
     rows = ",\n".join("  {" + ", ".join(floor_of(c, m) for m in A.MODES) + "}" for c in charts.charts_of(lay))
+    by_name = {f.name(): f for f in functions}
+
+    def takes_rate(c, m):
+        name = floor_of(c, m)
+        return int(name != "0" and by_name[name].which_depends("dT", ["floor"], 1, True)[0])
+    rates = ",\n".join("  {" + ", ".join(str(takes_rate(c, m)) for m in A.MODES) + "}" for c in charts.charts_of(lay))
     body += [f"static const vib_casadi_fn floor_table[VIB_NCHARTS][VIB_NMODES] = {{\n{rows}}};", "",
+             "/* 1 where the floor takes dT/dt */",
+             f"static const int floor_rate[VIB_NCHARTS][VIB_NMODES] = {{\n{rates}}};", "",
              "int vib_floor_T(int chart, int mode, const double *T, const double *x, const double *p,",
              "                double sigma, const double *run, double *floor) {",
              "  if (chart < 0 || chart >= VIB_NCHARTS || mode < 0 || mode >= VIB_NMODES) return -1;",
              "  if (!floor_table[chart][mode]) return -2;",
-             "  return call(floor_table[chart][mode], T, x, p, &sigma, run, 0, floor);", "}", "",
+             "  double dT[VIB_NT];",
+             "  if (floor_rate[chart][mode] && time_rate(run[1], p, dT) != 0) return -1;",
+             "  return call(floor_table[chart][mode], T, x, p, &sigma, run, floor_rate[chart][mode] ? dT : 0, floor);",
+             "}", "",
              "int vib_has_floor(int chart, int mode) {",
              "  return chart >= 0 && chart < VIB_NCHARTS && mode >= 0 && mode < VIB_NMODES && floor_table[chart][mode];",
              "}", ""]

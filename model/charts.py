@@ -97,8 +97,9 @@ SLIDE_RESOLUTION = 1.0
 #: s ~ 1e-20 rad, where omega s is ~1e-12 rad/s, a change of t by its rounding moves
 #: w' by ~1e3 1/s). Without it the foveal dual case over 40 s at rtol 1e-11, atol 1e-14
 #: took 1302 steps at the time floor above the tolerance in one dip of s to 1.8e-20 rad
-#: at t = 37.98 s (docs/hybrid.md, "Step control"); at the default tolerances the
-#: floor is ~1e-4 of rtol or less where the slide runs.
+#: at t = 37.98 s (docs/hybrid.md, "Step control"); at rtol 1e-6 it is at most 3e-3 of
+#: rtol where the slide runs (foveal, at s = 1e-20 rad), beside the absolute tolerance
+#: rtol on w.
 SLIDE_TIME_NOISE = 10.0
 EPS = sys.float_info.epsilon
 

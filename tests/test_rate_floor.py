@@ -24,7 +24,8 @@ from vibrissa.simulation import _need_core, batch_arrays, core_keywords, core_op
 SC = Scenario.paper("exploratory", adaptor="dual", t_end=0.6)
 
 
-RUN = (1e-6, 0.3, 16 * np.finfo(float).eps * 0.3)      # (rtol, t, h_min), the floor functions' last input
+RUN = (1e-6, 0.3, 16 * np.finfo(float).eps * 0.3)      # (rtol, t, h_min), the floor functions' run
+NO_DT = np.zeros(7)                                     # dT/dt: the tube chart's floor does not take it
 
 
 def _function(name):
@@ -48,18 +49,19 @@ def test_the_floor_is_omega_s_in_the_rate_slot_by_hand():
     p, T, f = sc.to_vector(), _signals(sc, 0.3), _function("vib_casadi_floor_tube")
     for s in (1e-16, 1e-10, 1e-7, 1e-3):
         for sigma in (1.0, -1.0):
-            got = np.array(f(T, [s, -2e-5, 0.07], p, sigma, RUN)).ravel()
+            got = np.array(f(T, [s, -2e-5, 0.07], p, sigma, RUN, NO_DT)).ravel()
             assert got[0] == 0 and got[2] == 0
             assert got[1] == pytest.approx(charts.OSCILLATION_RATE_SCALE * _omega(sc, s) * s, rel=1e-12)
     for s in (0.0, -1e-9, -0.1):                    # on the boundary and inside: no floor
-        assert np.all(np.array(f(T, [s, 3e-3, 0.07], p, 1.0, RUN)).ravel() == 0)
+        assert np.all(np.array(f(T, [s, 3e-3, 0.07], p, 1.0, RUN, NO_DT)).ravel() == 0)
 
 
 @pytest.mark.parametrize("t", [1.7, 37.98])
 def test_the_slide_floor_is_the_stage_time_rounding_of_a_floor_step(t):
     """In the slide chart x = (ln s, w, k): rtol floor_i = SLIDE_TIME_NOISE h_min (eps |t|
     / 2) |d x_i'/dt| at fixed x, the derivative here a central difference of the slide's
-    rates over the time signals, not taken from the floor's expression."""
+    rates over the time signals (and dT/dt one of the signals), not taken from the
+    floor's expression."""
     sc = Scenario.paper("foveal", adaptor="dual")
     p, f = sc.to_vector(), _function("vib_casadi_floor_slide_slide")
     rates = _function("vib_casadi_rhs_slide_slide")
@@ -70,7 +72,8 @@ def test_the_slide_floor_is_the_stage_time_rounding_of_a_floor_step(t):
         dt = 1e-6 * t
         d = (np.array(rates(_signals(sc, t + dt), x, p, 1.0)).ravel()
              - np.array(rates(_signals(sc, t - dt), x, p, 1.0)).ravel()) / (2 * dt)
-        got = np.array(f(_signals(sc, t), x, p, 1.0, (rtol, t, h_min))).ravel()
+        dT = (_signals(sc, t + dt) - _signals(sc, t - dt)) / (2 * dt)
+        got = np.array(f(_signals(sc, t), x, p, 1.0, (rtol, t, h_min), dT)).ravel()
         want = charts.SLIDE_TIME_NOISE * h_min * (eps / 2 * t) * np.abs(d) / rtol
         np.testing.assert_allclose(got, want, rtol=1e-5, atol=1e-12 * want.max())
     assert got[1] > 0
@@ -142,3 +145,22 @@ def test_a_dip_of_the_offset_near_the_slide_floor_takes_no_run_of_floor_steps():
                   max_steps=10**9)
     assert tr.stats["floor_steps"] <= 10
     assert len(tr.entries) == 1292
+
+
+@pytest.mark.parametrize("noisy", [True, False])
+def test_the_time_rate_is_the_derivative_of_the_time_signals(noisy):
+    """time_rate (t, p) -> dT/dt, which the slide chart's floor takes, against a central
+    difference of the time signals, with and without output noise (its _clean variant:
+    the noise terms 0)."""
+    from vibrissa.noise import Noise
+    suffix = "" if noisy else "_clean"
+    time, rate = _function("vib_casadi_time" + suffix), _function("vib_casadi_time_rate" + suffix)
+    rng = np.random.default_rng(5)
+    for trial in range(20):
+        sc = Scenario.paper(["passive", "exploratory", "foveal"][trial % 3],
+                            noise=Noise.smooth(0.05, (5.0, 50.0), 3, trial) if noisy else (),
+                            gust_amp=0.01, gust_time=1.0, gust_width=0.05)
+        p, t, dt = sc.to_vector(), rng.uniform(0.8, 1.2), 1e-6
+        want = (np.array(time(t + dt, p)).ravel() - np.array(time(t - dt, p)).ravel()) / (2 * dt)
+        got = np.array(rate(t, p)).ravel()
+        np.testing.assert_allclose(got, want, rtol=1e-6, atol=1e-6 * np.abs(want).max())
