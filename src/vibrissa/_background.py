@@ -83,25 +83,16 @@ def cancellable(fn: Callable[[np.ndarray, bool], Any]) -> tuple[Any, bool]:
         return call.wait(), True
 
 
-class DeferredInterrupt:
-    """While active, a first SIGINT or SIGTERM is remembered (``pending``) instead of acted
-    on, and ``notice`` (with ``{what}``, the signal) is logged to ``logger``, so that the
-    work under way is finished (a sweep's chunk saved, a trajectory written); the caller
-    then checks ``pending`` and raises KeyboardInterrupt itself. A second signal raises
-    KeyboardInterrupt at once. Only installed in the main thread and over Python's default
-    handlers (an application's own handlers are left alone). Work in a background thread
-    (:func:`in_background`) lets the handler run within ~0.1 s of the signal."""
+class _SignalGuard:
+    """While active, ``_handler`` handles the signals of :attr:`SIGNALS` (signal -> the
+    default disposition it replaces). Installed in the main thread only, and only over a
+    signal's default disposition (an application's own handlers are left alone);
+    restored on exit. Subclasses give SIGNALS and ``_handler(signum, frame)``."""
 
-    #: signal -> the default handler this guard replaces
-    SIGNALS = {signal.SIGINT: signal.default_int_handler, signal.SIGTERM: signal.SIG_DFL}
+    SIGNALS: dict[int, Any] = {}
 
-    def __init__(self, notice: str, logger: str = "vibrissa"):
-        self.notice = notice
-        self.logger = logger
-        self.pending = False
+    def __enter__(self):
         self._old: dict[int, Any] = {}
-
-    def __enter__(self) -> "DeferredInterrupt":
         if _on_main_thread():
             for sig, default in self.SIGNALS.items():
                 if signal.getsignal(sig) is default:
@@ -109,12 +100,7 @@ class DeferredInterrupt:
         return self
 
     def _handler(self, signum: int, frame: Any) -> None:
-        if self.pending:
-            self._restore()
-            raise KeyboardInterrupt
-        self.pending = True
-        what = "interrupt" if signum == signal.SIGINT else signal.Signals(signum).name
-        logging.getLogger(self.logger).warning(self.notice.format(what=what))
+        raise NotImplementedError
 
     def _restore(self) -> None:
         for sig, old in self._old.items():
@@ -125,25 +111,38 @@ class DeferredInterrupt:
         self._restore()
 
 
-class TerminateAsInterrupt:
+class DeferredInterrupt(_SignalGuard):
+    """While active, a first SIGINT or SIGTERM is remembered (``pending``) instead of acted
+    on, and ``notice`` (with ``{what}``, the signal) is logged to ``logger``, so that the
+    work under way is finished (a sweep's chunk saved, a trajectory written); the caller
+    then checks ``pending`` and raises KeyboardInterrupt itself. A second signal raises
+    KeyboardInterrupt at once. Only installed in the main thread and over Python's default
+    handlers (an application's own handlers are left alone). Work in a background thread
+    (:func:`in_background`) lets the handler run within ~0.1 s of the signal."""
+
+    SIGNALS = {signal.SIGINT: signal.default_int_handler, signal.SIGTERM: signal.SIG_DFL}
+
+    def __init__(self, notice: str, logger: str = "vibrissa"):
+        self.notice = notice
+        self.logger = logger
+        self.pending = False
+
+    def _handler(self, signum: int, frame: Any) -> None:
+        if self.pending:
+            self._restore()
+            raise KeyboardInterrupt
+        self.pending = True
+        what = "interrupt" if signum == signal.SIGINT else signal.Signals(signum).name
+        logging.getLogger(self.logger).warning(self.notice.format(what=what))
+
+
+class TerminateAsInterrupt(_SignalGuard):
     """While active, a SIGTERM raises KeyboardInterrupt as a Ctrl-C does, so that a run
     under :func:`cancellable` stops after its current step and keeps what it computed
     (a batch system's SIGTERM before its kill, say). Only installed in the main thread and
     over the default disposition (an application's own handler is left alone)."""
 
-    def __init__(self) -> None:
-        self._old: Any = None
+    SIGNALS = {signal.SIGTERM: signal.SIG_DFL}
 
-    def __enter__(self) -> "TerminateAsInterrupt":
-        if _on_main_thread() and signal.getsignal(signal.SIGTERM) is signal.SIG_DFL:
-            self._old = signal.signal(signal.SIGTERM, self._handler)
-        return self
-
-    @staticmethod
-    def _handler(signum: int, frame: Any) -> None:
+    def _handler(self, signum: int, frame: Any) -> None:
         raise KeyboardInterrupt
-
-    def __exit__(self, *exc: Any) -> None:
-        if self._old is not None:
-            signal.signal(signal.SIGTERM, self._old)
-            self._old = None
