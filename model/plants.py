@@ -268,9 +268,7 @@ class Plant:
         """The multi-body system for parameters ``par`` (default: the defaults),
         tip force ``F`` (N) and base torque ``Mu`` (N m)."""
         par = self.defaults if par is None else par
-        missing = [k for k in self.parameter_names if k not in par]
-        if missing:
-            raise ValueError(f"plant {self.name!r}: missing parameters {missing}")
+        self._check_parameters(par)
         try:
             sys = self.build(par, F, Mu)
         except Exception as exc:  # noqa: BLE001 - a user's builder: report it as the plant's
@@ -305,11 +303,17 @@ class Plant:
         dq = ca.vertcat(*(ca.SX.sym("d" + c) for c in self.coordinates)) if dq is None else dq
         return self.system(par, F, Mu).derive(q, dq)
 
+    def _check_parameters(self, par: Mapping[str, Scalar]) -> None:
+        missing = [k for k in self.parameter_names if k not in par]
+        if missing:
+            raise ValueError(f"plant {self.name!r}: missing parameters {missing}")
+
     def acceleration(self, par: Mapping[str, Scalar], q, dq, F: Scalar, Mu: Scalar) -> ca.SX:
         """q'' (rad/s^2) from M(q) q'' = rhs at the coordinates ``q`` and rates ``dq`` (SX
         expressions, not necessarily symbols), tip force F (N), base torque Mu (N m).
         Lagrange's equations are derived once per plant on fresh symbols (the parameters,
         F and Mu too), then evaluated at these arguments."""
+        self._check_parameters(par)
         names = self.parameter_names
         cached = _ACCELERATIONS.get(id(self))
         if cached is None or cached[0]() is not self:
