@@ -131,9 +131,11 @@ def functions(lay: P.Layout = P.ROD) -> list[ca.Function]:
                                [ca.cse(ca.densify(ca.jacobian(T, sym.t)))], ["t", "p"], ["dT"]))
     args, names = [sym.T, sym.x, sym.p, sym.sigma], ["T", "x", "p", "sigma"]
     physical = charts.chart("physical")
+    rates = {}     # (chart, mode) -> xdot, also taken by the floors below
     for c in charts.charts_of(lay):
         for mode in P.MODES:
             xdot, _, _ = mode_expressions(sym, mode, c)
+            rates[c.name, mode] = xdot
             xdot_j, _, _ = mode_expressions(sym, mode, c, jacobian_form=True)
             jac = ca.densify(ca.jacobian(xdot_j, sym.x))
             for kind, expr, res in (("rhs", xdot, "xdot"), ("jac", jac, "J")):
@@ -170,7 +172,7 @@ def functions(lay: P.Layout = P.ROD) -> list[ca.Function]:
         for mode in A.modes_in_chart(c.name):
             if A.mode(mode).oscillates:
                 # the rates' derivative in t at fixed x goes through T: d xdot/dT dT/dt
-                xdot, _, _ = mode_expressions(sym, mode, c)
+                xdot = rates[c.name, mode]
                 floor_m = ca.substitute(floor, rates_t, ca.densify(ca.mtimes(ca.jacobian(xdot, sym.T), dT)))
                 out.append(ca.Function(f"vib_casadi_floor_{c.name}_{mode}", fargs, [ca.cse(floor_m)], fnames,
                                        ["floor"]))

@@ -202,16 +202,15 @@ def _model_source(lay: P.Layout, functions: list[ca.Function]) -> str:
              "                const double *clk, double sigma, double *g) {",
              "  if (chart < 0 || chart >= VIB_NCHARTS) return -1;",
              "  return call(check_table[chart], &t, T, x, p, clk, &sigma, g);", "}", ""]
-    defined = {f.name() for f in functions}
+    by_name = {f.name(): f for f in functions}
 
     def floor_of(c, m):
         # the chart's floor for the mode, or its one floor for all oscillating modes
         for name in (f"vib_casadi_floor_{c.name}_{m.name}", f"vib_casadi_floor_{c.name}"):
-            if m.oscillates and name in defined:
+            if m.oscillates and name in by_name:
                 return name
         return "0"
     rows = ",\n".join("  {" + ", ".join(floor_of(c, m) for m in A.MODES) + "}" for c in charts.charts_of(lay))
-    by_name = {f.name(): f for f in functions}
 
     def takes_rate(c, m):
         name = floor_of(c, m)

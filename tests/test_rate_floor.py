@@ -8,6 +8,8 @@ time floor. ``sliding="off"`` switches them off with the slide.
 """
 from __future__ import annotations
 
+import functools
+
 import casadi as ca
 import numpy as np
 import pytest
@@ -28,6 +30,7 @@ RUN = (1e-6, 0.3, 16 * np.finfo(float).eps * 0.3)      # (rtol, t, h_min), the f
 NO_DT = np.zeros(7)                                     # dT/dt: the tube chart's floor does not take it
 
 
+@functools.lru_cache(maxsize=None)
 def _function(name):
     (f,) = [f for f in CL.functions() if f.name() == name]
     return f
@@ -76,7 +79,25 @@ def test_the_slide_floor_is_the_stage_time_rounding_of_a_floor_step(t):
         got = np.array(f(_signals(sc, t), x, p, 1.0, (rtol, t, h_min), dT)).ravel()
         want = charts.SLIDE_TIME_NOISE * h_min * (eps / 2 * t) * np.abs(d) / rtol
         np.testing.assert_allclose(got, want, rtol=1e-5, atol=1e-12 * want.max())
+        if t == 37.98 and s == 1.8e-20:
+            # docs/hybrid.md: one unit in the last place of t moves w' by ~1.6e3 1/s there
+            assert 1e2 < abs(d[1]) * np.spacing(t) < 1e4
     assert got[1] > 0
+
+
+def test_the_slide_floor_is_far_below_rtol_at_the_default_tolerance():
+    """At rtol 1e-6 the slide chart's floor stays below 1e-2 of rtol on the three paper
+    dual cases over 40 s, at s = 1e-20 rad (the slide's lowest, where it is largest; the
+    maxima: 4e-5 passive, 5e-4 exploratory, 3e-3 foveal), so it does not change the
+    default runs (docs/hybrid.md, "Coordinates")."""
+    f, eps = _function("vib_casadi_floor_slide_slide"), np.finfo(float).eps
+    for mode in ("passive", "exploratory", "foveal"):
+        sc = Scenario.paper(mode, adaptor="dual")
+        p, time, rate = sc.to_vector(), _function("vib_casadi_time"), _function("vib_casadi_time_rate")
+        worst = max(np.array(f(np.array(time(t, p)).ravel(), [np.log(1e-20), w, 0.0125], p, 1.0,
+                               (1e-6, t, 16 * eps * t), np.array(rate(t, p)).ravel())).max()
+                    for t in np.linspace(0.1, 40.0, 400) for w in (-5.0, 0.0, 5.0))
+        assert 0 < worst < 1e-2, mode
 
 
 def test_the_floors_are_generated_for_the_oscillating_modes_only():
