@@ -6,7 +6,7 @@ import contextlib
 import os
 import tempfile
 from pathlib import Path
-from typing import Iterator
+from typing import Any, Iterator
 
 
 def umask() -> int:
@@ -52,7 +52,17 @@ def fsync_dir(path: Path) -> None:
         os.close(fd)
 
 
-def write_bytes(target: Path, data: bytes, *, durable: bool = False) -> None:
+def netcdf_bytes(ds: Any) -> memoryview | bytes:
+    """The netCDF-4 file of the xarray Dataset ``ds`` (engine h5netcdf), built in memory.
+
+    Written to a file that fails (a full disk, a file size limit), HDF5 leaves h5py's
+    handles in a state whose clean-up crashes the interpreter after the error has been
+    raised; so the file is built here and written with plain I/O (:func:`write_bytes`),
+    where such a failure is an ordinary OSError."""
+    return ds.to_netcdf(engine="h5netcdf")
+
+
+def write_bytes(target: Path, data: bytes | memoryview, *, durable: bool = False) -> None:
     """Write ``data`` to ``target`` through :func:`replacing`. ``durable``: the data are
     fsynced before the rename and the folder after it, so that a crash of the machine
     leaves ``target`` old or complete too (a sweep's parts and manifest)."""

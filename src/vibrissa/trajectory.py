@@ -305,14 +305,13 @@ class Trajectory:
         object is written to and returned)."""
         from pathlib import Path
 
-        from vibrissa._files import replacing
+        from vibrissa._files import netcdf_bytes, replacing, write_bytes
 
         if not hasattr(path, "write"):
             path = check_save_path(path)
             target = Path(save_target(path))
             if is_netcdf(path):
-                with replacing(target) as tmp:
-                    self.to_xarray().to_netcdf(tmp, engine="h5netcdf")
+                write_bytes(target, netcdf_bytes(self.to_xarray()))
                 return target
             with replacing(target) as tmp, open(tmp, "wb") as fh:
                 self._write_npz(fh)

@@ -47,7 +47,7 @@ from typing import Any, Iterator
 
 import numpy as np
 
-from vibrissa._files import fsync_dir, write_bytes
+from vibrissa._files import fsync_dir, netcdf_bytes, write_bytes
 
 #: Identifies the layout of the parts folder; a different value is refused on resume.
 #: 2: the manifest's ``options`` are ``SolverOptions.to_dict()`` (every solver option,
@@ -449,8 +449,9 @@ def write_dataset(ds: Any, out: Path, scratch: Path | None = None) -> None:
             with _quiet_zarr():
                 ds.to_zarr(target, mode="w", consolidated=True)
         else:
-            ds.to_netcdf(target, engine="h5netcdf")
-            with open(target, "rb+") as fh:
+            with open(target, "wb") as fh:
+                fh.write(netcdf_bytes(ds))
+                fh.flush()
                 os.fsync(fh.fileno())
         old = None
         if out.exists():
