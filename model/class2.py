@@ -25,7 +25,7 @@ from 0 and infinity.
 """
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING
 
@@ -144,10 +144,11 @@ def _positive(x: Scalar) -> bool:
         return False
 
 
-def collocated_gain_proof(sym: "SymbolicPlant") -> str | None:
-    """Proof that G = c' M(q)^-1 c > 0 for all states and positive parameters, for a
-    constant linear output y = c' q whose c is also the generalized-force direction
-    of M_u (module docstring); None if these conditions do not hold."""
+def collocated_gain_proof(sym: "SymbolicPlant", values: Sequence[float] | None = None) -> str | None:
+    """Proof that G = c' M(q)^-1 c > 0 for all states, for a constant linear output
+    y = c' q whose c is also the generalized-force direction of M_u (module docstring):
+    for all positive parameters, or with ``values`` (the parameter vector ``sym.p``) at
+    those values; None if these conditions do not hold."""
     q, dq = sym.q, sym.dq
     n = q.numel()
     c = ca.jacobian(sym.y, q)
@@ -166,8 +167,13 @@ def collocated_gain_proof(sym: "SymbolicPlant") -> str | None:
         return None
     system = sym.plant.system(sym.par, sym.F, sym.Mu)
     for lk in system.links:
-        if not (_positive(lk.mass) and _positive(lk.inertia_com())):
-            return None
+        if values is None:
+            if not (_positive(lk.mass) and _positive(lk.inertia_com())):
+                return None
+        else:
+            at = ca.Function("mass_inertia", [sym.p], [ca.vertcat(lk.mass, lk.inertia_com())])
+            if not np.all(np.asarray(at(values), dtype=float) > 0):
+                return None
     kin = Kinematics(system, q, dq)
     W = ca.jacobian(ca.vertcat(*(kin.angle(lk.name) for lk in system.links)), q)
     if ca.depends_on(W, ca.vertcat(q, sym.p)):
@@ -177,8 +183,9 @@ def collocated_gain_proof(sym: "SymbolicPlant") -> str | None:
     return ("exact: y = c'q with constant c = " + np.array2string(c_num, separator=", ")
             + ", and M_u acts as the generalized force c M_u (collocated), so "
             "G = c' M(q)^-1 c; M(q) >= sum_i I_i w_i w_i' > 0 for all q, since every "
-            "link's moment of inertia I_i is positive for positive parameters and the "
-            "links' angular velocities w_i' dq are independent")
+            "link's mass and moment of inertia I_i are positive "
+            + ("for positive parameters" if values is None else "at these parameter values")
+            + " and the links' angular velocities w_i' dq are independent")
 
 
 def check_class2(plant: "Plant", values: Mapping[str, float] | None = None,
@@ -237,16 +244,27 @@ def check_class2(plant: "Plant", values: Mapping[str, float] | None = None,
     pv = [vals[k] for k in plant.parameter_names]
     G_fn = ca.Function("G", [model.x, model.p, model.w], [nf.G])
     G_rest = float(G_fn(np.zeros(n), pv, np.zeros(model.w.numel())))
-    if nf.G_positive_proven:
+    # the proofs hold for positive parameters; a user plant's own parameters may take
+    # any value, so at a non-positive one G is judged at the values themselves
+    nonpositive = [k for k in plant.parameter_names if not vals[k] > 0]
+    if nf.G_positive_proven and not nonpositive:
         proven, proof = True, ("exact: G is free of the state and positive for all "
                                "positive parameters")
+    elif nf.G_positive_proven and G_rest > 0 and not ca.depends_on(nf.G, model.w):
+        proven, proof = True, (f"exact: G is free of the state, and G = {G_rest:.6g} > 0 at "
+                               "these parameter values")
     else:
-        colloc = collocated_gain_proof(sym) if r == 2 else None
+        colloc = collocated_gain_proof(sym, pv if nonpositive else None) if r == 2 else None
         proven = colloc is not None
         proof = colloc if proven else "no sufficient test applies"
     if not proven:
-        evidence = ("negative at random states and parameters" if not nf.G_positive_numeric
-                    else "positive at random states and parameters, but not proven")
+        if nonpositive:
+            evidence = (f"the proofs hold for positive parameters, and {', '.join(nonpositive)} "
+                        f"{'is' if len(nonpositive) == 1 else 'are'} not positive")
+        elif not nf.G_positive_numeric:
+            evidence = "negative at random states and parameters"
+        else:
+            evidence = "positive at random states and parameters, but not proven"
         sign = "negative" if G_rest < 0 else ("zero" if G_rest == 0 else "positive")
         failed.append(f"high-frequency gain G is not provably positive: G = {G_rest:.6g} "
                       f"({sign}) at the rest point; {evidence}")

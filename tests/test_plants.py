@@ -448,3 +448,58 @@ def test_class2_check_beyond_double_range_fails_a_condition(values):
     report = elastic(links=2).check(values)
     assert any("not finite" in f for f in report.failed), report.failed
     assert not report.is_class2
+
+
+def _scaled_torque_rod(par, F, Mu):
+    """A rod on a base spring whose control torque is b M_u (b a parameter of the plant)."""
+    s = MultibodySystem(gravity=par["g"])
+    s.add_link("rod", par["m"], par["L"])
+    s.add_joint_spring("base_spring", "rod", par["k"])
+    s.add_point_force("tip_force", "rod", par["L"], F)
+    s.add_joint_torque("control_torque", "rod", par["b"] * Mu)
+    return s
+
+
+def test_gain_sign_is_judged_at_nonpositive_parameter_values():
+    """The proofs of G > 0 hold for positive parameters; a user plant's parameter may take
+    any value, and at b <= 0 the gain b / J0 is not positive: the check fails, naming b."""
+    params = (Parameter("m", "kg", 0.003), Parameter("L", "m", 0.04), Parameter("k", "N*m/rad", 1e-3),
+              Parameter("g", "m/s^2", 9.81), Parameter("b", "1", 1.0))
+    plant = Plant("scaled_torque", params, _scaled_torque_rod, ("phi",))
+    J0 = 0.003 * 0.04 ** 2 / 3
+    for b in (-1.0, 0.0):
+        rep = plant.check({"b": b})
+        assert rep.G_rest == pytest.approx(b / J0, rel=1e-12, abs=1e-9)
+        assert not rep.is_class2 and not rep.G_positive_proven
+        assert rep.failed == (f"high-frequency gain G is not provably positive: G = {b / J0:.6g} "
+                              f"({'negative' if b < 0 else 'zero'}) at the rest point; the proofs "
+                              f"hold for positive parameters, and b is not positive",)
+    assert plant.check({"b": 2.0}).failed == ()
+    # a non-positive parameter that G does not depend on: G = 1 / J0 exactly at these values
+    rep = plant.check({"g": -9.81})
+    assert rep.failed == () and rep.G_proof.startswith("exact: G is free of the state, and G = ")
+
+
+def test_collocated_gain_proof_at_nonpositive_parameter_values():
+    """A chain (G depends on the state): with a non-positive parameter the collocation
+    argument is taken at the values, where every mass and inertia must be positive."""
+    def build(par, F, Mu):
+        s = MultibodySystem(gravity=par["g"])
+        s.add_link("base", par["m"], par["L"])
+        s.add_link("top", par["m"], par["L"], parent="base")
+        s.add_joint_spring("bend", "top", par["k"])
+        s.add_joint_damper("bend_damper", "top", par["k"])
+        s.add_point_force("tip_force", "top", par["L"], F)
+        s.add_joint_torque("control_torque", "base", Mu)
+        return s
+    params = (Parameter("m", "kg", 0.01), Parameter("L", "m", 0.05), Parameter("k", "N*m/rad", 1e-3),
+              Parameter("g", "m/s^2", 9.81))
+    chain = Plant("chain_g", params, build, ("phi", "theta"))
+    assert chain.check().G_proof.endswith("are positive for positive parameters and the links' "
+                                          "angular velocities w_i' dq are independent")
+    rep = chain.check({"g": -9.81})
+    assert rep.G_positive_proven and rep.failed == ()
+    assert "positive at these parameter values" in rep.G_proof
+    rep = chain.check({"m": -0.01})
+    assert not rep.G_positive_proven
+    assert rep.failed[0].endswith("the proofs hold for positive parameters, and m is not positive")
