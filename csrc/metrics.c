@@ -19,27 +19,27 @@
 #define MET_WINDOW_SLACK 1e-9
 
 /* The gust windows of metric m: translates g0 + j W (j in [jlo, jhi]) of the gust window
- * inside [transient, t_end] (before the gust only: j <= 0). Returns 0, -1 out of memory. */
-static int windows_init(met_one *m, const met_spec *sp, const double *p, double t_end,
-                        double transient) {
+ * inside [transient, t_end] (before the gust only: j <= 0). */
+static void windows_init(met_one *m, const met_spec *sp, const double *p, double t_end,
+                         double transient) {
     const double tg = p[VIB_MET_GUST_CENTRE], wg = p[VIB_MET_GUST_WIDTH];
     m->W = VIB_MET_GUST_SPAN * wg;
     const double g0 = tg - 0.5 * VIB_MET_GUST_SPAN * wg; /* start of the gust window */
     const double jlo = ceil((transient - g0) / m->W - MET_WINDOW_SLACK);
     double jhi = floor((t_end - g0) / m->W + MET_WINDOW_SLACK) - 1.0;
     if (sp->before && jhi > 0.0) jhi = 0.0;
-    if (!(jhi >= jlo) || jlo > 0.0 || jhi < 0.0 || jhi - jlo + 1.0 > 1e6) {
-        m->nwin = 0; /* the gust window itself does not fit, or too many: D is NaN */
-        return 0;
+    /* counts beyond a long's range cannot be sampled either (each window gets its ends) */
+    if (!(jhi >= jlo) || jlo > 0.0 || jhi < 0.0 || jhi - jlo + 1.0 > 0x1p62) {
+        m->nwin = 0; /* the gust window itself does not fit: D is NaN */
+        return;
     }
     m->nwin = (long)(jhi - jlo + 1.0);
     m->jg = (long)(-jlo);
     m->w0 = g0 + jlo * m->W;
-    m->wmin = malloc(sizeof(double) * (size_t)m->nwin);
-    m->wmax = malloc(sizeof(double) * (size_t)m->nwin);
-    if (!m->wmin || !m->wmax) return -1;
-    for (long i = 0; i < m->nwin; ++i) { m->wmin[i] = INFINITY; m->wmax[i] = -INFINITY; }
-    return 0;
+    for (int i = 0; i < MET_OPEN_WINDOWS; ++i) m->open_j[i] = -1;
+    m->all = m->upto_gust = (met_span){0.0, -INFINITY, 0};
+    m->gust_lo = INFINITY;
+    m->gust_hi = -INFINITY;
 }
 
 /* The gust metric k's windows are the first ones of an earlier metric of the same signal
@@ -56,7 +56,7 @@ static int windows_alias(const met_acc *a, int k) {
     return -1;
 }
 
-int met_init(met_acc *a, const double *p, double t_end, double transient) {
+void met_init(met_acc *a, const double *p, double t_end, double transient) {
     memset(a, 0, sizeof *a);
     a->transient = transient;
     a->t_end = t_end;
@@ -65,26 +65,47 @@ int met_init(met_acc *a, const double *p, double t_end, double transient) {
         const met_spec *sp = &VIB_METRICS[k];
         m->value = sp->kind == VIB_MK_MAX ? -INFINITY : 0.0;
         m->alias = -1;
-        if (sp->kind == VIB_MK_GUST && windows_init(m, sp, p, t_end, transient) != 0) {
-            met_free(a);
-            a->failed_alloc = 1;
-            return -1;
-        }
-        if (sp->kind == VIB_MK_GUST && m->nwin > 0 && (m->alias = windows_alias(a, k)) >= 0) {
-            free(m->wmin); /* its ranges are read from the alias */
-            free(m->wmax);
-            m->wmin = m->wmax = NULL;
-        }
+        if (sp->kind == VIB_MK_GUST) windows_init(m, sp, p, t_end, transient);
+        if (sp->kind == VIB_MK_GUST && m->nwin > 0) m->alias = windows_alias(a, k);
     }
-    return 0;
 }
 
-void met_free(met_acc *a) {
-    for (int k = 0; k < VIB_NMET; ++k) {
-        free(a->m[k].wmin);
-        free(a->m[k].wmax);
-        a->m[k].wmin = a->m[k].wmax = NULL;
+/* close_into: fold window j's range [lo, hi] into the span s (j != jg counts towards the
+ * largest range). */
+static void close_into(met_span *s, long j, long jg, double lo, double hi) {
+    s->qmax = fmax(s->qmax, fmax(fabs(lo), fabs(hi)));
+    if (j != jg && hi - lo > s->ref) s->ref = hi - lo;
+    s->closed++;
+}
+
+/* window_close: window j, with its range [lo, hi], receives no more samples. A window
+ * without a sample (lo > hi) is not counted, so D comes out NaN as for a missing one. */
+static void window_close(met_one *m, long j, double lo, double hi) {
+    if (!(hi >= lo)) return;
+    close_into(&m->all, j, m->jg, lo, hi);
+    if (j <= m->jg) close_into(&m->upto_gust, j, m->jg, lo, hi);
+    if (j == m->jg) { m->gust_lo = lo; m->gust_hi = hi; }
+}
+
+/* window_slot: the ring slot holding window j, opened (and the window it held before
+ * closed) if needed. */
+static int window_slot(met_one *m, long j) {
+    const int i = (int)(j % MET_OPEN_WINDOWS);
+    if (m->open_j[i] != j) {
+        if (m->open_j[i] > j) m->disorder = 1; /* j closed already: samples out of order */
+        if (m->open_j[i] >= 0) window_close(m, m->open_j[i], m->open_lo[i], m->open_hi[i]);
+        m->open_j[i] = j;
+        m->open_lo[i] = INFINITY;
+        m->open_hi[i] = -INFINITY;
     }
+    return i;
+}
+
+/* window_extend: window j's range now includes [lo, hi]. */
+static void window_extend(met_one *m, long j, double lo, double hi) {
+    const int i = window_slot(m, j);
+    if (lo < m->open_lo[i]) m->open_lo[i] = lo;
+    if (hi > m->open_hi[i]) m->open_hi[i] = hi;
 }
 
 static void window_sample(met_one *m, double t, double q) {
@@ -97,8 +118,7 @@ static void window_sample(met_one *m, double t, double q) {
         if (jj < 0 || jj >= m->nwin) continue;
         const double lo = m->w0 + (double)jj * m->W, hi = lo + m->W;
         if (t < lo || t > hi) continue;
-        if (q < m->wmin[jj]) m->wmin[jj] = q;
-        if (q > m->wmax[jj]) m->wmax[jj] = q;
+        window_extend(m, jj, q, q);
     }
 }
 
@@ -114,8 +134,11 @@ static int signals(const hyb_view *v, int mode, double t, const double *x, doubl
     return rc;
 }
 
-/* Extrema, final values and window ranges at one sample; q as from signals(). */
-static void sample(met_acc *a, double t, const double *q) {
+/* Extrema, final values and, with `windows`, the gust windows' ranges at one sample; q
+ * as from signals(). A substep's own samples reach the windows through refine_windows,
+ * which takes them window by window in time order (the ring of open windows needs that
+ * order); only the run's start and the new mode's outputs at an event go in here. */
+static void sample(met_acc *a, double t, const double *q, int windows) {
     for (int k = 0; k < VIB_NMET; ++k) {
         const met_spec *sp = &VIB_METRICS[k];
         met_one *m = &a->m[k];
@@ -129,7 +152,7 @@ static void sample(met_acc *a, double t, const double *q) {
             if ((!sp->late || t >= a->transient) && fabs(v) > m->value) m->value = fabs(v);
             break;
         case VIB_MK_GUST:
-            if (m->alias < 0) window_sample(m, t, v);
+            if (windows && m->alias < 0) window_sample(m, t, v);
             break;
         default: break;
         }
@@ -328,11 +351,11 @@ static void refine_windows(met_acc *a, const hyb_view *v, const double *ts, int 
             }
             double f[R5_SMAX + 3];
             for (int i = 0; i < c; ++i) f[i] = qv[i];
-            const double mx = refine_max(v, &up, t, f, c, lo, hi, m->wmax[j]);
+            const int slot = window_slot(m, j);
+            const double mx = refine_max(v, &up, t, f, c, lo, hi, m->open_hi[slot]);
             for (int i = 0; i < c; ++i) f[i] = -qv[i];
-            const double mn = -refine_max(v, &down, t, f, c, lo, hi, -m->wmin[j]);
-            if (mx > m->wmax[j]) m->wmax[j] = mx;
-            if (mn < m->wmin[j]) m->wmin[j] = mn;
+            const double mn = -refine_max(v, &down, t, f, c, lo, hi, -m->open_lo[slot]);
+            window_extend(m, j, mn, mx);
         }
     }
 }
@@ -356,7 +379,7 @@ int met_observe(void *ctx, const hyb_view *v) {
     double q[R5_SMAX][NQ];
     if (v->kind == HYB_OBS_START) {
         signals(v, v->new_mode, 0.0, v->x1, q[0]);
-        sample(a, 0.0, q[0]);
+        sample(a, 0.0, q[0], 1);
         memcpy(a->q_end, q[0], sizeof a->q_end);
         a->t_last = 0.0;
         a->mode_last = v->new_mode;
@@ -373,10 +396,10 @@ int met_observe(void *ctx, const hyb_view *v) {
         const double t = ts[i + 1] = hyb_node_time(v, i);
         hyb_dense(v, t, x);
         signals(v, v->mode, t, x, q[i]);
-        sample(a, t, q[i]);
+        sample(a, t, q[i], 0);
     }
     signals(v, v->mode, t1, v->x1, q[last]);
-    sample(a, t1, q[last]);
+    sample(a, t1, q[last], 0);
     {
         ts[ns] = t1;
         double q0[NQ];
@@ -394,7 +417,7 @@ int met_observe(void *ctx, const hyb_view *v) {
         signals(v, v->new_mode, t1, v->x1, q_new);
         for (int k = 0; k < VIB_NMET; ++k)
             if (VIB_METRICS[k].kind == VIB_MK_FINAL) q_new[VIB_METRICS[k].signal] = q[last][VIB_METRICS[k].signal];
-        sample(a, t1, q_new);
+        sample(a, t1, q_new, 1);
     }
     const int outside = !VIB_MODE_INSIDE[v->mode];
     for (int k = 0; k < VIB_NMET; ++k) {
@@ -420,23 +443,29 @@ int met_observe(void *ctx, const hyb_view *v) {
 
 /* D of one metric's signal (docs/metrics.md): ranges up to VIB_MET_PTP_FLOOR * max |q|
  * over the windows count as zero; 0 when q is constant everywhere, inf when only the
- * gust moves it. */
+ * gust moves it; NaN when fewer than two windows fit or one got no sample. */
 static double detectability(const met_acc *a, const met_one *m) {
     const met_one *src = m->alias >= 0 ? &a->m[m->alias] : m; /* where the ranges are */
-    if (m->nwin < 2 || !src->wmin) return NAN;
-    double ref = -INFINITY, qmax = 0.0;
-    for (long j = 0; j < m->nwin; ++j) {
-        const double lo = src->wmin[j], hi = src->wmax[j];
-        if (!(hi >= lo)) return NAN; /* a window got no sample */
-        if (fabs(lo) > qmax) qmax = fabs(lo);
-        if (fabs(hi) > qmax) qmax = fabs(hi);
-        if (j != m->jg && hi - lo > ref) ref = hi - lo;
+    if (m->nwin < 2 || src->disorder) return NAN;
+    /* the windows still open at the end close here, on copies */
+    met_span all = src->all, upto = src->upto_gust;
+    double glo = src->gust_lo, ghi = src->gust_hi;
+    for (int i = 0; i < MET_OPEN_WINDOWS; ++i) {
+        const long j = src->open_j[i];
+        const double lo = src->open_lo[i], hi = src->open_hi[i];
+        if (j < 0 || !(hi >= lo)) continue;
+        close_into(&all, j, src->jg, lo, hi);
+        if (j <= src->jg) close_into(&upto, j, src->jg, lo, hi);
+        if (j == src->jg) { glo = lo; ghi = hi; }
     }
-    const double floor = VIB_MET_PTP_FLOOR * qmax;
-    double g = src->wmax[m->jg] - src->wmin[m->jg];
+    /* these windows are src's first m->nwin: all of them, or those up to the gust's */
+    const met_span *w = m->nwin == src->nwin ? &all : m->nwin == src->jg + 1 ? &upto : NULL;
+    if (!w || w->closed != m->nwin) return NAN;
+    const double floor = VIB_MET_PTP_FLOOR * w->qmax;
+    double g = ghi - glo;
     if (g <= floor) g = 0.0;
-    if (ref <= floor) return g == 0.0 ? 0.0 : INFINITY;
-    return g / ref;
+    if (w->ref <= floor) return g == 0.0 ? 0.0 : INFINITY;
+    return g / w->ref;
 }
 
 void met_finish(const met_acc *a, const hyb_result *r, double *out) {

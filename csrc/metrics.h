@@ -26,13 +26,29 @@ typedef struct {
 
 extern const met_spec VIB_METRICS[VIB_NMET];
 
+/* The gust windows' ranges are folded into these as each window closes (the samples come
+ * in time order), so any number of windows takes constant memory. */
+#define MET_OPEN_WINDOWS 4     /* windows held open at once (a ring; samples on a boundary
+                                * and a substep's first window reach back one or two) */
+
+/* What D needs of a run of windows 0 .. n-1 (docs/metrics.md): the largest |q| over
+ * them, the largest range over those other than the gust's, and how many closed. */
+typedef struct {
+    double qmax, ref;
+    long closed;
+} met_span;
+
 /* Accumulator of one metric. */
 typedef struct {
     double value;              /* running extremum, integral or time */
     /* gust windows: window j covers [w0 + j W, w0 + (j+1) W]; j = jg is the gust's */
     double w0, W;
-    long nwin, jg;
-    double *wmin, *wmax;       /* nwin entries, or NULL when no window fits */
+    long nwin, jg;             /* nwin = 0 when no window fits */
+    long open_j[MET_OPEN_WINDOWS];      /* the window in each ring slot, or -1 */
+    double open_lo[MET_OPEN_WINDOWS], open_hi[MET_OPEN_WINDOWS];
+    met_span all, upto_gust;   /* windows 0 .. nwin-1, and 0 .. jg (the gust's included) */
+    double gust_lo, gust_hi;   /* the gust window's range, once closed */
+    int disorder;              /* a window was reached after its ring slot moved on */
     int alias;                 /* gust: index of an earlier metric of the same signal whose
                                 * windows begin with these (the ranges are read from it), or -1 */
 } met_one;
@@ -41,16 +57,14 @@ typedef struct {
     double transient;          /* T_tr, s */
     double t_end;
     met_one m[VIB_NMET];
-    int failed_alloc;
     /* the signals at the end of the last substep (its mode, its end time): the next
      * substep's start sample for the peak refinement, unless the mode changed there */
     double q_end[VIB_NX + VIB_NOUT], t_last;
     int mode_last;
 } met_acc;
 
-/* Prepare for one run of parameters p on [0, t_end]. Returns 0, or -1 if out of memory. */
-int met_init(met_acc *a, const double *p, double t_end, double transient);
-void met_free(met_acc *a);
+/* Prepare for one run of parameters p on [0, t_end]. */
+void met_init(met_acc *a, const double *p, double t_end, double transient);
 
 /* The observer to pass to hyb_run with ctx = a met_acc *. */
 int met_observe(void *ctx, const hyb_view *v);

@@ -276,15 +276,10 @@ static void run_point(batch *b, Py_ssize_t i) {
     }
     const double *p = b->params + (size_t)i * VIB_NP;
     if (b->with_metrics) {
-        if (met_init(&o->met, p, b->t_end[i], b->transient) != 0) {
-            o->res.status = HYB_NO_MEMORY;
-            snprintf(o->res.message, sizeof o->res.message, "out of memory for metric windows");
-            return;
-        }
+        met_init(&o->met, p, b->t_end[i], b->transient);
         hyb_run(&b->cfg, p, adaptor_at(b, i), b->x0 + (size_t)i * VIB_NX, b->t_end[i],
                 rec_met_observer, o, &o->res);
         met_finish(&o->met, &o->res, o->metrics);
-        met_free(&o->met);
     } else {
         hyb_run(&b->cfg, p, adaptor_at(b, i), b->x0 + (size_t)i * VIB_NX, b->t_end[i],
                 rec_observer, r, &o->res);

@@ -296,3 +296,35 @@ def test_fraction_outside_counts_from_the_transient_inside_an_excursion():
     m = simulate(sc, metrics=True, transient=T).metrics
     expected = sum(max(0.0, min(y, sc.t_end) - max(x, T)) for x, y in outside) / (sc.t_end - T)
     assert m["fraction_outside"] == pytest.approx(expected, abs=1e-12)
+
+
+def test_many_short_windows_spanned_by_long_steps_match_the_sampled_reference():
+    """Gust windows much shorter than the steps (passive mode, W = 0.6 ms, steps of
+    ~10 ms over ~3300 windows): each step closes many windows at once, which the C
+    observer takes in time order with constant memory; D matches the reference on a
+    dense grid."""
+    from vibrissa import simulate
+
+    sc = Scenario.paper("passive", "decay", t_end=2.0, gust_time=1.0, gust_width=1e-4)
+    got = simulate(sc, metrics=True, transient=0.1, rtol=1e-8, atol=1e-11)
+    steps = simulate(sc, rtol=1e-8, atol=1e-11).t
+    assert np.diff(steps).max() > 10 * 6e-4  # steps that span many windows
+    ends = np.ravel(M.comparison_windows(1.0, 1e-4, 0.1, 2.0) + [M.gust_window(1.0, 1e-4)])
+    grid = np.unique(np.concatenate([steps, np.linspace(0.0, 2.0, 200001), ends]))
+    tr = simulate(sc, t_eval=grid, rtol=1e-8, atol=1e-11)
+    for q in ("phi", "u", "k"):
+        ref = M.gust_detectability(tr.t, getattr(tr, q), gust_time=1.0, gust_width=1e-4, t_transient=0.1)
+        assert got.metrics[f"gust_{q}"] == pytest.approx(ref, rel=1e-2), q
+
+
+def test_more_than_a_million_windows_give_a_value():
+    """D is NaN only where no comparison window fits: 1.1e6 windows of 0.9 us (a gust of
+    width 1.5e-7 s in 1 s) give a value, continuing the one with 0.83e6 windows."""
+    from vibrissa import simulate
+
+    D = [simulate(Scenario.paper("foveal", t_end=1.0, gust_time=0.5, gust_width=w), metrics=True,
+                  transient=0.0).metrics for w in (2e-7, 1.5e-7)]
+    for name in ("gust_phi", "gust_u", "gust_k", "gust_e", "gust_u_before", "gust_k_before"):
+        assert math.isfinite(D[1][name]), name
+    for name in ("gust_phi", "gust_u", "gust_u_before"):
+        assert D[1][name] == pytest.approx(D[0][name], rel=2e-3), name
