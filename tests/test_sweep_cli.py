@@ -25,6 +25,15 @@ def test_ranges_are_inclusive_like_linspace(text, start, stop, count):
     assert values[0] == start and values[-1] == stop and len(values) == count
 
 
+def test_ranges_whose_span_overflows_give_their_values(recwarn):
+    """-1e308:1e308: each end is finite, their difference is not; the values are those of
+    linspace on the halved range, doubled (exactly), without numpy's overflow warnings."""
+    values, is_axis = parse_spec("-1e308:1e308:3")
+    assert is_axis and values == [-1e308, 0.0, 1e308]
+    assert parse_spec("-1.7e308:1.7e308:5")[0] == (2 * np.linspace(-0.85e308, 0.85e308, 5)).tolist()
+    assert not recwarn.list
+
+
 def test_lists_single_values_and_kinds():
     assert parse_spec("0.05,0.1,0.2,0.5") == ([0.05, 0.1, 0.2, 0.5], True)
     assert parse_spec(" 40 ") == ([40.0], False)

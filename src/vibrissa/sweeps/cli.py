@@ -112,7 +112,10 @@ def parse_spec(text: str, kind: type = float, name: str = "value") -> tuple[list
         if count < 1:
             raise ValueError(f"--{_dashed(name)}: count in {text!r} must be >= 1")
         count = check_count(f"--{_dashed(name)}: count in {text!r}", count, 10**7)
-        values = np.linspace(float(start), float(stop), count).tolist()
+        if math.isfinite(float(stop) - float(start)):
+            values = np.linspace(float(start), float(stop), count).tolist()
+        else:  # -1e308:1e308: the span overflows; halved, it does not (and x 2 is exact)
+            values = (2.0 * np.linspace(float(start) / 2.0, float(stop) / 2.0, count)).tolist()
         if kind is int:
             if any(v != round(v) for v in values):
                 raise ValueError(f"--{_dashed(name)}: range {text!r} does not give whole numbers")
