@@ -494,7 +494,8 @@ def sweep(base: Scenario, *, workers: int | None = None, chunk: int | None = Non
         On Ctrl-C with ``out`` (a :class:`SweepInterrupted`): the chunk being computed is
         finished and saved first (with ``client``: the finished tasks are saved, the others
         cancelled); a second Ctrl-C stops at once, losing that chunk only. Without ``out``
-        nothing is kept.
+        nothing is kept. A Ctrl-C during the last chunk raises nothing: the sweep is then
+        complete, and is written and returned as usual.
 
     Notes
     -----
