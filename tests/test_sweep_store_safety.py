@@ -404,9 +404,10 @@ KILLED_WRITER = textwrap.dedent(r"""
     from vibrissa.sweeps import backend, sweep
     backend.evaluate = Backend()
 
-    def killed(self, target, *args, **kwargs):   # half of the final file, then SIGKILL
-        Path(target).mkdir(parents=True, exist_ok=True)
-        (Path(target) / "half-written").write_bytes(b"x" * 1000)
+    def killed(self, target=None, *args, **kwargs):   # half of the final file, then SIGKILL
+        if target is not None:  # to_zarr; a netCDF file is built in memory, its file open
+            Path(target).mkdir(parents=True, exist_ok=True)
+            (Path(target) / "half-written").write_bytes(b"x" * 1000)
         os.kill(os.getpid(), signal.SIGKILL)
     xr.Dataset.to_zarr = killed
     xr.Dataset.to_netcdf = killed

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import os
+import re
 import signal
 
 import numpy as np
@@ -12,6 +13,7 @@ import pytest
 import vibrissa
 from vibrissa.cli import main
 from vibrissa.scenario import Scenario
+from vibrissa.sweeps import SweepStoreError
 
 
 def _summary(out: str) -> dict:
@@ -265,3 +267,34 @@ def test_plot_sweep_warns_of_a_store_whose_values_changed(tmp_path, caplog):
     with caplog.at_level("WARNING", logger="vibrissa.sweeps"):
         assert main(["plot-sweep", str(out), "--x", "gamma", "--out", str(tmp_path / "p")]) == 0
     assert "is damaged: its values do not match the digest" in caplog.text
+
+
+# ----------------------------------------------------------------------------- unusable --out
+@pytest.mark.parametrize("where", ["under_a_file", "name_too_long"])
+def test_an_unusable_output_place_is_refused_naming_out_before_any_work(where, tmp_path, capsys, monkeypatch):
+    """A folder that would have to be made under a file, or a name longer than the file
+    system takes: the API names ``out``, the command line ``--out``, and nothing is
+    created or computed (each case an OSError from deep inside before)."""
+    (tmp_path / "base.json").write_text("{}")
+    name = {"under_a_file": "base.json/s", "name_too_long": "a" * 300}[where]
+    why = {"under_a_file": "is a file, not a folder",
+           "name_too_long": "(longer than the file system allows|File name too long)"}[where]
+    monkeypatch.chdir(tmp_path)
+    base = Scenario.paper("foveal", t_end=0.05)
+    with pytest.raises(SweepStoreError, match=rf"^out '{name}.zarr' cannot be used: .*{why}"):
+        vibrissa.sweep(base, gamma=[1.0, 2.0], out=f"{name}.zarr")
+    assert main(["sweep", "--gamma", "1,2", "--out", f"{name}.zarr"]) == 2
+    assert f"--out '{name}.zarr' cannot be used" in capsys.readouterr().err
+    for flag in (["reproduce", "--out", name], ["plot-sweep", "none.zarr", "--out", name]):
+        assert main(flag) == 2
+        err = capsys.readouterr().err
+        assert f"--out '{name}' cannot be used" in err and re.search(why, err), err
+    with pytest.raises(ValueError, match=name[:9]):
+        vibrissa.simulate(base).save(f"{name}.npz")
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["base.json"]
+
+
+def test_save_to_something_not_a_path_is_a_type_error():
+    tr = vibrissa.simulate(Scenario.paper("foveal", t_end=0.05))
+    with pytest.raises(TypeError, match="a trajectory is saved to a path .* got int"):
+        tr.save(5)

@@ -76,10 +76,33 @@ def write_bytes(target: Path, data: bytes | memoryview, *, durable: bool = False
         fsync_dir(target.parent)
 
 
+def unwritable(folder: Path) -> str | None:
+    """Why files cannot be created in ``folder`` (existing, or to be created with its
+    parents), or None if they can: the nearest existing ancestor must be a folder this
+    process may write to (on a read-only file system it may not), and every name must
+    be one the file system takes."""
+    try:
+        at = Path(os.path.abspath(folder))
+        while not at.exists():
+            at = at.parent
+        if not at.is_dir():
+            return f"{str(at)!r} is a file, not a folder"
+        if not os.access(at, os.W_OK | os.X_OK):
+            return f"{str(at)!r} is not writable"
+        for name in Path(folder).parts:
+            if len(os.fsencode(name)) > os.pathconf(at, "PC_NAME_MAX"):
+                return f"the name {name[:20]!r}... is longer than the file system allows"
+    except OSError as exc:
+        return exc.strerror or str(exc)
+    except (ValueError, AttributeError):  # pathconf unknown here: the names are not checked
+        pass
+    return None
+
+
 def output_folder(out: str | os.PathLike[str], what: str, create: bool = True) -> Path:
     """The folder ``out`` for outputs, created if missing unless ``create`` is false
-    (ValueError naming ``what`` for an empty name, which would mean the current folder, or
-    for an existing file)."""
+    (ValueError naming ``what`` for an empty name, which would mean the current folder, for
+    an existing file, or for a place where it cannot be created: :func:`unwritable`)."""
     try:
         text = os.fsdecode(os.fspath(out))
     except TypeError:
@@ -87,8 +110,18 @@ def output_folder(out: str | os.PathLike[str], what: str, create: bool = True) -
     if not text.strip():
         raise ValueError(f"{what} must name a folder, got {text!r} (use '.' for the current folder)")
     path = Path(text)
-    if path.exists() and not path.is_dir():
+    try:
+        is_file = path.exists() and not path.is_dir()
+    except OSError:
+        is_file = False  # a name too long, say: unwritable() tells
+    if is_file:
         raise ValueError(f"{what} {text!r} is an existing file, not a folder")
-    if create:
-        path.mkdir(parents=True, exist_ok=True)
+    why = unwritable(path)
+    if why is None and create:
+        try:
+            path.mkdir(parents=True, exist_ok=True)
+        except OSError as exc:
+            why = exc.strerror or str(exc)
+    if why is not None:
+        raise ValueError(f"{what} {text!r} cannot be used: {why}")
     return path

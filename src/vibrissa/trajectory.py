@@ -28,11 +28,23 @@ def check_save_path(path: str | os.PathLike[str]) -> str:
     """``path`` as a str if :meth:`Trajectory.save` can write a file there: not empty,
     not a folder (nor ending in a separator), not a bare ``.npz`` / ``.nc``, its target
     (:func:`save_target`) not a folder, in a folder that exists and where a file of that
-    name can be created (tried: permissions, the length of the name); else a ValueError."""
+    name can be created (tried: permissions, the length of the name); else a ValueError
+    (a TypeError for a ``path`` of another type)."""
+    try:
+        text = os.fsdecode(os.fspath(path))
+    except TypeError:
+        raise TypeError(f"a trajectory is saved to a path (str or os.PathLike) or a file object, "
+                        f"got {type(path).__name__}") from None
+    try:
+        return _check_save_path(text)
+    except OSError as exc:  # a name too long for the file system, say
+        raise ValueError(f"cannot write {text!r}: {exc.strerror or exc}") from None
+
+
+def _check_save_path(text: str) -> str:
     import tempfile
     from pathlib import Path
 
-    text = os.fsdecode(os.fspath(path))
     if not text or text.endswith(os.sep) or Path(text).is_dir() or Path(text).name.lower() in (".npz", ".nc"):
         raise ValueError(f"a trajectory is saved to a file FILE.npz or FILE.nc (.npz is appended "
                          f"to other names), got {text!r}")

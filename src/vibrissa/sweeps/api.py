@@ -34,6 +34,7 @@ if TYPE_CHECKING:  # pragma: no cover - annotations only
 
 from vibrissa import provenance
 from vibrissa._background import in_background
+from vibrissa._files import unwritable
 from vibrissa.options import (T_TRANSIENT, SolverOptions, check_count, check_transient,
                               check_workers, resolve_options, split_option_overrides,
                               takes_solver_options)
@@ -162,6 +163,9 @@ def _check_run_arguments(out: Any, resume: Any, overwrite: Any, chunk: Any,
                         f"got {type(out).__name__}")
     out = Path(out)
     store.output_format(out)
+    why = unwritable(store.parts_dir(out))  # where the parts, then the file, are written
+    if why is not None:
+        raise store.SweepStoreError.say("{out_arg} {path!r} cannot be used: {why}", path=str(out), why=why)
     return out, chunk
 
 

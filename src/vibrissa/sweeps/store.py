@@ -61,8 +61,8 @@ _PART_KEYS = {"start", "stop", "metrics", "status", "messages"}
 
 # ----------------------------------------------------------------------------- wording
 #: How a refusal names the ways out: as the Python API's keywords or the CLI's flags.
-API_WORDS = {"resume": "resume=True", "overwrite": "overwrite=True"}
-CLI_WORDS = {"resume": "--resume", "overwrite": "--overwrite"}
+API_WORDS = {"resume": "resume=True", "overwrite": "overwrite=True", "out_arg": "out"}
+CLI_WORDS = {"resume": "--resume", "overwrite": "--overwrite", "out_arg": "--out"}
 
 
 class _Worded:
