@@ -107,8 +107,12 @@ class Parameter:
         if not isinstance(self.unit, str):
             raise ValueError(f"parameter {self.name}: unit must be a string, got {self.unit!r}")
         d = self.default
+        try:  # an int beyond double range (10**400) does not convert
+            finite = math.isfinite(float(d))
+        except (OverflowError, TypeError, ValueError):
+            finite = False
         if isinstance(d, (bool, str, bytes)) or not isinstance(d, (int, float, np.integer, np.floating)) \
-                or not math.isfinite(float(d)):
+                or not finite:
             raise ValueError(f"parameter {self.name}: default must be a finite real number, got {d!r}")
 
 
@@ -199,10 +203,17 @@ class Plant:
         if not self.coordinates or len(set(self.coordinates)) != len(self.coordinates):
             raise ValueError(f"plant {self.name!r}: coordinate names must be non-empty and "
                              f"unique, got {self.coordinates}")
-        if self.coordinate_names and len(self.coordinate_names) != len(self.coordinates):
-            raise ValueError(f"plant {self.name!r}: coordinate_names needs one (name, rate name) pair "
-                             f"per coordinate ({len(self.coordinates)})")
-        object.__setattr__(self, "coordinate_names", tuple(tuple(p) for p in self.coordinate_names))
+        pairs = self.coordinate_names
+        rule = (f"plant {self.name!r}: coordinate_names needs one (name, rate name) pair of strings "
+                f"per coordinate ({len(self.coordinates)}), got {pairs!r}")
+        if isinstance(pairs, (str, bytes)) or not isinstance(pairs, Iterable):
+            raise ValueError(rule)
+        pairs = tuple(pairs)
+        if pairs and (len(pairs) != len(self.coordinates) or not all(
+                not isinstance(p, (str, bytes)) and isinstance(p, Iterable) and len(tuple(p)) == 2
+                and all(isinstance(n, str) and n.strip() for n in p) for p in pairs)):
+            raise ValueError(rule)
+        object.__setattr__(self, "coordinate_names", tuple(tuple(p) for p in pairs))
 
     # -- parameters ------------------------------------------------------------------
     @property
@@ -727,8 +738,14 @@ def registered_names() -> tuple[str, ...]:
     return tuple(_REGISTERED)
 
 
-def unregister(p: Plant) -> None:
-    """Forget the registration of ``p`` (if ``p`` is what its name is registered as)."""
+def unregister(p: Plant | str) -> None:
+    """Forget the registration of ``p`` (if ``p`` is what its name is registered as), or of
+    the plant registered under the name ``p`` (if any)."""
+    if isinstance(p, str):
+        _REGISTERED.pop(p, None)
+        return
+    if not isinstance(p, Plant):
+        raise ValueError(f"unregister needs a Plant or a registered plant's name, got {type(p).__name__}")
     if _REGISTERED.get(p.name) == p:
         del _REGISTERED[p.name]
 

@@ -380,6 +380,11 @@ def test_plant_api_checks():
                           ((1,), "coordinate names must be non-empty strings")):
         with pytest.raises(ValueError, match=match):
             Plant("bad", rod().parameters, rod().build, coords)
+    for names in (5, (("a",),), ("ab",), (("a", 2),), (("a", "b"), ("c", "d"))):
+        with pytest.raises(ValueError, match=r"coordinate_names needs one \(name, rate name\) pair"):
+            Plant("bad", rod().parameters, rod().build, ("phi",), coordinate_names=names)
+    with pytest.raises(ValueError, match="default must be a finite real number, got 1000"):
+        Parameter("k", "1", 10 ** 400)  # beyond double range: not an OverflowError
     gen = Plant("gen", (p for p in rod().parameters), rod().build, ("phi",))  # read once, kept
     assert gen.parameter_names == rod().parameter_names
     for values, match in (({"m": "x"}, r"parameter m must be a real number \(SI\), got 'x'"),

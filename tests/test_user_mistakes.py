@@ -107,6 +107,40 @@ def test_a_trajectory_of_an_unregistered_plant_names_the_remedy(tmp_path):
         vibrissa.Trajectory.load(path)
 
 
+def test_a_dataset_that_is_not_a_trajectory_names_what_is_wrong():
+    """from_xarray of a dataset lacking a variable or an attribute, or of something else:
+    a ValueError or TypeError saying what, not a KeyError from inside."""
+    ds = vibrissa.simulate(Scenario.paper("passive", t_end=0.2)).to_xarray()
+    assert vibrissa.Trajectory.from_xarray(ds).status == "ok"
+    with pytest.raises(ValueError, match=r"the dataset is not a trajectory written by "
+                                         r"Trajectory.to_xarray \(KeyError: .*phi"):
+        vibrissa.Trajectory.from_xarray(ds.drop_vars("phi"))
+    stripped = ds.copy()
+    del stripped.attrs["status"]
+    with pytest.raises(ValueError, match="KeyError: 'status'"):
+        vibrissa.Trajectory.from_xarray(stripped)
+    with pytest.raises(TypeError, match="needs an xarray.Dataset, got int"):
+        vibrissa.Trajectory.from_xarray(5)
+    for path in (5, None):
+        with pytest.raises(TypeError, match="Trajectory.load needs a path"):
+            vibrissa.Trajectory.load(path)
+
+
+def test_unregister_takes_a_name_too():
+    from vibrissa import plants
+
+    p = plants.register(plants.Plant("named_only", plants.rod().parameters, plants.rod().build, ("phi",)))
+    assert "named_only" in plants.registered_names()
+    plants.unregister("named_only")
+    assert "named_only" not in plants.registered_names()
+    plants.unregister("named_only")  # no longer registered: nothing to do
+    plants.register(p)
+    plants.unregister(p)
+    assert "named_only" not in plants.registered_names()
+    with pytest.raises(ValueError, match="unregister needs a Plant or a registered plant's name, got int"):
+        plants.unregister(5)
+
+
 # ----------------------------------------------------------------------------- sweeps
 def test_a_large_integer_noise_seed_is_read_exactly():
     from vibrissa.sweeps.cli import parse_spec

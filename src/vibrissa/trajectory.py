@@ -65,6 +65,23 @@ def _check_save_path(text: str) -> str:
     return text
 
 
+def _not_a_trajectory(where: str, writer: str, exc: BaseException) -> ValueError:
+    return ValueError(f"{where} is not a trajectory written by {writer} ({type(exc).__name__}: {exc})")
+
+
+def _refused(where: str, writer: str, exc: Exception) -> Exception:
+    """What reading a trajectory from ``where`` raises for ``exc``: a ValueError, saying for
+    a plant this process does not know how to make it known."""
+    from vibrissa.model.plants import UnknownPlantError
+
+    if isinstance(exc, UnknownPlantError):
+        return ValueError(f"{where} holds a run of a plant this process does not know ({exc}); register "
+                          f"that plant (vibrissa.plants.register or vibrissa.compile) before loading")
+    if isinstance(exc, (KeyError, TypeError, AttributeError, IndexError, ValueError)):
+        return _not_a_trajectory(where, writer, exc)
+    return exc
+
+
 def _package_version() -> str:
     from vibrissa.provenance import version
 
@@ -350,27 +367,25 @@ class Trajectory:
         is a ValueError naming what is wrong; a missing file an OSError."""
         import zipfile
 
-        from vibrissa.model.plants import UnknownPlantError
-
+        try:
+            where = repr(os.fsdecode(os.fspath(path)))
+        except TypeError:
+            raise TypeError(f"Trajectory.load needs a path (str or os.PathLike), got {type(path).__name__}") from None
         try:
             tr = cls._read(path)
         except (FileNotFoundError, PermissionError, IsADirectoryError):
             raise
-        except UnknownPlantError as exc:
-            raise ValueError(f"{os.fspath(path)!r} holds a run of a plant this process does not know "
-                             f"({exc}); register that plant (vibrissa.plants.register or "
-                             f"vibrissa.compile) before loading") from None
-        except (KeyError, TypeError, AttributeError, IndexError, EOFError, zipfile.BadZipFile,
-                ValueError, OSError) as exc:  # OSError: h5py's for a file that is not HDF5
-            raise ValueError(f"{os.fspath(path)!r} is not a trajectory written by Trajectory.save "
-                             f"({type(exc).__name__}: {exc})") from None
-        tr._check_consistent(os.fspath(path))
+        except (EOFError, zipfile.BadZipFile, OSError) as exc:  # OSError: h5py's for a file that is not HDF5
+            raise _not_a_trajectory(where, "Trajectory.save", exc) from None
+        except Exception as exc:
+            raise _refused(where, "Trajectory.save", exc) from None
+        tr._check_consistent(where)
         return tr
 
     def _check_consistent(self, where: str) -> None:
         """ValueError naming the first entry of a loaded trajectory that does not fit."""
         def bad(what: str) -> ValueError:
-            return ValueError(f"{where!r} is not a consistent trajectory: {what}")
+            return ValueError(f"{where} is not a consistent trajectory: {what}")
 
         n = np.shape(self.t)
         if len(n) != 1:
@@ -401,7 +416,7 @@ class Trajectory:
             import xarray as xr
 
             with xr.open_dataset(path, engine="h5netcdf") as ds:
-                return cls.from_xarray(ds.load())
+                return cls._from_xarray(ds.load())
         with np.load(path, allow_pickle=False) as f:
             optional: dict[str, Any] = {"vibrissa_version": None}
             if "modes" in f:  # files written before the mode sequence was recorded lack it
@@ -487,7 +502,21 @@ class Trajectory:
 
     @classmethod
     def from_xarray(cls, ds: "xarray.Dataset") -> "Trajectory":
-        """Inverse of :meth:`to_xarray` (e.g. of a netCDF file written by :meth:`save`)."""
+        """Inverse of :meth:`to_xarray` (e.g. of a netCDF file written by :meth:`save`); a
+        dataset that is not such a trajectory is a ValueError naming what is wrong."""
+        import xarray as xr
+
+        if not isinstance(ds, xr.Dataset):
+            raise TypeError(f"Trajectory.from_xarray needs an xarray.Dataset, got {type(ds).__name__}")
+        try:
+            tr = cls._from_xarray(ds)
+        except Exception as exc:
+            raise _refused("the dataset", "Trajectory.to_xarray", exc) from None
+        tr._check_consistent("the dataset")
+        return tr
+
+    @classmethod
+    def _from_xarray(cls, ds: "xarray.Dataset") -> "Trajectory":
         import json
 
         from vibrissa.model import automaton as A
