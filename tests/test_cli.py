@@ -131,3 +131,20 @@ def test_a_missing_compiler_is_a_one_line_error(tmp_path, monkeypatch, capsys):
     assert main(["simulate", "--plant", "elastic:1", "--mode", "passive"]) == 2
     err = capsys.readouterr().err.strip()
     assert err.startswith("vibrissa simulate: error: ") and "\n" not in err
+
+
+def test_analyze_of_a_long_chain_says_that_it_takes_long_before_it_starts(monkeypatch, capsys):
+    """The symbolic check of elastic:5 ... 7 takes 12 s to minutes: a progress line first."""
+    from vibrissa.cli import main
+    from vibrissa.model.plants import Plant
+
+    class Started(Exception):
+        pass
+
+    def check(self, values=None):
+        raise Started
+
+    monkeypatch.setattr(Plant, "check", check)
+    with pytest.raises(Started):
+        main(["analyze", "--plant", "elastic:5"])
+    assert "checking class (2) of elastic:5 (5 coordinates)" in capsys.readouterr().err

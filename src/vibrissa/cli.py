@@ -72,6 +72,7 @@ def _add_case_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def cmd_analyze(args: argparse.Namespace) -> int:
+    from vibrissa._logging import get_logger
     from vibrissa.model.report import analysis_report, format_report, format_sliding, plant_report
 
     scenario = _scenario_from_args(args)
@@ -84,6 +85,10 @@ def cmd_analyze(args: argparse.Namespace) -> int:
     # as simulate does: past the integrator's state size the symbolic check takes minutes
     # (elastic:10: > 1 min) for a plant nothing here can integrate
     check_state_size(scenario.plant, scenario.layout)
+    if scenario.plant_model.n >= 5:  # elastic:5 ... 7: 12, 18-24 and ~100 s here (docs/plants.md)
+        get_logger("vibrissa.cli").info(
+            "checking class (2) of %s (%d coordinates): the symbolic check grows steeply with the "
+            "coordinates and takes from seconds to minutes here", scenario.plant, scenario.plant_model.n)
     check = scenario.plant_model.check(scenario.plant_values)
     report = plant_report(check, scenario)
     print(json.dumps(report, indent=2) if args.json
