@@ -18,8 +18,11 @@
  * dropped, which made D the ratio to the remaining windows only. */
 #define MET_WINDOW_SLACK 1e-9
 
-/* The gust windows of metric m: translates g0 + j W (j in [jlo, jhi]) of the gust window
- * inside [transient, t_end] (before the gust only: j <= 0). */
+/* The gust windows of metric m: the gust window G = [g0, g0 + W] and its translates
+ * g0 + j W (j in [jlo, jhi], j != 0) inside [transient, t_end] (before the gust only:
+ * j < 0) as comparison windows. They are held on one grid from min(jlo, 0) to jhi; G
+ * need not lie after the transient, and the grid's windows between G and a first
+ * comparison window after it (G before the transient) are not counted. */
 static void windows_init(met_one *m, const met_spec *sp, const double *p, double t_end,
                          double transient) {
     const double tg = p[VIB_MET_GUST_CENTRE], wg = p[VIB_MET_GUST_WIDTH];
@@ -28,14 +31,18 @@ static void windows_init(met_one *m, const met_spec *sp, const double *p, double
     const double jlo = ceil((transient - g0) / m->W - MET_WINDOW_SLACK);
     double jhi = floor((t_end - g0) / m->W + MET_WINDOW_SLACK) - 1.0;
     if (sp->before && jhi > 0.0) jhi = 0.0;
+    const double first = fmin(jlo, 0.0);
     /* counts beyond a long's range cannot be sampled either (each window gets its ends) */
-    if (!(jhi >= jlo) || jlo > 0.0 || jhi < 0.0 || jhi - jlo + 1.0 > 0x1p62) {
-        m->nwin = 0; /* the gust window itself does not fit: D is NaN */
+    if (!(jhi >= jlo) || jhi < 0.0 || jhi - first + 1.0 > 0x1p62) {
+        m->nwin = 0; /* no comparison window, or G itself does not end by t_end: D is NaN */
         return;
     }
-    m->nwin = (long)(jhi - jlo + 1.0);
-    m->jg = (long)(-jlo);
-    m->w0 = g0 + jlo * m->W;
+    m->nwin = (long)(jhi - first + 1.0);
+    m->jg = (long)(-first);
+    m->skip_from = m->jg + 1; /* windows after G and before the first comparison window */
+    m->skip_to = m->jg + (long)fmax(jlo, 1.0);
+    m->counted = m->nwin - (m->skip_to - m->skip_from);
+    m->w0 = g0 + first * m->W;
     for (int i = 0; i < MET_OPEN_WINDOWS; ++i) m->open_j[i] = -1;
     m->all = m->upto_gust = (met_span){0.0, -INFINITY, 0};
     m->gust_lo = INFINITY;
@@ -81,7 +88,7 @@ static void close_into(met_span *s, long j, long jg, double lo, double hi) {
 /* window_close: window j, with its range [lo, hi], receives no more samples. A window
  * without a sample (lo > hi) is not counted, so D comes out NaN as for a missing one. */
 static void window_close(met_one *m, long j, double lo, double hi) {
-    if (!(hi >= lo)) return;
+    if (!(hi >= lo) || (j >= m->skip_from && j < m->skip_to)) return;
     close_into(&m->all, j, m->jg, lo, hi);
     if (j <= m->jg) close_into(&m->upto_gust, j, m->jg, lo, hi);
     if (j == m->jg) { m->gust_lo = lo; m->gust_hi = hi; }
@@ -446,21 +453,21 @@ int met_observe(void *ctx, const hyb_view *v) {
  * gust moves it; NaN when fewer than two windows fit or one got no sample. */
 static double detectability(const met_acc *a, const met_one *m) {
     const met_one *src = m->alias >= 0 ? &a->m[m->alias] : m; /* where the ranges are */
-    if (m->nwin < 2 || src->disorder) return NAN;
+    if (m->counted < 2 || src->disorder) return NAN;
     /* the windows still open at the end close here, on copies */
     met_span all = src->all, upto = src->upto_gust;
     double glo = src->gust_lo, ghi = src->gust_hi;
     for (int i = 0; i < MET_OPEN_WINDOWS; ++i) {
         const long j = src->open_j[i];
         const double lo = src->open_lo[i], hi = src->open_hi[i];
-        if (j < 0 || !(hi >= lo)) continue;
+        if (j < 0 || !(hi >= lo) || (j >= src->skip_from && j < src->skip_to)) continue;
         close_into(&all, j, src->jg, lo, hi);
         if (j <= src->jg) close_into(&upto, j, src->jg, lo, hi);
         if (j == src->jg) { glo = lo; ghi = hi; }
     }
     /* these windows are src's first m->nwin: all of them, or those up to the gust's */
     const met_span *w = m->nwin == src->nwin ? &all : m->nwin == src->jg + 1 ? &upto : NULL;
-    if (!w || w->closed != m->nwin) return NAN;
+    if (!w || w->closed != m->counted) return NAN;
     const double floor = VIB_MET_PTP_FLOOR * w->qmax;
     double g = ghi - glo;
     if (g <= floor) g = 0.0;

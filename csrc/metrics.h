@@ -44,6 +44,8 @@ typedef struct {
     /* gust windows: window j covers [w0 + j W, w0 + (j+1) W]; j = jg is the gust's */
     double w0, W;
     long nwin, jg;             /* nwin = 0 when no window fits */
+    long skip_from, skip_to;   /* windows [skip_from, skip_to) of the grid are not counted */
+    long counted;              /* the gust window and the comparison windows */
     long open_j[MET_OPEN_WINDOWS];      /* the window in each ring slot, or -1 */
     double open_lo[MET_OPEN_WINDOWS], open_hi[MET_OPEN_WINDOWS];
     met_span all, upto_gust;   /* windows 0 .. nwin-1, and 0 .. jg (the gust's included) */

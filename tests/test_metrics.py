@@ -328,3 +328,24 @@ def test_more_than_a_million_windows_give_a_value():
         assert math.isfinite(D[1][name]), name
     for name in ("gust_phi", "gust_u", "gust_u_before"):
         assert D[1][name] == pytest.approx(D[0][name], rel=2e-3), name
+
+
+@pytest.mark.parametrize("transient", [0.5, 3.0, 5.0])
+def test_a_gust_window_that_starts_before_the_transient_still_counts(transient):
+    """G = [2.25, 3.75] s; the comparison windows are its translates inside [T_tr, 10 s]:
+    with T_tr = 3 or 5 s G begins before the transient (the C metrics were NaN there),
+    and the windows between G and the first comparison window after T_tr do not count."""
+    from vibrissa import simulate
+
+    sc = Scenario.paper("exploratory", "monotone", t_end=10.0, gust_time=3.0, gust_width=0.25)
+    got = simulate(sc, metrics=True, transient=transient, rtol=1e-8, atol=1e-11).metrics
+    steps = simulate(sc, rtol=1e-8, atol=1e-11).t
+    ends = np.ravel(M.comparison_windows(3.0, 0.25, transient, 10.0) + [M.gust_window(3.0, 0.25)])
+    tr = simulate(sc, t_eval=np.unique(np.concatenate([steps, np.linspace(0.0, 10.0, 100001), ends])),
+                  rtol=1e-8, atol=1e-11)
+    for q in ("phi", "u", "e"):
+        ref = M.gust_detectability(tr.t, getattr(tr, q), gust_time=3.0, gust_width=0.25, t_transient=transient)
+        assert math.isfinite(ref)
+        assert got[f"gust_{q}"] == pytest.approx(ref, rel=1e-3), q
+    # before the gust only [0.75, 2.25] fits, after T_tr = 0.5 s
+    assert math.isnan(got["gust_u_before"]) == (transient > 0.75)

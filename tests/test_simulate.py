@@ -454,7 +454,24 @@ def test_a_failed_runs_intervals_end_where_it_stopped():
     with pytest.raises(SimulationError) as info:
         simulate(sc, t_eval=np.linspace(0.0, 1.0, 101), max_steps=300)
     part = info.value.trajectory
-    assert 0.0 < info.value.t < 1.0
+    assert 0.0 < info.value.t < 1.0 and part.t_stop == info.value.t
     ends = [b for _, b in part.intervals(inside=True) + part.intervals(inside=False)]
-    computed = part.t[np.isfinite(part.phi)]
-    assert max(ends) == computed[-1] <= info.value.t  # the last computed state, not t_end
+    assert max(ends) == info.value.t  # where it stopped: not t_end, nor the last sample before
+    assert part.t[np.isfinite(part.phi)][-1] < info.value.t
+
+
+@pytest.mark.parametrize("t_eval", [[], [0.0, 0.5], [0.0, 0.1, 0.2, 0.3, 0.4, 0.5]])
+def test_a_failed_runs_intervals_end_where_it_stopped_whatever_the_samples(t_eval, tmp_path):
+    """The mode sequence is known up to the stop (t = 0.41 s here), with no samples, one at
+    0 only, or the last one before the stop; and so it is after a save and a load."""
+    from vibrissa import Trajectory, simulate_many
+
+    sc = Scenario.paper("foveal", "monotone", t_end=0.5)
+    r = simulate_many([sc], t_eval=t_eval, k_max=0.006)[0]
+    assert isinstance(r, SimulationError) and 0.4 < r.trajectory.t_stop < 0.5
+    intervals = r.trajectory.intervals(inside=False)
+    assert len(intervals) == len(simulate(sc.replace(t_end=r.trajectory.t_stop)).intervals(inside=False))
+    assert intervals[-1][1] == r.trajectory.t_stop
+    for name in ("t.npz", "t.nc"):
+        back = Trajectory.load(r.trajectory.save(tmp_path / name))
+        assert back.t_stop == r.trajectory.t_stop and back.intervals(inside=False) == intervals

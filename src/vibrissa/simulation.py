@@ -232,7 +232,7 @@ def _wrap(scenario, rec: dict, t_eval: np.ndarray | None, options: SolverOptions
         t=t, **columns, status=rec["status_name"], stats=dict(rec["stats"]),
         scenario=scenario, options=options.to_dict(), message=rec["message"], **times,
         mode_times=np.frombuffer(rec["mode_t"], dtype=float).copy(), modes=modes,
-        metrics=metrics_of(rec))
+        metrics=metrics_of(rec), t_stop=float(rec["t_stop"]))
 
 
 def _failure(traj: Trajectory, rec: dict) -> SimulationError:

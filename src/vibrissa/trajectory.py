@@ -198,7 +198,9 @@ class Trajectory:
     ``metrics`` holds the run metrics of ``docs/metrics.md`` when the simulation was
     asked for them (``metrics=True``), computed during the integration by the same code
     as the sweeps'. ``vibrissa_version`` is the package version that computed it (None
-    for a file written before versions were recorded).
+    for a file written before versions were recorded). ``t_stop`` (s) is where the
+    integration ended: t_end for a finished run, where it stopped otherwise (None for a
+    file written before it was recorded).
 
     :meth:`save` writes ``.npz`` or (``.nc``) netCDF, :meth:`load` reads both, and
     :meth:`to_xarray` gives the solution as an :class:`xarray.Dataset` with units and
@@ -228,6 +230,7 @@ class Trajectory:
     dq: np.ndarray | None = None
     slide_starts: np.ndarray = field(default_factory=lambda: np.zeros(0))
     slide_ends: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    t_stop: float | None = None
 
     def __post_init__(self) -> None:
         # q, dq: every generalized coordinate of the plant (len(t) x n; the rod: phi alone)
@@ -312,8 +315,12 @@ class Trajectory:
         return out
 
     def _run_end(self) -> float:
-        """Where the mode sequence is known up to (s): t_end for a finished run, else the
-        last time with a computed state; inf when the trajectory holds neither."""
+        """Where the mode sequence is known up to (s): where the integration ended
+        (``t_stop``); for a trajectory without it (a file written before it was recorded),
+        t_end for a finished run, else the last time with a computed state, inf when the
+        trajectory holds neither."""
+        if getattr(self, "t_stop", None) is not None:
+            return float(self.t_stop)
         t_end = getattr(getattr(self, "scenario", None), "t_end", None)
         if getattr(self, "status", None) == "ok" and t_end is not None:
             return float(t_end)
@@ -358,7 +365,8 @@ class Trajectory:
             options=np.array(json.dumps(self.options)),
             modes=np.array(json.dumps(list(self.modes))),
             metrics=np.array(json.dumps(self.metrics)),
-            vibrissa_version=np.array(_package_version()))
+            vibrissa_version=np.array(_package_version()),
+            **({} if self.t_stop is None else {"t_stop": np.array(float(self.t_stop))}))
 
     @classmethod
     def load(cls, path: str | os.PathLike[str]) -> "Trajectory":
@@ -405,6 +413,8 @@ class Trajectory:
             raise bad("metrics must be a JSON object or absent")
         if self.modes and len(self.modes) != len(self.mode_times):
             raise bad(f"{len(self.modes)} modes for {len(self.mode_times)} mode_times")
+        if self.t_stop is not None and not (isinstance(self.t_stop, float) and self.t_stop >= 0.0):
+            raise bad(f"t_stop must be a time >= 0 s or absent, got {self.t_stop!r}")
 
     @classmethod
     def _read(cls, path: str | os.PathLike[str]) -> "Trajectory":
@@ -427,6 +437,8 @@ class Trajectory:
                 optional["vibrissa_version"] = str(f["vibrissa_version"])
             if "message" in f:  # nor the failure message
                 optional["message"] = str(f["message"])
+            if "t_stop" in f:  # nor where the run ended
+                optional["t_stop"] = float(f["t_stop"])
             arrays = {name: f[name] for name in cls.ARRAYS if name in f}
             return cls(**arrays, status=str(f["status"]), stats=json.loads(str(f["stats"])),
                        scenario=Scenario.from_json(str(f["scenario"])),
@@ -498,6 +510,8 @@ class Trajectory:
                            "metrics_computed": int(self.metrics is not None)})
         if self.vibrissa_version is not None:
             attrs["vibrissa_version"] = self.vibrissa_version
+        if self.t_stop is not None:
+            attrs["t_stop"] = float(self.t_stop)
         return xr.Dataset(data, coords=coords, attrs=attrs)
 
     @classmethod
@@ -544,4 +558,5 @@ class Trajectory:
                    scenario=Scenario.from_json(ds.attrs["scenario"]), options=options,
                    message=str(ds.attrs.get("message", "ok")),
                    mode_times=np.asarray(ds["mode_times"].values, dtype=float), modes=modes,
-                   metrics=metrics, vibrissa_version=ds.attrs.get("vibrissa_version"))
+                   metrics=metrics, vibrissa_version=ds.attrs.get("vibrissa_version"),
+                   t_stop=float(ds.attrs["t_stop"]) if "t_stop" in ds.attrs else None)
