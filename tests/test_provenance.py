@@ -2,6 +2,7 @@
 with plain xarray, scenario JSON and trajectory files, the command line's version."""
 from __future__ import annotations
 
+import dataclasses
 import json
 import re
 import subprocess
@@ -147,7 +148,13 @@ def test_trajectory_files_record_the_version_npz_and_netcdf(tmp_path):
     with np.load(tmp_path / "t.npz") as f:
         old = {k: f[k] for k in f.files if k != "vibrissa_version"}
     np.savez(tmp_path / "old.npz", **old)
-    assert vibrissa.Trajectory.load(tmp_path / "old.npz").vibrissa_version is None
+    legacy = vibrissa.Trajectory.load(tmp_path / "old.npz")
+    assert legacy.vibrissa_version is None
+    # saved again, a trajectory keeps the version that computed it (none here), in both formats
+    for name in ("again.npz", "again.nc"):
+        assert vibrissa.Trajectory.load(legacy.save(tmp_path / name)).vibrissa_version is None
+        older = dataclasses.replace(tr, vibrissa_version="0.0.1")
+        assert vibrissa.Trajectory.load(older.save(tmp_path / name)).vibrissa_version == "0.0.1"
 
 
 def test_trajectory_to_xarray_has_units_and_long_names():

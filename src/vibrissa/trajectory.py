@@ -365,7 +365,7 @@ class Trajectory:
             options=np.array(json.dumps(self.options)),
             modes=np.array(json.dumps(list(self.modes))),
             metrics=np.array(json.dumps(self.metrics)),
-            vibrissa_version=np.array(_package_version()),
+            **({} if self.vibrissa_version is None else {"vibrissa_version": np.array(self.vibrissa_version)}),
             **({} if self.t_stop is None else {"t_stop": np.array(float(self.t_stop))}))
 
     @classmethod
@@ -508,8 +508,10 @@ class Trajectory:
             self.options, {"scenario": sc.to_json(), "status": self.status, "message": self.message,
                            "stats": json.dumps(self.stats),
                            "metrics_computed": int(self.metrics is not None)})
-        if self.vibrissa_version is not None:
+        if self.vibrissa_version is not None:  # the version that computed it, not the writer's
             attrs["vibrissa_version"] = self.vibrissa_version
+        else:
+            attrs.pop("vibrissa_version", None)
         if self.t_stop is not None:
             attrs["t_stop"] = float(self.t_stop)
         return xr.Dataset(data, coords=coords, attrs=attrs)
