@@ -44,9 +44,9 @@ static void windows_init(met_one *m, const met_spec *sp, const double *p, double
     m->counted = m->nwin - (m->skip_to - m->skip_from);
     m->w0 = g0 + first * m->W;
     for (int i = 0; i < MET_OPEN_WINDOWS; ++i) m->open_j[i] = -1;
-    m->all = m->upto_gust = (met_span){0.0, -INFINITY, 0};
-    m->gust_lo = INFINITY;
-    m->gust_hi = -INFINITY;
+    m->closed.all = m->closed.upto_gust = (met_span){0.0, -INFINITY, 0};
+    m->closed.gust_lo = INFINITY;
+    m->closed.gust_hi = -INFINITY;
 }
 
 /* The gust metric k's windows are the first ones of an earlier metric of the same signal
@@ -85,13 +85,19 @@ static void close_into(met_span *s, long j, long jg, double lo, double hi) {
     s->closed++;
 }
 
-/* window_close: window j, with its range [lo, hi], receives no more samples. A window
- * without a sample (lo > hi) is not counted, so D comes out NaN as for a missing one. */
-static void window_close(met_one *m, long j, double lo, double hi) {
+/* fold: window j of m's grid, with its range [lo, hi], into c. A window without a sample
+ * (lo > hi) is not counted, so D comes out NaN as for a missing one; nor are the windows
+ * between G and the first comparison window. */
+static void fold(met_closed *c, const met_one *m, long j, double lo, double hi) {
     if (!(hi >= lo) || (j >= m->skip_from && j < m->skip_to)) return;
-    close_into(&m->all, j, m->jg, lo, hi);
-    if (j <= m->jg) close_into(&m->upto_gust, j, m->jg, lo, hi);
-    if (j == m->jg) { m->gust_lo = lo; m->gust_hi = hi; }
+    close_into(&c->all, j, m->jg, lo, hi);
+    if (j <= m->jg) close_into(&c->upto_gust, j, m->jg, lo, hi);
+    if (j == m->jg) { c->gust_lo = lo; c->gust_hi = hi; }
+}
+
+/* window_close: window j receives no more samples. */
+static void window_close(met_one *m, long j, double lo, double hi) {
+    fold(&m->closed, m, j, lo, hi);
 }
 
 /* window_slot: the ring slot holding window j, opened (and the window it held before
@@ -454,22 +460,15 @@ int met_observe(void *ctx, const hyb_view *v) {
 static double detectability(const met_acc *a, const met_one *m) {
     const met_one *src = m->alias >= 0 ? &a->m[m->alias] : m; /* where the ranges are */
     if (m->counted < 2 || src->disorder) return NAN;
-    /* the windows still open at the end close here, on copies */
-    met_span all = src->all, upto = src->upto_gust;
-    double glo = src->gust_lo, ghi = src->gust_hi;
-    for (int i = 0; i < MET_OPEN_WINDOWS; ++i) {
-        const long j = src->open_j[i];
-        const double lo = src->open_lo[i], hi = src->open_hi[i];
-        if (j < 0 || !(hi >= lo) || (j >= src->skip_from && j < src->skip_to)) continue;
-        close_into(&all, j, src->jg, lo, hi);
-        if (j <= src->jg) close_into(&upto, j, src->jg, lo, hi);
-        if (j == src->jg) { glo = lo; ghi = hi; }
-    }
+    /* the windows still open at the end close here, on a copy */
+    met_closed c = src->closed;
+    for (int i = 0; i < MET_OPEN_WINDOWS; ++i)
+        if (src->open_j[i] >= 0) fold(&c, src, src->open_j[i], src->open_lo[i], src->open_hi[i]);
     /* these windows are src's first m->nwin: all of them, or those up to the gust's */
-    const met_span *w = m->nwin == src->nwin ? &all : m->nwin == src->jg + 1 ? &upto : NULL;
+    const met_span *w = m->nwin == src->nwin ? &c.all : m->nwin == src->jg + 1 ? &c.upto_gust : NULL;
     if (!w || w->closed != m->counted) return NAN;
     const double floor = VIB_MET_PTP_FLOOR * w->qmax;
-    double g = ghi - glo;
+    double g = c.gust_hi - c.gust_lo;
     if (g <= floor) g = 0.0;
     if (w->ref <= floor) return g == 0.0 ? 0.0 : INFINITY;
     return g / w->ref;

@@ -38,6 +38,13 @@ typedef struct {
     long closed;
 } met_span;
 
+/* The closed windows of a grid: spans of windows 0 .. nwin-1 and 0 .. jg (the gust's
+ * included), and the gust window's range once closed. */
+typedef struct {
+    met_span all, upto_gust;
+    double gust_lo, gust_hi;
+} met_closed;
+
 /* Accumulator of one metric. */
 typedef struct {
     double value;              /* running extremum, integral or time */
@@ -48,8 +55,7 @@ typedef struct {
     long counted;              /* the gust window and the comparison windows */
     long open_j[MET_OPEN_WINDOWS];      /* the window in each ring slot, or -1 */
     double open_lo[MET_OPEN_WINDOWS], open_hi[MET_OPEN_WINDOWS];
-    met_span all, upto_gust;   /* windows 0 .. nwin-1, and 0 .. jg (the gust's included) */
-    double gust_lo, gust_hi;   /* the gust window's range, once closed */
+    met_closed closed;         /* what the windows closed so far make up */
     int disorder;              /* a window was reached after its ring slot moved on */
     int alias;                 /* gust: index of an earlier metric of the same signal whose
                                 * windows begin with these (the ranges are read from it), or -1 */
